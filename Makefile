@@ -1,0 +1,48 @@
+# flexarm: every target sets itself up (a .venv made here), so any of them works first on a fresh machine.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+FLEXARM := $(VENV)/bin/flexarm
+STAMP  := $(VENV)/.installed
+ARM    ?= arms/feng3.yaml
+THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml
+
+.PHONY: setup demo test derive derive-all check-drift bench prove embedded clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
+	touch $(STAMP)
+
+## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment.
+demo: $(STAMP)
+	$(PY) -m flexarm.sim.demo --out build/demo
+
+## The whole test suite (CI runs this through .ci/run).
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+## Derive one arm (ARM=arms/<name>.yaml) into generated/<name>/.
+derive: $(STAMP)
+	$(FLEXARM) derive $(ARM)
+
+derive-all: $(STAMP)
+	for a in $(THESIS_ARMS); do $(FLEXARM) derive $$a || exit 1; done
+
+check-drift: $(STAMP)
+	for a in $(THESIS_ARMS); do $(FLEXARM) derive $$a --check || exit 1; done
+
+bench: $(STAMP)
+	$(PY) bench/run.py --out build/bench.json
+
+prove: $(STAMP)
+	$(FLEXARM) prove
+
+embedded: $(STAMP)
+	$(PY) -m flexarm.runtime.embedded --out build/embedded
+
+clean:
+	rm -rf build
