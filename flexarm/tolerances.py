@@ -1,0 +1,18 @@
+"""Named tolerances, in one place. Change a value here, not at the call site."""
+
+# Arm files
+GAUGE_CONDITION_MAX = 1e4      # cond of the scaled 2x2 gauge matrix above which strains cannot be solved for the tip loads
+PROFILE_SAMPLES = 257          # points per segment at which EI and G are checked for sign
+MAX_INT_EXPONENT = 64          # largest integer power accepted in a profile expression
+MAX_EXPRESSION_CHARS = 2000
+MAX_EXPRESSION_DEPTH = 60
+
+# Beam model
+SYMBOLIC_TIMEOUT_S = 8.0       # per link: past this, Castigliano integrals fall back to quadrature
+QUAD_EPSREL = 1e-12            # numeric fallback's relative tolerance
+QUAD_EPSABS = 0.0
+
+# Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)
+POSE_TOLERANCE = 1e-4
+REACH_MARGIN = 0.0             # distance inside the workspace boundary counted as reachable
+MAX_CONTROL_ITERATIONS = 50
