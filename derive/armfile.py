@@ -1,0 +1,444 @@
+"""Arm file reader (../shared/spec/arm-file.md): YAML data in, a validated `Arm` out.
+
+Every mistake becomes an `ArmFileError` naming the file, the line (from the YAML node) and the
+field path (e.g. `links[1].EI[0].until`). Profiles go through the whitelist parser in
+`flexarm.derive.expr`; nothing from the file is executed.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+import yaml
+
+from flexarm import tolerances as tol
+from flexarm.errors import InputError, located
+from flexarm.derive import expr as E
+
+NAME_RE = re.compile(r"^[a-z0-9_-]+$")
+
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description"}
+TOP_REQUIRED = {"name", "links"}
+LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
+GAUGE_FIELDS = {"at", "offset"}
+SEGMENT_FIELDS = {"until", "value"}
+UNIT_FIELDS = {"length", "force", "angle"}
+
+# Effects an improved model may carry (../shared/spec/diagnosis.md vocabulary), and where each
+# one sits. The plant (flexarm.sim.plant) gives each its physics.
+EFFECTS = {
+    "joint_offset": {"joint"},
+    "joint_compliance": {"joint"},
+    "joint_backlash": {"joint"},
+    "link_length": {"link"},
+    "gauge_gain": {"link", "gauge"},
+    "shear": {"link"},
+    "tip_weight": {"link"},
+    "gravity_tilt": set(),
+}
+EFFECT_FIELDS = {"effect", "joint", "link", "gauge", "value", "unit", "stderr", "note"}
+
+
+class ArmFileError(InputError):
+    """A mistake in an arm file; str() is `file:line: field: message`."""
+
+    def __init__(self, path, line, fieldname, message):
+        self.path, self.line, self.field, self.message = str(path), line, fieldname, message
+        super().__init__(located(self.path, line, fieldname, message))
+
+
+@dataclass(frozen=True)
+class Segment:
+    start: float
+    end: float
+    text: str                 # the source form, for reports and hashes
+    expr: sp.Expr             # exact SymPy expression in flexarm.derive.expr.l
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A function of l on [0, L]: one or more segments (a number is one constant segment)."""
+    segments: tuple[Segment, ...]
+
+    @property
+    def is_zero(self) -> bool:
+        return all(s.expr == 0 for s in self.segments)
+
+    @property
+    def is_constant(self) -> bool:
+        return len(self.segments) == 1 and not self.segments[0].expr.has(E.l)
+
+    def __call__(self, x):
+        """Numeric value at x (array-like) from the free end."""
+        x = np.asarray(x, dtype=float)
+        out = np.full(x.shape, np.nan)
+        for i, s in enumerate(self.segments):
+            f = sp.lambdify(E.l, s.expr, "numpy")
+            last = i == len(self.segments) - 1
+            mask = (x >= s.start) & ((x < s.end) | (last & (x <= s.end)))
+            out = np.where(mask, np.broadcast_to(np.asarray(f(x), dtype=float), x.shape), out)
+        return out
+
+
+@dataclass(frozen=True)
+class Gauge:
+    at: float                 # H, from the free end
+    offset: float             # U, from the neutral surface
+
+
+@dataclass(frozen=True)
+class Link:
+    length: float
+    EI: Profile | None
+    weight: Profile           # G(l), force per length
+    tip_weight: float = 0.0
+    gauges: tuple[Gauge, ...] = ()
+    Z: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class Effect:
+    effect: str
+    value: float
+    joint: int | None = None  # 1-based, as in the diagnosis output
+    link: int | None = None
+    gauge: int | None = None
+
+
+@dataclass(frozen=True)
+class Arm:
+    name: str
+    links: tuple[Link, ...]
+    gravity: tuple[float, float] = (0.0, -1.0)
+    payload: float = 0.0
+    units: dict = field(default_factory=dict)
+    effects: tuple[Effect, ...] = ()
+    path: str = ""
+    source_bytes: bytes = b""
+
+    @property
+    def lengths(self) -> tuple[float, ...]:
+        return tuple(k.length for k in self.links)
+
+
+# --------------------------------------------------------------------------- YAML with lines
+
+class _Node:
+    """A YAML value with the line it came from (1-based)."""
+    __slots__ = ("value", "line")
+
+    def __init__(self, value, line):
+        self.value, self.line = value, line
+
+
+def _plain(node: yaml.Node):
+    line = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        out = {}
+        for k, v in node.value:
+            key = _plain(k)
+            if not isinstance(key.value, str):
+                raise _Err(key.line, "", f"mapping key {key.value!r} is not a name")
+            if key.value in out:
+                raise _Err(key.line, key.value, "given twice")
+            out[key.value] = _plain(v)
+        return _Node(out, line)
+    if isinstance(node, yaml.SequenceNode):
+        return _Node([_plain(v) for v in node.value], line)
+    # Scalars are resolved with the safe loader's rules only (no tags, no objects).
+    return _Node(_scalar(node), line)
+
+
+def _scalar(node: yaml.ScalarNode):
+    if node.tag not in ("tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
+                        "tag:yaml.org,2002:null", "tag:yaml.org,2002:bool"):
+        raise _Err(node.start_mark.line + 1, "", f"YAML tag {node.tag!r} is not allowed")
+    loader = yaml.SafeLoader("")
+    try:
+        return loader.construct_object(node, deep=True)
+    finally:
+        loader.dispose()
+
+
+class _Err(Exception):
+    def __init__(self, line, fieldname, message):
+        super().__init__(message)
+        self.line, self.field, self.message = line, fieldname, message
+
+
+# --------------------------------------------------------------------------- reader
+
+def load_arm(path) -> Arm:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}") from None
+    return loads_arm(raw, path)
+
+
+def loads_arm(raw: bytes | str, path="<arm file>") -> Arm:
+    if isinstance(raw, str):
+        raw = raw.encode()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ArmFileError(path, None, "", "not UTF-8 text") from None
+    try:
+        docs = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark else None
+        raise ArmFileError(path, line, "", f"YAML syntax: {getattr(exc, 'problem', exc)}") from None
+    if len(docs) != 1 or docs[0] is None:
+        raise ArmFileError(path, None, "", "expected exactly one YAML document")
+    try:
+        root = _plain(docs[0])
+        return _arm(root, path, raw)
+    except _Err as e:
+        raise ArmFileError(path, e.line, e.field, e.message) from None
+
+
+def _fields(node: _Node, where: str, allowed: set, required: set):
+    if not isinstance(node.value, dict):
+        raise _Err(node.line, where, f"expected a mapping, got {_kind(node.value)}")
+    for k, v in node.value.items():
+        if k not in allowed:
+            raise _Err(v.line, _join(where, k), "unknown field (allowed: " + ", ".join(sorted(allowed)) + ")")
+    for k in sorted(required):
+        if k not in node.value:
+            raise _Err(node.line, _join(where, k), "missing required field")
+    return node.value
+
+
+def _join(where, key):
+    return f"{where}.{key}" if where else key
+
+
+def _kind(v):
+    return {dict: "a mapping", list: "a list", str: "a string", type(None): "nothing"}.get(type(v), type(v).__name__)
+
+
+def _num(node: _Node, where: str, *, positive=False, nonneg=False) -> float:
+    v = node.value
+    if isinstance(v, str):
+        # PyYAML reads 10e6 (no dot) as a string; accept a plain numeric literal only.
+        try:
+            v = float(v) if re.fullmatch(r"\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*", v) else v
+        except ValueError:
+            pass
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _Err(node.line, where, f"expected a number, got {_kind(v)} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise _Err(node.line, where, f"must be finite, got {v}")
+    if positive and v <= 0:
+        raise _Err(node.line, where, f"must be positive, got {v:g}")
+    if nonneg and v < 0:
+        raise _Err(node.line, where, f"must not be negative, got {v:g}")
+    return v
+
+
+def _int(node: _Node, where: str, lo: int, hi: int) -> int:
+    v = node.value
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _Err(node.line, where, f"expected a whole number, got {_kind(v)} {v!r}")
+    if not lo <= v <= hi:
+        raise _Err(node.line, where, f"must be between {lo} and {hi}, got {v}")
+    return v
+
+
+def _expr(node: _Node, where: str) -> tuple[str, sp.Expr]:
+    v = node.value
+    if isinstance(v, bool):
+        raise _Err(node.line, where, "expected a number or an expression in l, got a boolean")
+    if isinstance(v, (int, float)):
+        if not math.isfinite(float(v)):
+            raise _Err(node.line, where, f"must be finite, got {v}")
+        return repr(v), E.number(v)
+    if isinstance(v, str):
+        try:
+            return v, E.parse(v)
+        except E.ExpressionError as exc:
+            raise _Err(node.line, where, str(exc)) from None
+    raise _Err(node.line, where, f"expected a number, an expression in l or segments, got {_kind(v)}")
+
+
+def _profile(node: _Node, where: str, length: float, *, positive: bool) -> Profile:
+    if isinstance(node.value, list):
+        if not node.value:
+            raise _Err(node.line, where, "segments: empty list")
+        segs, start = [], 0.0
+        for i, item in enumerate(node.value):
+            w = f"{where}[{i}]"
+            f = _fields(item, w, SEGMENT_FIELDS, SEGMENT_FIELDS)
+            until = _num(f["until"], f"{w}.until")
+            if until < start - 1e-12 * max(1.0, length):
+                raise _Err(f["until"].line, f"{w}.until",
+                           f"segments overlap: until={until:g} is before the previous end {start:g}")
+            if abs(until - start) <= 1e-12 * max(1.0, length):
+                raise _Err(f["until"].line, f"{w}.until", f"empty segment ending at {until:g}")
+            text, ex = _expr(f["value"], f"{w}.value")
+            segs.append(Segment(start, until, text, ex))
+            start = until
+        if abs(start - length) > 1e-9 * max(1.0, length):
+            last = node.value[-1].value["until"]
+            msg = (f"segments end at {start:g}, not at the link's length {length:g}" if start < length
+                   else f"segments run past the link's length {length:g} (to {start:g})")
+            raise _Err(last.line, f"{where}[{len(node.value) - 1}].until", msg)
+        # Segments are contiguous by construction (each starts at the previous until); make the
+        # last end exactly L so that no rounding leaves a gap.
+        segs[-1] = Segment(segs[-1].start, length, segs[-1].text, segs[-1].expr)
+        prof = Profile(tuple(segs))
+    else:
+        text, ex = _expr(node, where)
+        prof = Profile((Segment(0.0, length, text, ex),))
+    for s in prof.segments:
+        extra = s.expr.free_symbols - {E.l}
+        if extra:
+            raise _Err(node.line, where, f"unknown symbols {sorted(map(str, extra))}")
+        _check_sign(s, node.line, where, positive)
+    return prof
+
+
+def _check_sign(s: Segment, line, where, positive: bool):
+    """Sample the segment densely; a profile must be finite and > 0 (EI) or >= 0 (weight)."""
+    xs = np.linspace(s.start, s.end, tol.PROFILE_SAMPLES)
+    try:
+        f = sp.lambdify(E.l, s.expr, "numpy")
+        with np.errstate(all="ignore"):
+            vals = np.broadcast_to(np.asarray(f(xs), dtype=complex), xs.shape)
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError) as exc:
+        raise _Err(line, where, f"cannot evaluate {s.text!r}: {exc}") from None
+    bad_imag = np.abs(vals.imag) > 1e-12 * np.maximum(1.0, np.abs(vals.real))
+    re_ = vals.real
+    if np.any(~np.isfinite(re_)) or np.any(bad_imag):
+        i = int(np.argmax(~np.isfinite(re_) | bad_imag))
+        raise _Err(line, where, f"{s.text!r} is not a finite real number at l={xs[i]:g}")
+    if positive and np.any(re_ <= 0):
+        i = int(np.argmin(re_))
+        raise _Err(line, where, f"must be positive everywhere on the link; {s.text!r} = {re_[i]:g} at l={xs[i]:g}")
+    if not positive and np.any(re_ < 0):
+        i = int(np.argmin(re_))
+        raise _Err(line, where, f"must not be negative; {s.text!r} = {re_[i]:g} at l={xs[i]:g}")
+
+
+def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tuple[Gauge, ...]:
+    if not isinstance(node.value, list):
+        raise _Err(node.line, where, f"expected a list of two gauges, got {_kind(node.value)}")
+    if len(node.value) != 2:
+        raise _Err(node.line, where, f"exactly two gauges are needed, got {len(node.value)}")
+    out = []
+    for j, g in enumerate(node.value):
+        w = f"{where}[{j}]"
+        f = _fields(g, w, GAUGE_FIELDS, GAUGE_FIELDS)
+        at = _num(f["at"], f"{w}.at")
+        if not 0.0 <= at <= link_len:
+            raise _Err(f["at"].line, f"{w}.at", f"gauge at {at:g} is outside the link [0, {link_len:g}]")
+        off = _num(f["offset"], f"{w}.offset")
+        if off == 0:
+            raise _Err(f["offset"].line, f"{w}.offset", "a gauge on the neutral surface reads no bending strain")
+        out.append(Gauge(at, off))
+    if abs(out[0].at - out[1].at) <= 1e-9 * link_len:
+        raise _Err(node.value[1].value["at"].line, f"{where}[1].at",
+                   f"both gauges at {out[0].at:g}: two places are needed to solve for Ft and M0")
+    cond = gauge_condition(out, link_len, EI)
+    if not cond < tol.GAUGE_CONDITION_MAX:
+        raise _Err(node.line, where, f"the two strains cannot be solved for the tip loads: condition "
+                   f"number {cond:.3g} (limit {tol.GAUGE_CONDITION_MAX:g}); move the gauges apart "
+                   f"or away from the free end")
+    return tuple(out)
+
+
+def gauge_condition(gauges, length: float, EI: Profile | None) -> float:
+    """Condition number of the map (Ft*L, M0) -> (eps1, eps2), rows normalised.
+
+    eps_j = U_j/EI(H_j) * (Ft*H_j + M0 + ...): the row scale U/EI does not affect solvability,
+    so each row is normalised and Ft is scaled by L to make the two columns commensurate.
+    """
+    A = np.array([[g.at / length, 1.0] for g in gauges])
+    A = A / np.linalg.norm(A, axis=1, keepdims=True)
+    s = np.linalg.svd(A, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+def _link(node: _Node, where: str) -> Link:
+    f = _fields(node, where, LINK_FIELDS, {"length"})
+    length = _num(f["length"], f"{where}.length", positive=True)
+    EI = _profile(f["EI"], f"{where}.EI", length, positive=True) if "EI" in f else None
+    weight = (_profile(f["weight_per_length"], f"{where}.weight_per_length", length, positive=False)
+              if "weight_per_length" in f else Profile((Segment(0.0, length, "0", sp.Integer(0)),)))
+    tip = _num(f["tip_weight"], f"{where}.tip_weight", nonneg=True) if "tip_weight" in f else 0.0
+    gauges = _gauges(f["gauges"], f"{where}.gauges", length, EI) if "gauges" in f else ()
+    Z = None
+    if "Z" in f:
+        zn = f["Z"]
+        if not isinstance(zn.value, list) or len(zn.value) != 6:
+            n = len(zn.value) if isinstance(zn.value, list) else _kind(zn.value)
+            raise _Err(zn.line, f"{where}.Z", f"Z must be a list of six numbers (Z1..Z6), got {n}")
+        Z = tuple(_num(z, f"{where}.Z[{k}]") for k, z in enumerate(zn.value))
+    if EI is None and Z is None:
+        raise _Err(node.line, f"{where}.EI", "missing: a link needs EI, or identified Z constants")
+    return Link(length, EI, weight, tip, gauges, Z)
+
+
+def _effect(node: _Node, where: str, n_links: int) -> Effect:
+    f = _fields(node, where, EFFECT_FIELDS, {"effect", "value"})
+    name = f["effect"].value
+    if name not in EFFECTS:
+        raise _Err(f["effect"].line, f"{where}.effect",
+                   f"unknown effect {name!r} (known: " + ", ".join(sorted(EFFECTS)) + ")")
+    need = EFFECTS[name]
+    for k in ("joint", "link", "gauge"):
+        if k in need and k not in f:
+            raise _Err(node.line, f"{where}.{k}", f"missing: {name} needs {k}")
+        if k not in need and k in f:
+            raise _Err(f[k].line, f"{where}.{k}", f"{name} takes no {k}")
+    joint = _int(f["joint"], f"{where}.joint", 1, n_links) if "joint" in f else None
+    link = _int(f["link"], f"{where}.link", 1, n_links) if "link" in f else None
+    gauge = _int(f["gauge"], f"{where}.gauge", 1, 2) if "gauge" in f else None
+    return Effect(name, _num(f["value"], f"{where}.value"), joint, link, gauge)
+
+
+def _arm(root: _Node, path, raw: bytes) -> Arm:
+    f = _fields(root, "", TOP_FIELDS, TOP_REQUIRED)
+    name = f["name"].value
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        raise _Err(f["name"].line, "name", f"must match [a-z0-9_-]+, got {name!r}")
+    units = {}
+    if "units" in f:
+        u = _fields(f["units"], "units", UNIT_FIELDS, set())
+        for k, v in u.items():
+            if not isinstance(v.value, str):
+                raise _Err(v.line, f"units.{k}", f"expected a unit name, got {_kind(v.value)}")
+            units[k] = v.value
+        if units.get("angle", "deg") not in ("deg", "rad"):
+            raise _Err(u["angle"].line, "units.angle", "must be deg or rad")
+    gravity = (0.0, -1.0)
+    if "gravity" in f:
+        g = f["gravity"]
+        if not isinstance(g.value, list) or len(g.value) != 2:
+            raise _Err(g.line, "gravity", "expected two numbers [gx, gy]")
+        gx, gy = (_num(v, f"gravity[{i}]") for i, v in enumerate(g.value))
+        norm = math.hypot(gx, gy)
+        if norm == 0:
+            raise _Err(g.line, "gravity", "direction (0, 0) has no direction")
+        gravity = (gx / norm, gy / norm)
+    payload = _num(f["payload"], "payload", nonneg=True) if "payload" in f else 0.0
+    ln = f["links"]
+    if not isinstance(ln.value, list):
+        raise _Err(ln.line, "links", f"expected a list of links, got {_kind(ln.value)}")
+    if not 1 <= len(ln.value) <= 6:
+        raise _Err(ln.line, "links", f"an arm has 1 to 6 links, got {len(ln.value)}")
+    links = tuple(_link(v, f"links[{i}]") for i, v in enumerate(ln.value))
+    effects = ()
+    if "effects" in f:
+        en = f["effects"]
+        if not isinstance(en.value, list):
+            raise _Err(en.line, "effects", f"expected a list, got {_kind(en.value)}")
+        effects = tuple(_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value))
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw)

@@ -1,0 +1,342 @@
+"""Castigliano strain-deflection model of one link (thesis chapter II, conventions.md).
+
+From the strain energy (eq. 2.3)
+
+    U = 1/2 * integral_0^L [ M(l)^2 / EI(l) + T^2 / K(l) ] dl
+
+with the bending moment from the free end
+
+    M(l) = -Ft*l - M0 - c * W(l),    W(l) = integral_0^l G(t) (l - t) dt,
+
+Castigliano gives the tip deflections D = dU/dFt, dth = dU/dM0 (and the torsion angle dU/dT,
+kept in the functional although only bending is used downstream). Both are linear in
+(Ft, M0, c): the 2x3 *compliance*. The gauges read eps_j = -M(H_j) U_j / EI(H_j): the 2x3
+*sensitivity*. Eliminating (Ft, M0) between the two gives the strain-deflection model
+
+    D = Z1 eps1 + Z2 eps2 + Z3 c,    dth = Z4 eps1 + Z5 eps2 + Z6 c.
+
+Everything is derived by SymPy from the energy, segment by segment (stepped links), for any
+whitelisted EI(l), G(l). When SymPy finds no closed form within a bounded time the same integrals
+are evaluated by adaptive quadrature, and the result says so (`method == "numeric"`).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+from scipy import integrate as spi
+
+from flexarm import tolerances as tol
+from flexarm.derive.expr import l
+
+# Loads at the tip and the orientation factor: the variables of the linear model.
+Ft, M0, c, T = sp.symbols("F_t M_0 c T", real=True)
+t = sp.Symbol("t", nonnegative=True)
+LOADS = (Ft, M0, c)
+
+
+@dataclass(frozen=True)
+class SymbolicLink:
+    """SymPy forms of one link's model (exact when the inputs are)."""
+    energy: sp.Expr            # U as a sum of unevaluated integrals (bending + torsion)
+    D: sp.Expr                 # tip deflection, linear in Ft, M0, c
+    dth: sp.Expr               # tip rotation
+    torsion: sp.Expr           # twist angle dU/dT
+    compliance: sp.Matrix      # 2x3, rows (D, dth), columns (Ft, M0, c)
+    sensitivity: sp.Matrix | None   # 2x3, rows (eps1, eps2)
+    Z: tuple | None            # Z1..Z6
+
+
+@dataclass(frozen=True)
+class LinkBeam:
+    """Numbers for one link, as the plant, the controller and codegen use them."""
+    compliance: np.ndarray | None      # 2x3 (None when EI is unknown)
+    sensitivity: np.ndarray | None     # 2x3 strain per (Ft, M0, c) (None without gauges or EI)
+    Z: tuple | None                    # what the model uses: the file's Z, else the derived one
+    Z_derived: tuple | None            # from EI, G and the gauges (None when not derivable)
+    Z_source: str                      # "file", "derived" or "none"
+    method: str                        # "symbolic", "numeric" or "none"
+    notes: tuple = field(default_factory=tuple)
+
+    def as_dict(self):
+        return {
+            "Z": list(self.Z) if self.Z is not None else None,
+            "Z_derived": list(self.Z_derived) if self.Z_derived is not None else None,
+            "Z_source": self.Z_source,
+            "compliance": _compliance_dict(self.compliance),
+            "sensitivity": None if self.sensitivity is None else self.sensitivity.tolist(),
+            "method": self.method,
+            "notes": list(self.notes),
+        }
+
+
+def _compliance_dict(C):
+    if C is None:
+        return None
+    names = ("Ft", "M0", "c")
+    return {"D": {n: float(C[0, k]) for k, n in enumerate(names)},
+            "dth": {n: float(C[1, k]) for k, n in enumerate(names)}}
+
+
+# --------------------------------------------------------------------------- symbolic
+
+def _segments_W(G_segs):
+    """W(l) = integral_0^l G(t)(l - t) dt as one expression per segment (valid on that segment)."""
+    out, before = [], sp.Integer(0)
+    for a, b, g in G_segs:
+        gt = g.subs(l, t)
+        here = sp.Integral(gt * (l - t), (t, a, l))
+        out.append(before + here)
+        before = before + sp.Integral(gt * (l - t), (t, a, b))
+    return out
+
+
+def energy(EI_segs, G_segs, K=None, length=None):
+    """U of eq. (2.3) as unevaluated integrals: bending over every segment, plus torsion."""
+    W = _segments_W(_align(EI_segs, G_segs))
+    terms = []
+    for (a, b, ei), w in zip(_align(EI_segs, G_segs, which="EI"), W):
+        M = -Ft * l - M0 - c * w
+        terms.append(sp.Integral(M ** 2 / (2 * ei), (l, a, b)))
+    if K is None:
+        K = sp.Symbol("K", positive=True)
+    L = length if length is not None else EI_segs[-1][1]
+    terms.append(sp.Integral(T ** 2 / (2 * K), (l, 0, L)))
+    return sp.Add(*terms, evaluate=False)
+
+
+def _align(EI_segs, G_segs, which="G"):
+    """Split both profiles at the union of their breakpoints, so each piece has one EI and one G."""
+    cuts = sorted({*(s[0] for s in EI_segs), *(s[1] for s in EI_segs),
+                   *(s[0] for s in G_segs), *(s[1] for s in G_segs)}, key=_key)
+    pieces = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        src = EI_segs if which == "EI" else G_segs
+        pieces.append((a, b, _pick(src, a, b)))
+    return pieces
+
+
+def _key(x):
+    try:
+        return float(x)
+    except TypeError:          # symbolic breakpoints (closed-form derivations) keep their order
+        return 0.0 if x == 0 else math.inf
+
+
+def _pick(segs, a, b):
+    if len(segs) == 1:
+        return segs[0][2]
+    mid = (float(a) + float(b)) / 2
+    for s0, s1, e in segs:
+        if float(s0) <= mid <= float(s1):
+            return e
+    raise ValueError("profile does not cover the link")
+
+
+def derive_symbolic(EI_segs, G_segs, gauges=None, K=None, simplify=True) -> SymbolicLink:
+    """Castigliano on eq. (2.3): differentiate the energy, then integrate piece by piece.
+
+    `EI_segs`, `G_segs`: lists of (start, end, expr in l); numbers or SymPy symbols both work
+    (symbols give the closed forms of eqs. 2.17-2.22). `gauges`: ((H1, U1), (H2, U2)) or None.
+    """
+    U = energy(EI_segs, G_segs, K)
+    D = _doit(sp.diff(U, Ft))
+    dth = _doit(sp.diff(U, M0))
+    tors = _doit(sp.diff(U, T))
+    C = sp.Matrix([[sp.diff(D, v) for v in LOADS], [sp.diff(dth, v) for v in LOADS]])
+    S = Z = None
+    if gauges is not None:
+        rows = []
+        for H, Ug in gauges:
+            M_H, ei_H = _moment_at(EI_segs, G_segs, H)
+            eps = -M_H * Ug / ei_H
+            rows.append([sp.diff(eps, v) for v in LOADS])
+        S = sp.Matrix(rows)
+        Z = z_from(C, S, simplify=simplify)
+    return SymbolicLink(U, D, dth, tors, C, S, Z)
+
+
+def z_from(C, S, simplify=True):
+    """Z1..Z6 from compliance and sensitivity: (Ft, M0) = S12^-1 (eps - S3 c), into C."""
+    C12, C3 = C[:, :2], C[:, 2]
+    S12, S3 = S[:, :2], S[:, 2]
+    if isinstance(C, sp.MatrixBase):
+        A = C12 * S12.inv()
+        b = C3 - A * S3
+        if simplify:
+            A, b = sp.simplify(A), sp.simplify(b)
+    else:
+        A = C12 @ np.linalg.inv(S12)
+        b = C3 - A @ S3
+    return (A[0, 0], A[0, 1], b[0], A[1, 0], A[1, 1], b[1])
+
+
+def _moment_at(EI_segs, G_segs, H):
+    """M(H) and EI(H) for a gauge at H: W integrated over the pieces below H."""
+    Gp = _align(EI_segs, G_segs)
+    w = sp.Integer(0)
+    for a, b, g in Gp:
+        if _num_le(a, H):
+            upper = H if _num_le(H, b) else b
+            w += sp.Integral(g.subs(l, t) * (H - t), (t, a, upper))
+    ei = _pick_at(EI_segs, H)
+    return _doit(-Ft * H - M0 - c * w), ei.subs(l, H)
+
+
+def _num_le(a, b):
+    try:
+        return float(a) <= float(b)
+    except TypeError:
+        return True
+
+
+def _pick_at(segs, H):
+    if len(segs) == 1:
+        return segs[0][2]
+    for s0, s1, e in segs:
+        if float(s0) <= float(H) <= float(s1):
+            return e
+    raise ValueError("gauge outside the link")
+
+
+def _doit(e):
+    """Evaluate every integral; one left unevaluated means no closed form was found."""
+    out = e.doit(conds="none")
+    if out.has(sp.Integral):
+        raise _NoClosedForm(out)
+    return out
+
+
+class _NoClosedForm(Exception):
+    pass
+
+
+class _Timeout(Exception):
+    pass
+
+
+def _with_timeout(fn, seconds):
+    """Run fn() with a wall-clock bound (SIGALRM works in the main thread; elsewhere no bound)."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        return fn()
+
+    def on_alarm(signum, frame):
+        raise _Timeout()
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return fn()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _segs(profile):
+    return [(sp.Rational(repr(s.start)), sp.Rational(repr(s.end)), s.expr) for s in profile.segments]
+
+
+def _to_float(e) -> float:
+    v = complex(sp.N(e, 30))
+    if abs(v.imag) > 1e-12 * max(1.0, abs(v.real)) or not math.isfinite(v.real):
+        raise _NoClosedForm(e)
+    return v.real
+
+
+# --------------------------------------------------------------------------- numeric fallback
+
+def _numeric(link):
+    """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks."""
+    EI, G, L = link.EI, link.weight, link.length
+    brk = sorted({0.0, L, *(s.end for s in EI.segments), *(s.end for s in G.segments)})
+
+    def quad(f, a, b):
+        pts = [p for p in brk if a < p < b]
+        v, _ = spi.quad(f, a, b, points=pts or None, limit=200,
+                        epsabs=tol.QUAD_EPSABS, epsrel=tol.QUAD_EPSREL)
+        return v
+
+    def W(x):
+        return quad(lambda s: float(G(s)) * (x - s), 0.0, x) if x > 0 else 0.0
+
+    def ei(x):
+        return float(EI(x))
+
+    def integral(f):
+        return sum(quad(f, a, b) for a, b in zip(brk[:-1], brk[1:]))
+
+    I0 = integral(lambda x: 1.0 / ei(x))
+    I1 = integral(lambda x: x / ei(x))
+    I2 = integral(lambda x: x * x / ei(x))
+    if G.is_zero:
+        IW0 = IW1 = 0.0
+    else:
+        IW0 = integral(lambda x: W(x) / ei(x))
+        IW1 = integral(lambda x: x * W(x) / ei(x))
+    C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
+    S = None
+    if link.gauges:
+        S = np.array([[g.offset / ei(g.at) * v for v in (g.at, 1.0, W(g.at))] for g in link.gauges])
+    return C, S
+
+
+# --------------------------------------------------------------------------- per link
+
+def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False) -> LinkBeam:
+    """Compliance, gauge sensitivity and Z constants of one `armfile.Link`."""
+    notes = []
+    if link.EI is None:
+        Z = tuple(link.Z) if link.Z is not None else None
+        return LinkBeam(None, None, Z, None, "file" if Z else "none", "none",
+                        ("EI unknown: Z constants from the file (identified); no compliance",))
+    C = S = Zd = None
+    method = "symbolic"
+    if not force_numeric:
+        try:
+            def run():
+                gauges = [(sp.Rational(repr(g.at)), sp.Rational(repr(g.offset))) for g in link.gauges] or None
+                sym = derive_symbolic(_segs(link.EI), _segs(link.weight), gauges, simplify=False)
+                Cn = np.array([[_to_float(v) for v in sym.compliance.row(r)] for r in range(2)])
+                Sn = (None if sym.sensitivity is None else
+                      np.array([[_to_float(v) for v in sym.sensitivity.row(r)] for r in range(2)]))
+                Zn = None if sym.Z is None else tuple(_to_float(z) for z in sym.Z)
+                return Cn, Sn, Zn
+            C, S, Zd = _with_timeout(run, timeout)
+        except _Timeout:
+            notes.append(f"SymPy found no closed form within {timeout:g} s: adaptive quadrature used")
+            method = "numeric"
+        except (_NoClosedForm, ZeroDivisionError, TypeError, ValueError, NotImplementedError) as exc:
+            notes.append(f"SymPy left an integral unevaluated ({type(exc).__name__}): adaptive quadrature used")
+            method = "numeric"
+    if C is None:
+        method = "numeric"
+        C, S = _numeric(link)
+    if Zd is None and S is not None:
+        Zd = tuple(float(z) for z in z_from(C, S))
+    if link.Z is not None:
+        Z, src = tuple(link.Z), "file"
+        notes.append("Z from the file (identified) overrides the derived one")
+    else:
+        Z, src = Zd, "derived" if Zd is not None else "none"
+    return LinkBeam(C, S, Z, Zd, src, method, tuple(notes))
+
+
+def arm_beams(arm, **kw) -> list[LinkBeam]:
+    return [link_beam(k, **kw) for k in arm.links]
+
+
+# --------------------------------------------------------------------------- closed forms
+
+def uniform_symbols():
+    """Symbols of a uniform link: L, H1, H2, U1, U2, EI, G (for eqs. 2.17-2.22)."""
+    return sp.symbols("L H_1 H_2 U_1 U_2 EI G", positive=True)
+
+
+def uniform_symbolic() -> SymbolicLink:
+    """The model of a uniform link in the geometry symbols, derived (not typed in)."""
+    L, H1, H2, U1, U2, EI, G = uniform_symbols()
+    return derive_symbolic([(0, L, EI)], [(0, L, G)], ((H1, U1), (H2, U2)))

@@ -1,0 +1,101 @@
+"""Whitelist parser for profile expressions in arm files.
+
+An arm file is data. Its expressions are parsed with Python's `ast` (which parses, never runs)
+and rebuilt node by node into SymPy objects; nothing reaches `eval` or an unrestricted
+`sympify`. Anything outside the arm-file spec's list is an error naming what was found.
+
+Allowed: numbers, the variable `l`, `pi`, `+ - * / **`, parentheses, and the functions
+sqrt exp log sin cos tan (one positional argument each).
+"""
+from __future__ import annotations
+
+import ast
+
+import sympy as sp
+
+from flexarm import tolerances as tol
+
+l = sp.Symbol("l", nonnegative=True)   # distance from the link's free end
+
+_FUNCTIONS = {"sqrt": sp.sqrt, "exp": sp.exp, "log": sp.log,
+              "sin": sp.sin, "cos": sp.cos, "tan": sp.tan}
+_NAMES = {"l": l, "pi": sp.pi}
+_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b}
+
+
+class ExpressionError(ValueError):
+    """The text is not an expression of the whitelist; the message says what was found."""
+
+
+def number(text_or_value) -> sp.Expr:
+    """An exact rational for a decimal literal, so that symbolic integration stays exact."""
+    if isinstance(text_or_value, bool):
+        raise ExpressionError("a boolean is not a number")
+    if isinstance(text_or_value, int):
+        return sp.Integer(text_or_value)
+    if isinstance(text_or_value, float):
+        return sp.Rational(repr(text_or_value))
+    return sp.Rational(str(text_or_value))
+
+
+def parse(text: str) -> sp.Expr:
+    """Parse one profile expression in `l`; raise ExpressionError on anything not whitelisted."""
+    if not isinstance(text, str):
+        raise ExpressionError(f"expected an expression string, got {type(text).__name__}")
+    if len(text) > tol.MAX_EXPRESSION_CHARS:
+        raise ExpressionError(f"expression longer than {tol.MAX_EXPRESSION_CHARS} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"syntax error in expression {text!r}: {exc.msg}") from None
+    return _build(tree.body, 0)
+
+
+def _build(node: ast.AST, depth: int) -> sp.Expr:
+    if depth > tol.MAX_EXPRESSION_DEPTH:
+        raise ExpressionError("expression nested too deeply")
+    if isinstance(node, ast.Constant):
+        if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            raise ExpressionError(f"constant {node.value!r} is not a real number")
+        return number(node.value)
+    if isinstance(node, ast.Name):
+        if node.id not in _NAMES:
+            raise ExpressionError(f"unknown name {node.id!r} (allowed: l, pi, "
+                                  + ", ".join(sorted(_FUNCTIONS)) + ")")
+        return _NAMES[node.id]
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+        inner = _build(node.operand, depth + 1)
+        return -inner if isinstance(node.op, ast.USub) else inner
+    if isinstance(node, ast.BinOp):
+        a = _build(node.left, depth + 1)
+        b = _build(node.right, depth + 1)
+        if isinstance(node.op, ast.Pow):
+            # An exact integer power is expanded by SymPy: bound it, or 9**9**9 would hang.
+            if b.is_Integer and abs(int(b)) > tol.MAX_INT_EXPONENT:
+                raise ExpressionError(f"integer exponent {b} beyond +-{tol.MAX_INT_EXPONENT}")
+            if b.is_Number and not b.is_Integer and abs(float(b)) > tol.MAX_INT_EXPONENT:
+                raise ExpressionError(f"exponent {b} beyond +-{tol.MAX_INT_EXPONENT}")
+            if not b.is_number and a.is_number and abs(float(a)) > 1e6:
+                raise ExpressionError("large base raised to a variable power")
+            return a ** b
+        op = _BINOPS.get(type(node.op))
+        if op is None:
+            raise ExpressionError(f"operator {type(node.op).__name__} is not allowed "
+                                  "(allowed: + - * / **)")
+        if isinstance(node.op, ast.Div) and b == 0:
+            raise ExpressionError("division by zero")
+        return op(a, b)
+    if isinstance(node, ast.Call):
+        if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
+            what = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)[:40]
+            raise ExpressionError(f"call of {what!r} is not allowed (allowed functions: "
+                                  + ", ".join(sorted(_FUNCTIONS)) + ")")
+        if node.keywords or len(node.args) != 1:
+            raise ExpressionError(f"{node.func.id}() takes exactly one argument")
+        return _FUNCTIONS[node.func.id](_build(node.args[0], depth + 1))
+    if isinstance(node, ast.Attribute):
+        raise ExpressionError("attribute access is not allowed")
+    if isinstance(node, ast.Subscript):
+        raise ExpressionError("subscripts are not allowed")
+    raise ExpressionError(f"{type(node).__name__} is not allowed in an expression")

@@ -1,0 +1,59 @@
+"""The `flexarm` command. Each subcommand lives in the module that does the work; this file only
+routes, and turns bad input into a one-line message and exit status 2.
+
+A subcommand module provides `add_arguments(parser)` and `run(args) -> int`. Modules are
+imported only when their subcommand runs, so `flexarm simulate` never loads the code generators.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from flexarm.errors import InputError
+
+# name -> (module, one-line help)
+COMMANDS = {
+    "zconstants": ("flexarm.derive.zconstants_cmd", "Z1..Z6 and compliances of every link of an arm file"),
+    "identify": ("flexarm.derive.identify", "fit Z1..Z6 by least squares from calibration loadings (thesis ch. III)"),
+    "derive": ("flexarm.derive.codegen", "derive kinematics and write generated/<name>/ (Python, CasADi, C)"),
+    "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
+    "diagnose": ("flexarm.sim.diagnose", "find, name and fit the physics a recording shows the model left out"),
+    "prove": ("flexarm.sim.prove", "concealed-effect demonstration of the diagnosis"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):            # argparse's own usage errors: exit 2 as well, one line
+        self.print_usage(sys.stderr)
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = _Parser(prog="flexarm", description="Deflection compensation for flexible arms.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, (_, help_) in COMMANDS.items():
+        sub.add_parser(name, help=help_, add_help=False)
+    if not argv or argv[0] in ("-h", "--help"):
+        parser.print_help()
+        return 0 if argv else 2
+    name = argv[0]
+    if name not in COMMANDS:
+        parser.error(f"unknown command {name!r} (choose from {', '.join(COMMANDS)})")
+    module = importlib.import_module(COMMANDS[name][0])
+    cmd = _Parser(prog=f"flexarm {name}", description=COMMANDS[name][1])
+    module.add_arguments(cmd)
+    args = cmd.parse_args(argv[1:])
+    try:
+        return int(module.run(args) or 0)
+    except InputError as exc:
+        print(f"flexarm {name}: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
