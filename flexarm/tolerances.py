@@ -16,3 +16,7 @@ QUAD_EPSABS = 0.0
 POSE_TOLERANCE = 1e-4
 REACH_MARGIN = 0.0             # distance inside the workspace boundary counted as reachable
 MAX_CONTROL_ITERATIONS = 50
+
+# Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
+EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
+EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|): float rounding is ~6e-8 per operation
