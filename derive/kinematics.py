@@ -30,6 +30,16 @@ from flexarm.derive.ir import Assign, Function, Guard
 MAX_LINKS = 6
 CLOSED_FORM_LINKS = (1, 2, 3)
 
+# Tolerances stay symbols in the IR: each backend prints the value for its precision.
+REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
+ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
+
+
+def tolerance_constants(precision: str = "double") -> dict:
+    if precision == "float":
+        return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT}
+    return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL}
+
 
 @dataclass(frozen=True)
 class ArmSymbols:
@@ -190,7 +200,7 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
         # One link reaches a circle only: accept the target if its radius matches.
         body.append(Assign(sp.Symbol("rdet", real=True), det))
         rdet = sp.Symbol("rdet", real=True)
-        body.append(Guard(tol.IK_ONE_LINK_RADIUS_REL * rdet - sp.Abs(rr - rdet), "UNREACHABLE"))
+        body.append(Guard(ONE_LINK_RADIUS_REL * rdet - sp.Abs(rr - rdet), "UNREACHABLE"))
         q1v = sp.Symbol("q1v", real=True)
         body.append(Assign(q1v, sp.atan2(snum, cnum)))
         return (q1v,)
@@ -205,16 +215,21 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     dsym, droot = sp.Symbol("disc", real=True), sp.Symbol("droot", real=True)
     body.append(Assign(dsym, disc))
     # Rounding puts boundary targets (elbow straight) a hair outside: accept a relative sliver.
-    body.append(Guard(dsym + tol.IK_REACH_REL * (As**2 + Bs**2), "UNREACHABLE"))
+    body.append(Guard(dsym + REACH_REL * (As**2 + Bs**2), "UNREACHABLE"))
     body.append(Assign(droot, sp.sqrt(sp.Max(dsym, 0))))
     bsym = sp.Symbol("beta_v", real=True)
     body.append(Assign(bsym, solution(droot)))
     body += [Assign(C, sp.cos(bsym)), Assign(S, sp.sin(bsym))]
     q1v, q2v = sp.symbols("q1v q2v", real=True)
     body.append(Assign(q1v, sp.atan2(snum, cnum)))
-    body.append(Assign(q2v, q2_of_beta.subs(beta, bsym)))
+    body.append(Assign(q2v, _wrap(q2_of_beta.subs(beta, bsym))))
     _check_branch_convention(s, a, b, k, solution)
     return q1v, q2v
+
+
+def _wrap(angle):
+    """Joint angles come back in (-pi, pi]; FK is 2*pi-periodic in each, the controller is not."""
+    return sp.atan2(sp.sin(angle), sp.cos(angle))
 
 
 def _check_branch_convention(s, a, b, k, solution):
@@ -244,7 +259,7 @@ def closed_form_ik_plan(n: int) -> Function:
         assert sp.expand(sp.expand_trig(wy - moved_y - H2.py)) == 0
         q1v, q2v = _position_plan(s, X, Y, body)
         q3v = sp.Symbol("q3v", real=True)
-        body.append(Assign(q3v, q3.subs({s.q[0]: q1v, s.q[1]: q2v})))
+        body.append(Assign(q3v, _wrap(q3.subs({s.q[0]: q1v, s.q[1]: q2v}))))
         qs = [q1v, q2v, q3v]
     target = (s.x, s.y) if n <= 2 else (s.x, s.y, s.phi)
     inputs = (("pose", target), ("D", s.D), ("T", s.T))

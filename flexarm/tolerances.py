@@ -17,6 +17,14 @@ POSE_TOLERANCE = 1e-4
 REACH_MARGIN = 0.0             # distance inside the workspace boundary counted as reachable
 MAX_CONTROL_ITERATIONS = 50
 
+# Generated inverse kinematics (flexarm.derive.kinematics)
+IK_REACH_REL = 1e-10           # discriminant a^2+b^2-k^2 down to -IK_REACH_REL*(a^2+b^2) counts as reachable (elbow straight, rounding)
+IK_ONE_LINK_RADIUS_REL = 1e-9  # 1-link arm: |r^2 - (L^2+D^2)| up to this share of L^2+D^2 is on the reachable circle
+IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding is ~1e-7)
+IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
+IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
+IK_NUMERIC_MAX_ITER = 100
+
 # Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
 EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|): float rounding is ~6e-8 per operation

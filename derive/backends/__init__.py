@@ -1,0 +1,1 @@
+"""Code generation targets: each a printer (the math) and a templates folder (the structure)."""

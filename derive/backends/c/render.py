@@ -1,0 +1,74 @@
+"""Render the C99 sources from the IR: one template pass per precision."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from flexarm.derive import ir
+from flexarm.derive import kinematics as K
+from flexarm.derive.backends.c.printer import KinematicsCPrinter
+from flexarm.derive.backends.templating import comment_lines, environment
+
+HERE = Path(__file__).parent
+SUFFIX = {"double": "", "float": "_f"}
+
+
+def c_ident(name: str) -> str:
+    return re.sub(r"[^a-zA-Z0-9_]", "_", name)
+
+
+def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str) -> dict:
+    used = ir.used_symbols(fn)
+    unpack, unused = [], []
+    for group, syms in fn.inputs:
+        hits = [(i, s) for i, s in enumerate(syms) if s in used]
+        unpack += [f"const {pr.ctype} {s} = {group}[{i}];" for i, s in hits]
+        if not hits:
+            unused.append(group)
+    body = []
+    for st in fn.body:
+        if isinstance(st, ir.Guard):
+            # `!(c >= 0)` also stops on NaN.
+            body.append(f"if (!({pr.doprint(st.condition)} >= {pr.literal(0.0)})) "
+                        f"return {prefix}_{st.status};")
+        else:
+            body.append(f"const {pr.ctype} {st.target} = {pr.doprint(st.expr)};")
+    outputs = [f"{group}[{i}] = {e};" for group, exprs in fn.outputs for i, e in enumerate(exprs)]
+    return {"unpack": unpack, "unused": unused, "body": body, "outputs": outputs,
+            "inputs": fn.inputs}
+
+
+def _format(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "{" + ", ".join(_format(x) for x in v) + "}"
+    if isinstance(v, int):
+        return str(v)
+    return KinematicsCPrinter({}, "double").literal(float(v))
+
+
+def render(mod: ir.Module) -> dict[str, str]:
+    env = environment(HERE)
+    ident = c_ident(mod.name)
+    prefix = ident.upper()
+    variants = []
+    for precision in ("double", "float"):
+        constants = dict(mod.constants)
+        constants.update(K.tolerance_constants(precision))
+        branches = [f.branch for f in mod.functions if f.branch is not None]
+        pr = KinematicsCPrinter(constants, precision, int_symbols=branches)
+        fns = {f.name: _function(f, pr, prefix) for f in mod.functions}
+        variants.append({"ctype": pr.ctype, "suffix": SUFFIX[precision], "fns": fns,
+                         "zero": pr.literal(0.0)})
+    ctx = {
+        "header": comment_lines(mod.header, " *"),
+        "name": mod.name, "ident": ident, "prefix": prefix, "n": mod.n,
+        "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
+        "pose_dim": 3,
+        "params": {k: _format(v) for k, v in mod.params.items()},
+        "numeric_tol": _format(1e-12), "numeric_max_iter": 100,
+    }
+    return {
+        f"{mod.name}.h": env.get_template("arm.h.j2").render(ctx),
+        f"{mod.name}.c": env.get_template("arm.c.j2").render(ctx),
+        f"{mod.name}_constants.h": env.get_template("constants.h.j2").render(ctx),
+    }

@@ -1,0 +1,58 @@
+"""Render the numpy module from the IR."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from flexarm.derive import ir
+from flexarm.derive.backends.python.printer import KinematicsPrinter
+from flexarm.derive.backends.templating import comment_lines, environment
+
+HERE = Path(__file__).parent
+
+
+def _body(fn: ir.Function, pr: KinematicsPrinter) -> list[str]:
+    lines = []
+    for st in fn.body:
+        if isinstance(st, ir.Guard):
+            code = ir.STATUS[st.status]
+            lines.append(f"status = numpy.where((status == 0) & ~({pr.doprint(st.condition)} >= 0), "
+                         f"{code}, status)")
+        else:
+            lines.append(f"{st.target} = {pr.doprint(st.expr)}")
+    return lines
+
+
+def _unpack(fn: ir.Function) -> list[str]:
+    used = ir.used_symbols(fn)
+    out = []
+    for group, syms in fn.inputs:
+        for i, s in enumerate(syms):
+            if s in used:
+                out.append(f"{s} = {group}[..., {i}]")
+    return out
+
+
+def _function(fn: ir.Function, pr) -> dict:
+    return {
+        "unpack": _unpack(fn),
+        "body": _body(fn, pr),
+        "outputs": {g: [str(e) for e in exprs] for g, exprs in fn.outputs},
+    }
+
+
+def render(mod: ir.Module) -> dict[str, str]:
+    env = environment(HERE)
+    pr = KinematicsPrinter(mod.constants)
+    fns = {f.name: f for f in mod.functions}
+    ctx = {
+        "header": comment_lines(mod.header, "#"),
+        "name": mod.name, "n": mod.n, "ik_method": mod.ik_method,
+        "lengths": [repr(float(v)) for v in mod.params["length"]],
+        "status": ir.STATUS,
+        "pose_args": [str(s) for s in fns["ik"].inputs[0][1]] if "ik" in fns else [],
+        "fns": {name: _function(f, pr) for name, f in fns.items()},
+    }
+    return {
+        "kinematics.py": env.get_template("kinematics.py.j2").render(ctx),
+        "__init__.py": env.get_template("init.py.j2").render(ctx),
+    }
