@@ -28,3 +28,7 @@ IK_NUMERIC_MAX_ITER = 100
 # Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
 EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|): float rounding is ~6e-8 per operation
+
+# Quasi-static plant (flexarm.runtime.statics, flexarm.sim.plant)
+PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
+PLANT_MAX_ITERATIONS = 200

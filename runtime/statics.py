@@ -1,0 +1,143 @@
+"""Quasi-static equilibrium of a planar arm under gravity, solved on the deflected geometry.
+
+The one implementation of the arm's statics (docs/adr/0003-plant-and-controller.md). The plant
+(flexarm.sim.plant) builds a `StaticModel` from an arm file and the effect vocabulary and calls
+`equilibrium`; the predictive controller calls it with its nominal model and an estimated
+payload. Plain numpy, no sympy: numbers in, numbers out, vectorised over poses.
+
+Per link i (conventions.md): root angle phi_i, normal n_i, c_i = g . n_i. Everything beyond the
+tip of link i (links i+1.., lumped weights, the payload) loads that tip with the transverse force
+Ft_i = W_beyond * c_i and the sagging moment M0_i = -((R - W_beyond P_i) x g), R the first
+moment of those weights about the origin and P_i the tip. The deflections are linear in
+(Ft, M0, c) through the link's compliance; the lever arms depend on the deflections, so the two
+are iterated to a fixed point (a contraction: deflections are a small share of the lengths).
+
+A link's own weight is placed on its deflected shape: its first moment is
+W_j * root_j + A_j * t_j + B_j * n_j, with A_j = integral G (L - l) dl and
+B_j = integral G(l) y(l) dl, the weight-weighted sag. B_j is the displacement work-conjugate to
+the self-weight share c (Maxwell-Betti), so B_j = (C13, C23, C33) . (Ft, M0, c) with
+C33 = integral W(l)^2 / EI dl; `cw` below holds that row.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from flexarm import conventions as cv
+from flexarm import tolerances as tol
+
+
+@dataclass(frozen=True)
+class StaticModel:
+    """Numbers of the statics of an n-link arm (length, force units of the arm file; rad)."""
+    lengths: np.ndarray          # (n,) kinematic lengths
+    gravity: np.ndarray          # (2,) unit direction
+    compliance: np.ndarray       # (n, 2, 3): rows (D, dth), columns (Ft, M0, c)
+    cw: np.ndarray               # (n, 3): B = cw . (Ft, M0, c), the self-weight's sag moment
+    weight: np.ndarray           # (n,) a link's own total weight
+    moment: np.ndarray           # (n,) A: its first moment about the root along the link
+    tip_weight: np.ndarray       # (n,) lumped weight at each tip (payload not included)
+    shear: np.ndarray = None     # (n,) 1/(kappa G A): extra D = shear * integral V dl
+    joint_offset: np.ndarray = None       # (n,) rad: true angle = encoder + offset
+    joint_compliance: np.ndarray = None   # (n,) rad per torque, yields clockwise under tau > 0
+    joint_backlash: np.ndarray = None     # (n,) rad total play
+
+    def __post_init__(self):
+        n = len(self.lengths)
+        for name in ("shear", "joint_offset", "joint_compliance", "joint_backlash"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(n))
+
+    @property
+    def n(self) -> int:
+        return len(self.lengths)
+
+    def with_(self, **kw) -> "StaticModel":
+        return replace(self, **kw)
+
+
+@dataclass
+class Equilibrium:
+    """The converged state; arrays carry the poses' leading shape, then links."""
+    q_true: np.ndarray           # (..., n) joint angles the arm actually takes
+    D: np.ndarray                # (..., n)
+    dth: np.ndarray              # (..., n)
+    loads: np.ndarray            # (..., n, 3): (Ft, M0, c) per link
+    tau: np.ndarray              # (..., n) joint torques, clockwise positive
+    points: np.ndarray           # (..., n+1, 2) base, deflected joints, end-effector
+    pose: np.ndarray             # (..., 3) x, y, phi
+    iterations: int
+    converged: np.ndarray        # (...) bool
+    extra: dict = field(default_factory=dict)
+
+
+def _cross(a, g):
+    return a[..., 0] * g[1] - a[..., 1] * g[0]
+
+
+def _suffix_sum(a, axis):
+    return np.flip(np.cumsum(np.flip(a, axis=axis), axis=axis), axis=axis)
+
+
+def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX_ITERATIONS,
+                tolerance: float = tol.PLANT_TOLERANCE) -> Equilibrium:
+    """Deflected equilibrium for encoder angles q (..., n) and payload (scalar or (...))."""
+    q = np.asarray(q, dtype=float)
+    n = model.n
+    if q.shape[-1:] != (n,):
+        raise ValueError(f"q must have {n} entries on its last axis, got shape {q.shape}")
+    payload = np.asarray(payload, dtype=float)
+    shape = np.broadcast_shapes(q.shape[:-1], payload.shape)
+    q = np.broadcast_to(q, shape + (n,))
+    g = np.asarray(model.gravity, dtype=float)
+    L = model.lengths
+    C = model.compliance
+    tw = np.broadcast_to(model.tip_weight, shape + (n,)).copy()
+    tw[..., -1] += payload
+    Wt = model.weight
+    Wsum = _suffix_sum(Wt + tw, -1)               # everything from link i's root outwards
+    Wb = Wsum - Wt                                # everything beyond link i's tip
+    yielding = bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
+    scale = max(1.0, float(np.sum(L)))
+
+    D = np.zeros(shape + (n,))
+    dth = np.zeros(shape + (n,))
+    B = np.zeros(shape + (n,))
+    q_true = q + model.joint_offset
+    loads = np.zeros(shape + (n, 3))
+    converged = np.zeros(shape, dtype=bool)
+    it = 0
+    for it in range(1, max_iter + 1):
+        phi = cv.root_angles(q_true, dth)
+        t = cv.link_tangent(phi)
+        nrm = cv.link_normal(phi)
+        c = cv.transverse_share(g, phi)
+        step = L[:, None] * t + D[..., None] * nrm
+        tips = np.cumsum(step, axis=-2)
+        roots = tips - step
+        own = Wt[:, None] * roots + model.moment[:, None] * t + B[..., None] * nrm
+        from_root = _suffix_sum(own + tw[..., None] * tips, -2)
+        beyond = from_root - own
+        Ft = Wb * c
+        M0 = -_cross(beyond - Wb[..., None] * tips, g)
+        tau = -_cross(from_root - Wsum[..., None] * roots, g)
+        loads = np.stack([Ft, M0, c], axis=-1)
+        D_new = np.einsum("nk,...nk->...n", C[:, 0, :], loads) + model.shear * (Ft * L + c * model.moment)
+        dth_new = np.einsum("nk,...nk->...n", C[:, 1, :], loads)
+        B = np.einsum("nk,...nk->...n", model.cw, loads)
+        q_new = q + model.joint_offset
+        if yielding:
+            q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
+        change = np.maximum(np.max(np.abs(D_new - D), axis=-1) / scale,
+                            np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
+                                       np.max(np.abs(q_new - q_true), axis=-1)))
+        D, dth, q_true = D_new, dth_new, q_new
+        converged = change <= tolerance
+        if np.all(converged | ~np.isfinite(change)):
+            break
+    # The final geometry with the converged deflections (the loads above lag one step).
+    points = cv.joint_points(q_true, D, dth, L)
+    x, y, phi_e = cv.forward(q_true, D, dth, L)
+    pose = np.stack([x, y, phi_e], axis=-1)
+    return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged)
