@@ -32,3 +32,16 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 # Quasi-static plant (flexarm.runtime.statics, flexarm.sim.plant)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
+
+# Diagnosis (flexarm.sim.diagnose): model selection and identifiability
+RECORDING_MIN_ROWS = 6         # fewer poses cannot both fit an effect and hold poses out
+ALIAS_COSINE = 0.99            # two effects whose weighted Jacobian columns have |cos| above this are aliases on this data
+ALIAS_DELTA_BIC = 2.0          # a rival whose full fit is within this of the best "explains the data equally well"
+IDENT_REL_SINGULAR = 1e-6      # singular values of the scaled Jacobian below this share of the largest count as rank lost
+IDENT_CONDITION_MAX = 1e4      # a set of effects whose scaled Jacobian is worse conditioned than this is not identifiable
+EBIC_GAMMA = 1.0               # extended BIC (Chen & Chen 2008): penalty 2*gamma*log(C(K, k)) for picking k of K candidates
+OUTLIER_Z = 6.0                # a row whose residual exceeds this many robust sigmas is flagged and left out of the fit
+SCREEN_KEEP = 5                # candidates kept after linearised screening for full nonlinear fits
+MAX_EFFECTS = 3                # at most this many effects are combined to explain one recording
+HELD_OUT_FOLDS = 4             # cross-validation folds behind held_out_rms_after
+STRUCTURE_Z = 4.0              # residual-vs-variable correlation (Fisher z * sqrt(n-3)) above this is "structure left"

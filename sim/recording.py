@@ -1,0 +1,216 @@
+"""Recordings (../shared/spec/recording.md): a CSV of static poses measured on a real arm.
+
+`load_recording(path, arm)` validates against the arm (how many joints, which links can take
+strains) and returns a `Recording` in the units of computation: radians, strain (not
+microstrain). Every mistake is an `InputError` naming file, line and column; nothing is dropped
+silently: comment and blank lines, rows missing an optional value and ignored columns are all
+counted in `Recording.notes`.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from flexarm import tolerances as tol
+from flexarm.conventions import MICRO
+from flexarm.errors import InputError, located
+
+_Q = re.compile(r"^q(\d+)$")
+_QCMD = re.compile(r"^q(\d+)_cmd$")
+_EPS = re.compile(r"^eps(\d+)_(\d+)$")
+_SCALARS = {"x", "y", "phi", "payload", "sample"}
+# Optional columns whose empty fields mean "not measured in this row" rather than an error.
+_MAY_BE_EMPTY = {"phi", "payload"}
+
+
+class RecordingError(InputError):
+    def __init__(self, path, line, column, message):
+        self.path, self.line, self.column, self.message = str(path), line, column, message
+        super().__init__(located(self.path, line, f"column {column}" if column else "", message))
+
+
+@dataclass
+class Recording:
+    """One row per pose; arrays in computation units. `None` for a channel not recorded."""
+    path: str
+    q: np.ndarray                    # (N, n) encoder angles, rad
+    x: np.ndarray                    # (N,)
+    y: np.ndarray                    # (N,)
+    phi: np.ndarray | None           # (N,) rad, NaN where a row lacks it
+    eps: np.ndarray | None           # (N, n, 2) strain (dimensionless)
+    payload: np.ndarray | None       # (N,) force, NaN where missing
+    sample: np.ndarray               # (N,) recording order
+    q_cmd: np.ndarray | None         # (N, n) rad
+    lines: np.ndarray                # (N,) line number of each row in the file
+    notes: list[str] = field(default_factory=list)
+    ignored_columns: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        return len(self.x)
+
+    @property
+    def has_strain(self) -> bool:
+        return self.eps is not None
+
+    @property
+    def has_payload(self) -> bool:
+        return self.payload is not None and bool(np.all(np.isfinite(self.payload)))
+
+    def subset(self, rows) -> "Recording":
+        """The same recording restricted to `rows` (index array or boolean mask)."""
+        rows = np.asarray(rows)
+        pick = (lambda a: None if a is None else a[rows])
+        return Recording(self.path, self.q[rows], self.x[rows], self.y[rows], pick(self.phi),
+                         pick(self.eps), pick(self.payload), self.sample[rows], pick(self.q_cmd),
+                         self.lines[rows], list(self.notes), self.ignored_columns)
+
+
+def load_recording(path, arm, *, min_rows: int = tol.RECORDING_MIN_ROWS) -> Recording:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise RecordingError(path, None, None, f"cannot read: {exc.strerror}") from None
+    return parse_recording(raw, arm, path=str(path), min_rows=min_rows)
+
+
+def _strain_capable(link) -> bool:
+    # Strains give deflections through Z, which needs either the file's Z or gauges with EI.
+    return link.Z is not None or (bool(link.gauges) and link.EI is not None)
+
+
+def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int = tol.RECORDING_MIN_ROWS) -> Recording:
+    if isinstance(raw, bytes):
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise RecordingError(path, None, None, f"not UTF-8 text (byte {exc.start})") from None
+    else:
+        text = raw
+    n = len(arm.links)
+    header, header_line, rows = None, None, []
+    comments = blanks = 0
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s:
+            blanks += 1
+            continue
+        if s.startswith("#"):
+            comments += 1
+            continue
+        fields = [f.strip() for f in s.split(",")]
+        if header is None:
+            header, header_line = fields, lineno
+        else:
+            rows.append((lineno, fields))
+    if header is None:
+        raise RecordingError(path, None, None, "no header row (the file has no data lines)")
+
+    cols = _columns(header, header_line, n, arm, path)
+    unknown = [c for c in header if c not in cols]
+    N = len(rows)
+    if N < min_rows:
+        last = rows[-1][0] if rows else header_line
+        raise RecordingError(path, last, None,
+                             f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
+    width = len(header)
+    data = np.full((N, width), np.nan)
+    empty_counts: dict[str, int] = {}
+    for r, (lineno, fields) in enumerate(rows):
+        if len(fields) != width:
+            raise RecordingError(path, lineno, None,
+                                 f"{len(fields)} fields, the header (line {header_line}) has {width}")
+        for k, (name, text_) in enumerate(zip(header, fields)):
+            if name not in cols:
+                continue
+            if text_ == "":
+                if name in _MAY_BE_EMPTY:
+                    empty_counts[name] = empty_counts.get(name, 0) + 1
+                    continue
+                raise RecordingError(path, lineno, name, f"empty field (field {k + 1}); {name} is required in every row")
+            try:
+                v = float(text_)
+            except ValueError:
+                raise RecordingError(path, lineno, name, f"not a number: {text_!r} (field {k + 1})") from None
+            if not math.isfinite(v):
+                raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
+            data[r, k] = v
+
+    def col(name):
+        return data[:, cols[name]]
+
+    deg = math.pi / 180.0
+    q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
+    eps = None
+    if any(_EPS.match(c) for c in cols):
+        eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
+                        for i in range(1, n + 1)], axis=1) * MICRO
+    q_cmd = None
+    if all(f"q{i}_cmd" in cols for i in range(1, n + 1)):
+        q_cmd = np.stack([col(f"q{i}_cmd") for i in range(1, n + 1)], axis=1) * deg
+    elif any(_QCMD.match(c) for c in cols):
+        missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
+        raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
+    sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
+    if "sample" in cols and len(np.unique(sample)) != N:
+        dup = sample[np.argmax([np.sum(sample == s) > 1 for s in sample])]
+        line = rows[int(np.argmax(sample == dup))][0]
+        raise RecordingError(path, line, "sample", f"sample {dup:g} appears more than once")
+    payload = col("payload") if "payload" in cols else None
+    if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
+        i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
+        raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
+
+    notes = []
+    if comments or blanks:
+        notes.append(f"{comments} comment and {blanks} blank line(s) skipped")
+    for name, k in sorted(empty_counts.items()):
+        notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
+    if unknown:
+        notes.append("ignored unknown column(s): " + ", ".join(unknown))
+    return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
+                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(unknown))
+
+
+def _columns(header, line, n, arm, path) -> dict[str, int]:
+    """Known column -> field index; raises on duplicates, missing or impossible columns."""
+    cols: dict[str, int] = {}
+    for k, name in enumerate(header):
+        if name == "":
+            raise RecordingError(path, line, f"#{k + 1}", "empty column name in the header")
+        if name in cols:
+            raise RecordingError(path, line, name, f"column named twice (fields {cols[name] + 1} and {k + 1})")
+        m = _Q.match(name) or _QCMD.match(name)
+        if m:
+            i = int(m.group(1))
+            if not 1 <= i <= n:
+                raise RecordingError(path, line, name, f"the arm has {n} joint(s)")
+            cols[name] = k
+            continue
+        m = _EPS.match(name)
+        if m:
+            i, j = int(m.group(1)), int(m.group(2))
+            if not 1 <= i <= n or j not in (1, 2):
+                raise RecordingError(path, line, name, f"no such gauge: the arm has {n} link(s) with gauges 1 and 2")
+            if not _strain_capable(arm.links[i - 1]):
+                raise RecordingError(path, line, name, f"link {i} of the arm file has neither gauges nor Z constants")
+            cols[name] = k
+            continue
+        if name in _SCALARS:
+            cols[name] = k
+    for name in [f"q{i}" for i in range(1, n + 1)] + ["x", "y"]:
+        if name not in cols:
+            raise RecordingError(path, line, name, "missing required column")
+    eps_cols = [c for c in cols if _EPS.match(c)]
+    if eps_cols:
+        for i in range(1, n + 1):
+            for j in (1, 2):
+                if f"eps{i}_{j}" not in cols:
+                    raise RecordingError(path, line, f"eps{i}_{j}",
+                                         "missing: strains must be given for both gauges of every link, or none")
+    return cols
