@@ -45,3 +45,6 @@ SCREEN_KEEP = 5                # candidates kept after linearised screening for 
 MAX_EFFECTS = 3                # at most this many effects are combined to explain one recording
 HELD_OUT_FOLDS = 4             # cross-validation folds behind held_out_rms_after
 STRUCTURE_Z = 4.0              # residual-vs-variable correlation (Fisher z * sqrt(n-3)) above this is "structure left"
+PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
+PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
+PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate

@@ -1,0 +1,152 @@
+/* Fig. 13 deflection compensation step; see controller.h. */
+#include "controller.h"
+
+#include <math.h>
+
+#ifdef FA_FLOAT
+#define R_SIN sinf
+#define R_COS cosf
+#define R_SQRT sqrtf
+#define R_REMAINDER remainderf
+#define R_PI 3.14159265358979323846f
+#else
+#define R_SIN sin
+#define R_COS cos
+#define R_SQRT sqrt
+#define R_REMAINDER remainder
+#define R_PI 3.14159265358979323846
+#endif
+
+static int finite_all(const fa_real *v, int m)
+{
+    int i;
+    for (i = 0; i < m; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                             FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
+                             fa_real tolerance, int max_iterations)
+{
+    int i, k;
+    if (c == 0 || Z == 0 || gravity == 0 || fk == 0 || ik == 0 || n < 1 || n > FA_MAX_LINKS
+        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0) {
+        return FA_BAD_ARGUMENT;
+    }
+    c->n = n;
+    for (i = 0; i < n; ++i) {
+        for (k = 0; k < 6; ++k) {
+            c->Z[i][k] = Z[6 * i + k];
+        }
+    }
+    c->gravity[0] = gravity[0];
+    c->gravity[1] = gravity[1];
+    c->branch = branch;
+    c->orientation = n >= 3;
+    c->tolerance = tolerance;
+    c->max_iterations = max_iterations;
+    c->fk = fk;
+    c->ik = ik;
+    for (k = 0; k < 3; ++k) {
+        c->target[k] = 0;
+        c->pose[k] = 0;
+    }
+    for (i = 0; i < FA_MAX_LINKS; ++i) {
+        c->D[i] = 0;
+        c->T[i] = 0;
+    }
+    c->iterations = 0;
+    c->error = 0;
+    return FA_CONVERGED;
+}
+
+void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3])
+{
+    c->target[0] = target[0];
+    c->target[1] = target[1];
+    c->target[2] = c->orientation ? target[2] : 0;
+    c->iterations = 0;
+}
+
+int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
+{
+    fa_real zero[FA_MAX_LINKS] = {0};
+    int st = c->ik(c->target, zero, zero, c->branch, q_cmd);
+    if (st == 0) {
+        return FA_CONVERGED;
+    }
+    return st == 2 ? FA_NONFINITE : FA_UNREACHABLE;
+}
+
+void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                             fa_real D[], fa_real T[])
+{
+    /* c_i = g . n_i needs link i's root angle, which includes the tip rotations before it. */
+    fa_real phi = 0;
+    int i;
+    for (i = 0; i < c->n; ++i) {
+        fa_real e1 = strains[2 * i], e2 = strains[2 * i + 1], cs;
+        phi += q[i] - (i > 0 ? T[i - 1] : 0);
+        cs = c->gravity[0] * R_SIN(phi) - c->gravity[1] * R_COS(phi);
+        D[i] = c->Z[i][0] * e1 + c->Z[i][1] * e2 + c->Z[i][2] * cs;
+        T[i] = c->Z[i][3] * e1 + c->Z[i][4] * e2 + c->Z[i][5] * cs;
+    }
+}
+
+static fa_real pose_error(const fa_real pose[3], const fa_real target[3], int orientation)
+{
+    fa_real dx = pose[0] - target[0], dy = pose[1] - target[1], dp = 0;
+    if (orientation) {
+        dp = R_REMAINDER(pose[2] - target[2], 2 * R_PI);
+    }
+    return R_SQRT(dx * dx + dy * dy + dp * dp);
+}
+
+static void copy(fa_real *dst, const fa_real *src, int m)
+{
+    int i;
+    for (i = 0; i < m; ++i) {
+        dst[i] = src[i];
+    }
+}
+
+int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
+                             fa_real q_cmd[])
+{
+    fa_real q_new[FA_MAX_LINKS];
+    int st;
+    copy(q_cmd, q_meas, c->n);
+    if (!finite_all(q_meas, c->n) || !finite_all(strains, 2 * c->n)) {
+        c->error = (fa_real)NAN;
+        return FA_NONFINITE;
+    }
+    FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T);
+    st = c->fk(q_meas, c->D, c->T, c->pose);
+    if (st != 0) {
+        return FA_NONFINITE;
+    }
+    c->error = pose_error(c->pose, c->target, c->orientation);
+    if (!isfinite(c->error)) {
+        return FA_NONFINITE;
+    }
+    if (c->error <= c->tolerance) {
+        return FA_CONVERGED;
+    }
+    if (c->iterations >= c->max_iterations) {
+        return FA_NO_CONVERGENCE;
+    }
+    st = c->ik(c->target, c->D, c->T, c->branch, q_new);
+    if (st == 2) {
+        return FA_NONFINITE;
+    }
+    if (st != 0) {
+        return FA_UNREACHABLE;
+    }
+    copy(q_cmd, q_new, c->n);
+    c->iterations += 1;
+    return FA_MOVE;
+}

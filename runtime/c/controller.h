@@ -1,0 +1,88 @@
+/* Deflection compensation control (thesis Fig. 13), C99, no malloc, no globals.
+ *
+ * One call of fa_control_step is one pass of the loop: strains -> deflections (Z constants)
+ * -> forward kinematics with the deflections -> error against the target (eq. 5.1) -> if
+ * outside the tolerance, inverse kinematics with the current deflections -> new joint command.
+ * The arm's generated <name>_fk / <name>_ik are passed in as function pointers, so this one
+ * file serves every arm; the Z constants are copied from the generated constants header at
+ * init and may be changed at run time (ctl.Z[i][k]).
+ *
+ * Conventions: ../../../shared/spec/conventions.md (rad, strain dimensionless, c = g . n_i).
+ * Mirrors flexarm/runtime/controller.py (same statuses, same iteration count).
+ *
+ * Build -DFA_FLOAT for the single-precision variant: every name gets the suffix _f and
+ * fa_real is float (use it with the generated <name>_fk_f / <name>_ik_f).
+ */
+#ifndef FA_CONTROLLER_H
+#define FA_CONTROLLER_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FA_MAX_LINKS 6
+
+#ifdef FA_FLOAT
+typedef float fa_real;
+#define FA_NAME(x) x##_f
+#else
+typedef double fa_real;
+#define FA_NAME(x) x
+#endif
+
+/* Same values as flexarm.runtime.controller.Status. */
+enum fa_status {
+    FA_CONVERGED = 0,       /* pose within tolerance; q_cmd = the measured angles */
+    FA_MOVE = 1,            /* new command in q_cmd: move, sense, call again */
+    FA_UNREACHABLE = 2,     /* the target is outside the workspace for the current deflections */
+    FA_NONFINITE = 3,       /* NaN or inf in the sensor input (angles or strains) */
+    FA_NO_CONVERGENCE = 4,  /* max_iterations commands issued and still outside the tolerance */
+    FA_BAD_ARGUMENT = 5     /* n outside 1..FA_MAX_LINKS, missing function, bad branch */
+};
+
+typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);
+typedef int (*FA_NAME(fa_ik_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], int branch, fa_real q[]);
+
+typedef struct {
+    /* configuration (set by fa_control_init; may be edited between steps) */
+    int n;
+    fa_real Z[FA_MAX_LINKS][6];
+    fa_real gravity[2];
+    int branch;                 /* +1 or -1, as in the generated IK */
+    int orientation;            /* 1: phi is controlled (3+ links); 0: x, y only */
+    fa_real tolerance;          /* eq. 5.1 */
+    int max_iterations;
+    FA_NAME(fa_fk_fn) fk;
+    FA_NAME(fa_ik_fn) ik;
+    /* state */
+    fa_real target[3];
+    int iterations;             /* compensating commands issued since fa_control_reset */
+    fa_real error;              /* eq. 5.1 at the last step */
+    fa_real D[FA_MAX_LINKS];    /* deflections at the last step */
+    fa_real T[FA_MAX_LINKS];
+    fa_real pose[3];            /* pose computed at the last step */
+} FA_NAME(fa_controller);
+
+/* Z: n rows of Z1..Z6 (e.g. &params.Z[0][0] of the generated constants struct). */
+int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                             FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
+                             fa_real tolerance, int max_iterations);
+void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3]);
+
+/* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */
+int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[]);
+
+/* D, T of every link from strains[2*i], strains[2*i+1] (dimensionless) and the joint angles. */
+void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                             fa_real D[], fa_real T[]);
+
+/* One pass of the loop. q_meas: encoder angles (rad); strains: 2 per link. On FA_MOVE q_cmd
+ * holds the new command; on any other status q_cmd = q_meas. */
+int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
+                             fa_real q_cmd[]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FA_CONTROLLER_H */

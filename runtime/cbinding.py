@@ -1,0 +1,111 @@
+"""Build the C controller with an arm's generated C and drive it from Python (ctypes).
+
+For tests and benchmarks on the host: `build(name, out_dir)` compiles runtime/c/controller.c with
+generated/<name>/<name>.c into a shared library; `CController` has the same `reset`, `step` and
+`run` as flexarm.runtime.controller.Controller, so the two can be driven with the same strains.
+"""
+from __future__ import annotations
+
+import ctypes
+import pathlib
+import shutil
+import subprocess
+
+import numpy as np
+
+from flexarm.runtime.controller import Result, Status, Step, run_loop
+
+HERE = pathlib.Path(__file__).resolve().parent
+C_DIR = HERE / "c"
+GENERATED = HERE.parent / "generated"
+MAX_LINKS = 6
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared")
+
+_REAL = ctypes.c_double
+_P = ctypes.POINTER(_REAL)
+FK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P)
+IK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, ctypes.c_int, _P)
+
+_SIZEOF = """#include <stddef.h>
+#include "controller.h"
+size_t fa_sizeof_controller(void) { return sizeof(fa_controller); }
+"""
+
+
+class _Ctl(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("Z", (_REAL * 6) * MAX_LINKS), ("gravity", _REAL * 2),
+                ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("tolerance", _REAL),
+                ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("target", _REAL * 3),
+                ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
+                ("T", _REAL * MAX_LINKS), ("pose", _REAL * 3)]
+
+
+def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:
+    """Compile the controller and generated/<name>/<name>.c into out_dir/lib<name>_ctl.so."""
+    cc = cc or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise FileNotFoundError("no C compiler (cc/gcc) on PATH")
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    glue = out_dir / "fa_sizeof.c"
+    glue.write_text(_SIZEOF)
+    lib = out_dir / f"lib{name}_ctl.so"
+    gen = GENERATED / name
+    cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{gen}", str(C_DIR / "controller.c"), str(gen / f"{name}.c"),
+           str(glue), "-o", str(lib), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return lib
+
+
+def _arr(v, n):
+    a = np.ascontiguousarray(np.asarray(v, dtype=float).ravel())
+    if a.size != n:
+        raise ValueError(f"expected {n} numbers, got {a.size}")
+    return a, a.ctypes.data_as(_P)
+
+
+class CController:
+    def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, tolerance=1e-4,
+                 max_iterations=50):
+        self.lib = ctypes.CDLL(str(lib_path))
+        self.lib.fa_sizeof_controller.restype = ctypes.c_size_t
+        if self.lib.fa_sizeof_controller() != ctypes.sizeof(_Ctl):
+            raise RuntimeError("fa_controller layout differs from the ctypes mirror in cbinding.py")
+        for f in ("fa_control_init", "fa_control_step", "fa_rigid_command"):
+            getattr(self.lib, f).restype = ctypes.c_int
+        self.n = n
+        self.ctl = _Ctl()
+        self._fk = FK(ctypes.cast(getattr(self.lib, f"{name}_fk"), ctypes.c_void_p).value)
+        self._ik = IK(ctypes.cast(getattr(self.lib, f"{name}_ik"), ctypes.c_void_p).value)
+        z, zp = _arr(Z, 6 * n)
+        g, gp = _arr(gravity, 2)
+        st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,
+                                      int(branch), _REAL(tolerance), int(max_iterations))
+        if st != 0:
+            raise ValueError(f"fa_control_init: status {st}")
+
+    @property
+    def iterations(self) -> int:
+        return int(self.ctl.iterations)
+
+    def reset(self, target):
+        t = np.zeros(3)
+        t[:len(target)] = target
+        tt, tp = _arr(t, 3)
+        self.lib.fa_control_reset(ctypes.byref(self.ctl), tp)
+
+    def rigid_command(self):
+        q = np.zeros(self.n)
+        st = self.lib.fa_rigid_command(ctypes.byref(self.ctl), q.ctypes.data_as(_P))
+        return Status(st), q
+
+    def step(self, q_meas, strains) -> Step:
+        qm, qp = _arr(q_meas, self.n)
+        s, sp = _arr(strains, 2 * self.n)
+        q = np.zeros(self.n)
+        st = Status(self.lib.fa_control_step(ctypes.byref(self.ctl), qp, sp, q.ctypes.data_as(_P)))
+        return Step(st, q, float(self.ctl.error), np.array(self.ctl.pose[:]),
+                    np.array(self.ctl.D[:self.n]), np.array(self.ctl.T[:self.n]))
+
+    def run(self, target, sense, q_start) -> Result:
+        return run_loop(self, target, sense, q_start)

@@ -1,0 +1,207 @@
+"""The deflection compensation loop of thesis Fig. 13, on the generated kinematics.
+
+One control step: strains -> deflections (Z constants) -> forward kinematics with the deflections
+-> error against the target (eq. 5.1) -> inside the tolerance: done; else inverse kinematics with
+the current deflections -> a new joint command. `Controller.run` repeats the step against a
+`sense(q_cmd) -> (q_measured, strains)` callback (the plant, or a real arm) until it ends.
+
+`runtime/c/controller.c` is the same step in C99; a test drives both with the same strains and
+requires the same commands and iteration counts, so any change here is mirrored there.
+
+Predictive variant (beyond the thesis): instead of reusing the current deflections at the new
+configuration, estimate the payload from the strains and predict how the deflections *change*
+between the current and the commanded configuration with the nominal statics
+(flexarm.runtime.statics): D_pred(q') = D_measured + D_model(q') - D_model(q_now). The model
+only supplies the change, so its errors are still corrected by the measured deflections.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexarm import conventions as cv
+from flexarm import tolerances as tol
+from flexarm.runtime.kinematics import Kinematics, NonFinite, Unreachable
+
+
+class Status(enum.IntEnum):
+    """Same values as `fa_status` in runtime/c/controller.h."""
+    CONVERGED = 0
+    MOVE = 1                 # a new joint command was issued; sense and step again
+    UNREACHABLE = 2
+    NONFINITE = 3
+    NO_CONVERGENCE = 4
+
+
+def deflections(Z, strains, q, gravity):
+    """(D, dth) of every link from its two strains (dimensionless) and the encoder angles.
+
+    c_i = g . n_i needs the root angle of link i, which depends on the tip rotations of the
+    links before it: computed link by link from the base.
+    """
+    Z = np.asarray(Z, dtype=float)
+    strains = np.asarray(strains, dtype=float)
+    q = np.asarray(q, dtype=float)
+    n = len(q)
+    D = np.zeros(n)
+    dth = np.zeros(n)
+    phi = 0.0
+    for i in range(n):
+        phi = phi + q[i] - (dth[i - 1] if i else 0.0)
+        c = cv.transverse_share(gravity, phi)
+        e1, e2 = strains[i]
+        D[i] = Z[i, 0] * e1 + Z[i, 1] * e2 + Z[i, 2] * c
+        dth[i] = Z[i, 3] * e1 + Z[i, 4] * e2 + Z[i, 5] * c
+    return D, dth
+
+
+def pose_error(pose, target, orientation=True) -> float:
+    """Eq. (5.1): sqrt(dx^2 + dy^2 + dphi^2), phi in rad and wrapped; no phi for 2-link arms."""
+    dx = pose[0] - target[0]
+    dy = pose[1] - target[1]
+    if not orientation:
+        return math.sqrt(dx * dx + dy * dy)
+    dp = math.remainder(pose[2] - target[2], 2 * math.pi)
+    return math.sqrt(dx * dx + dy * dy + dp * dp)
+
+
+@dataclass
+class Step:
+    status: Status
+    q_cmd: np.ndarray
+    error: float
+    pose: np.ndarray
+    D: np.ndarray
+    dth: np.ndarray
+
+
+@dataclass
+class Result:
+    status: Status
+    q: np.ndarray                 # the last command (the converged one when CONVERGED)
+    iterations: int               # compensating commands issued
+    error: float
+    pose: np.ndarray              # the pose the controller believes it reached
+    history: list = field(default_factory=list)
+
+
+class Controller:
+    """Fig. 13 for one arm: Z constants (n x 6, changeable at run time), gravity, branch."""
+
+    def __init__(self, kinematics: Kinematics, Z, gravity=cv.DEFAULT_GRAVITY, branch=-1,
+                 tolerance=tol.POSE_TOLERANCE, max_iterations=tol.MAX_CONTROL_ITERATIONS,
+                 predictor=None):
+        self.kin = kinematics
+        self.Z = np.array(Z, dtype=float).reshape(kinematics.n, 6)
+        self.gravity = tuple(float(v) for v in gravity)
+        self.branch = int(branch)
+        self.tolerance = float(tolerance)
+        self.max_iterations = int(max_iterations)
+        self.predictor = predictor
+        self.target = None
+        self.iterations = 0
+
+    def rigid_command(self, target) -> np.ndarray:
+        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command."""
+        z = np.zeros(self.kin.n)
+        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch)
+
+    def reset(self, target):
+        self.target = np.array(target, dtype=float)
+        if self.target.shape == (2,):
+            self.target = np.append(self.target, 0.0)
+        self.iterations = 0
+
+    def step(self, q_meas, strains) -> Step:
+        q_meas = np.asarray(q_meas, dtype=float)
+        strains = np.asarray(strains, dtype=float)
+        nan = np.full(self.kin.n, np.nan)
+        if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
+            return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
+        D, dth = deflections(self.Z, strains, q_meas, self.gravity)
+        pose = self.kin.fk(q_meas, D, dth)
+        err = pose_error(pose, self.target, self.kin.orientation)
+        if err <= self.tolerance:
+            return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
+        if self.iterations >= self.max_iterations:
+            return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
+        try:
+            if self.predictor is None:
+                q_new = self.kin.ik(self.target, D, dth, self.branch)
+            else:
+                q_new = self.predictor.command(self, q_meas, strains, D, dth)
+        except Unreachable:
+            return Step(Status.UNREACHABLE, q_meas, err, pose, D, dth)
+        except NonFinite:
+            return Step(Status.NONFINITE, q_meas, err, pose, D, dth)
+        self.iterations += 1
+        return Step(Status.MOVE, q_new, err, pose, D, dth)
+
+    def run(self, target, sense, q_start) -> Result:
+        return run_loop(self, target, sense, q_start)
+
+
+def run_loop(ctrl, target, sense, q_start) -> Result:
+    """Command q_start, then step until the loop ends; `sense(q) -> (q_measured, strains)`.
+    `ctrl`: anything with reset/step/iterations (this Controller, or the C one via ctypes)."""
+    ctrl.reset(target)
+    q_cmd = np.asarray(q_start, dtype=float)
+    history = []
+    while True:
+        q_meas, strains = sense(q_cmd)
+        s = ctrl.step(q_meas, strains)
+        history.append(s)
+        if s.status != Status.MOVE:
+            return Result(s.status, s.q_cmd, ctrl.iterations, s.error, s.pose, history)
+        q_cmd = s.q_cmd
+
+
+class Predictor:
+    """Predicts the deflections at the commanded configuration (see the module docstring).
+
+    `model`: the nominal flexarm.runtime.statics.StaticModel; `sensitivity` (n, 2, 3): gauge
+    strain per (Ft, M0, c), to read the tip loads back from the strains.
+    """
+
+    def __init__(self, model, sensitivity, inner_iterations=tol.PREDICT_INNER_ITERATIONS):
+        from flexarm.runtime.statics import equilibrium
+        self._equilibrium = equilibrium
+        self.model = model
+        self.S = np.asarray(sensitivity, dtype=float)
+        self.inner_iterations = int(inner_iterations)
+        self.payload = None
+
+    def estimate_payload(self, q_meas, strains, dth) -> float:
+        """Least squares over every link's tip loads (Ft, M0/L), which are affine in the payload
+        on a fixed geometry; Newton steps absorb the geometry's small dependence on it."""
+        phi = cv.root_angles(q_meas, dth)
+        c = cv.transverse_share(self.model.gravity, phi)
+        m = np.array([np.linalg.solve(self.S[i, :, :2], strains[i] - self.S[i, :, 2] * c[i])
+                      for i in range(len(c))])
+        w = np.stack([np.ones(self.model.n), 1.0 / self.model.lengths], axis=-1)
+        P = 0.0
+        for _ in range(tol.PREDICT_PAYLOAD_STEPS):
+            eq = self._equilibrium(self.model, np.stack([q_meas, q_meas]), np.array([P, P + 1.0]))
+            a = ((eq.loads[1, :, :2] - eq.loads[0, :, :2]) * w).ravel()
+            r = ((m - eq.loads[0, :, :2]) * w).ravel()
+            P += float(a @ r / (a @ a))
+        return P
+
+    def command(self, ctrl: Controller, q_meas, strains, D, dth):
+        P = self.estimate_payload(q_meas, strains, dth)
+        self.payload = P
+        here = self._equilibrium(self.model, q_meas, P)
+        q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch)
+        for _ in range(self.inner_iterations):
+            there = self._equilibrium(self.model, q, P)
+            Dp = D + there.D - here.D
+            Tp = dth + there.dth - here.dth
+            q_next = ctrl.kin.ik(ctrl.target, Dp, Tp, ctrl.branch)
+            done = np.max(np.abs(q_next - q)) <= tol.PREDICT_INNER_TOLERANCE
+            q = q_next
+            if done:
+                break
+        return q

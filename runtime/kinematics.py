@@ -1,0 +1,52 @@
+"""The generated kinematics of one arm behind one calling convention (no SymPy here).
+
+`flexarm.generated.<name>.kinematics` gives `fk(q, D, T)` and `ik(x, y[, phi], D, T, branch)`;
+two-link arms have no orientation argument. `Kinematics` hides that difference: poses are
+always (x, y, phi) and a two-link arm ignores phi when solving.
+"""
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+
+class Unreachable(ValueError):
+    """The target is outside the workspace for the given deflections."""
+
+
+class NonFinite(ValueError):
+    pass
+
+
+class Kinematics:
+    def __init__(self, module):
+        self.module = module
+        self.n = int(module.N_LINKS)
+        self.lengths = tuple(float(v) for v in module.LENGTHS)
+        self.orientation = self.n >= 3      # a pose has phi as a controlled coordinate
+
+    def fk(self, q, D, T) -> np.ndarray:
+        x, y, phi = self.module.fk(q, D, T)
+        return np.stack([x, y, phi], axis=-1)
+
+    def ik(self, pose, D, T, branch) -> np.ndarray:
+        pose = np.asarray(pose, dtype=float)
+        args = (pose[..., 0], pose[..., 1]) + ((pose[..., 2],) if self.orientation else ())
+        q, status = self.module.ik_batch(*args, D, T, branch)
+        status = np.asarray(status)
+        if np.any(status == self.module.STATUS_NONFINITE):
+            raise NonFinite("ik: non-finite input")
+        if np.any(status != self.module.STATUS_OK):
+            raise Unreachable("ik: target outside the workspace for these deflections")
+        return q
+
+
+def load(name: str) -> Kinematics:
+    """The committed generated kinematics of arm `name` (generated/<name>/kinematics.py)."""
+    try:
+        module = importlib.import_module(f"flexarm.generated.{name}.kinematics")
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(f"no generated kinematics for arm {name!r}: run `flexarm derive "
+                                  f"arms/{name}.yaml`") from exc
+    return Kinematics(module)

@@ -1,0 +1,138 @@
+"""The runtime controller driven by the plant: point-to-point and path mode (thesis ch. V, VI).
+
+'Rigid' = the rigid-body IK command (zero deflections) applied to the flexible plant;
+'compensated' = the Fig. 13 loop from there, on the plant's strains. Poses reported are what
+the plant really reaches, not what the controller believes.
+"""
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexarm.runtime import controller as rc
+from flexarm.runtime import kinematics as rk
+from flexarm.runtime import trajectory
+from flexarm.sim.plant import Plant
+
+
+def kinematics_for(arm) -> rk.Kinematics:
+    """generated/<arm.name>; else a generated arm with the same lengths (kinematics depend on
+    nothing else, e.g. arms/feng2_sim.yaml runs on generated/feng2)."""
+    try:
+        return rk.load(arm.name)
+    except ModuleNotFoundError:
+        pass
+    import flexarm.generated as gen
+    for info in pkgutil.iter_modules(gen.__path__):
+        try:
+            mod = importlib.import_module(f"flexarm.generated.{info.name}.kinematics")
+        except ModuleNotFoundError:
+            continue
+        if tuple(mod.LENGTHS) == tuple(arm.lengths):
+            return rk.Kinematics(mod)
+    raise ModuleNotFoundError(f"no generated kinematics for arm {arm.name!r} (lengths {arm.lengths}); "
+                              f"run `flexarm derive {arm.path or arm.name}`")
+
+
+@dataclass
+class Setup:
+    arm: object
+    plant: Plant
+    kin: rk.Kinematics
+    Z: np.ndarray
+    branch: int = -1
+
+    @classmethod
+    def of(cls, arm, plant=None, branch=-1):
+        plant = plant or Plant(arm)
+        Z = np.array([b.Z for b in plant.beams], dtype=float)
+        return cls(arm, plant, kinematics_for(arm), Z, int(branch))
+
+    def controller(self, predictive=False, **kw) -> rc.Controller:
+        pred = None
+        if predictive:
+            pred = rc.Predictor(self.plant.nominal_model, self.plant.sensitivity)
+        return rc.Controller(self.kin, self.Z, self.arm.gravity, self.branch, predictor=pred, **kw)
+
+    def sense(self, payload):
+        def read(q):
+            st = self.plant.solve(q, payload)
+            return np.asarray(q, dtype=float), st.strains
+        return read
+
+
+@dataclass
+class PointResult:
+    target: np.ndarray
+    rigid_q: np.ndarray
+    rigid_pose: np.ndarray
+    status: rc.Status
+    q: np.ndarray
+    pose: np.ndarray
+    iterations: int
+    error: float                     # eq. 5.1 of the pose the plant really reached
+    history: list = field(default_factory=list)
+
+    def as_dict(self):
+        deg = np.degrees
+        return {
+            "target": [float(self.target[0]), float(self.target[1]), float(deg(self.target[2]))],
+            "rigid": {"x": float(self.rigid_pose[0]), "y": float(self.rigid_pose[1]),
+                      "phi_deg": float(deg(self.rigid_pose[2])), "q_deg": deg(self.rigid_q).tolist()},
+            "compensated": {"x": float(self.pose[0]), "y": float(self.pose[1]),
+                            "phi_deg": float(deg(self.pose[2])), "q_deg": deg(self.q).tolist(),
+                            "iterations": int(self.iterations), "status": self.status.name.lower(),
+                            "error": float(self.error)},
+        }
+
+
+def point_to_point(setup: Setup, target, payload=None, predictive=False, **kw) -> PointResult:
+    """Rigid-body command first, then the compensation loop from there (thesis V.3)."""
+    payload = setup.arm.payload if payload is None else payload
+    target = np.array(target, dtype=float)
+    if target.shape == (2,):
+        target = np.append(target, 0.0)
+    ctrl = setup.controller(predictive, **kw)
+    q_rigid = ctrl.rigid_command(target)
+    rigid = setup.plant.solve(q_rigid, payload)
+    res = ctrl.run(target, setup.sense(payload), q_rigid)
+    final = setup.plant.solve(res.q, payload)
+    err = rc.pose_error(final.pose, target, setup.kin.orientation)
+    return PointResult(target, q_rigid, rigid.pose, res.status, res.q, final.pose,
+                       res.iterations, err, res.history)
+
+
+@dataclass
+class PathResult:
+    t: np.ndarray
+    targets: np.ndarray              # (m, 3)
+    rigid_arm: np.ndarray            # a rigid arm under the rigid command: on the line
+    flexible: np.ndarray             # the flexible plant under the rigid command
+    compensated: np.ndarray          # the flexible plant under the compensation loop
+    iterations: np.ndarray           # commands per path point
+    status: list
+
+
+def path(setup: Setup, start, end, duration, steps, payload=None, predictive=False) -> PathResult:
+    """Straight line at uniform speed, compensated at every path point (Fig. 16). The loop at
+    point k starts from the configuration reached at point k-1: the current deflections stand in
+    for those at the next point."""
+    payload = setup.arm.payload if payload is None else payload
+    t, targets = trajectory.straight_line(start, end, duration, steps)
+    ctrl = setup.controller(predictive)
+    q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
+    rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid))
+    flexible = setup.plant.solve(q_rigid, payload).pose
+    sense = setup.sense(payload)
+    comp, its, status = [], [], []
+    q = q_rigid[0]
+    for p in targets:
+        res = ctrl.run(p, sense, q)
+        q = res.q
+        comp.append(setup.plant.solve(q, payload).pose)
+        its.append(res.iterations)
+        status.append(res.status)
+    return PathResult(t, targets, rigid_arm, flexible, np.array(comp), np.array(its), status)
