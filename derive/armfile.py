@@ -6,6 +6,7 @@ field path (e.g. `links[1].EI[0].until`). Profiles go through the whitelist pars
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -72,12 +73,16 @@ class Profile:
     def is_constant(self) -> bool:
         return len(self.segments) == 1 and not self.segments[0].expr.has(E.l)
 
+    @functools.cached_property
+    def _numpy_functions(self):
+        # lambdify costs milliseconds: once per profile, not once per call (quadrature calls often)
+        return tuple(sp.lambdify(E.l, s.expr, "numpy") for s in self.segments)
+
     def __call__(self, x):
         """Numeric value at x (array-like) from the free end."""
         x = np.asarray(x, dtype=float)
         out = np.full(x.shape, np.nan)
-        for i, s in enumerate(self.segments):
-            f = sp.lambdify(E.l, s.expr, "numpy")
+        for i, (s, f) in enumerate(zip(self.segments, self._numpy_functions)):
             last = i == len(self.segments) - 1
             mask = (x >= s.start) & ((x < s.end) | (last & (x <= s.end)))
             out = np.where(mask, np.broadcast_to(np.asarray(f(x), dtype=float), x.shape), out)
@@ -135,8 +140,14 @@ class _Node:
         self.value, self.line = value, line
 
 
+_COLLECTION_TAGS = {yaml.MappingNode: "tag:yaml.org,2002:map", yaml.SequenceNode: "tag:yaml.org,2002:seq"}
+
+
 def _plain(node: yaml.Node):
     line = node.start_mark.line + 1
+    allowed = _COLLECTION_TAGS.get(type(node))
+    if allowed is not None and node.tag != allowed:
+        raise _Err(line, "", f"YAML tag {node.tag!r} is not allowed")
     if isinstance(node, yaml.MappingNode):
         out = {}
         for k, v in node.value:
@@ -232,7 +243,8 @@ def _num(node: _Node, where: str, *, positive=False, nonneg=False) -> float:
         except ValueError:
             pass
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _Err(node.line, where, f"expected a number, got {_kind(v)} {v!r}")
+        shown = f" {v!r}" if not isinstance(v, (list, dict)) else ""
+        raise _Err(node.line, where, f"expected a number, got {_kind(v)}{shown}")
     v = float(v)
     if not math.isfinite(v):
         raise _Err(node.line, where, f"must be finite, got {v}")
@@ -246,7 +258,8 @@ def _num(node: _Node, where: str, *, positive=False, nonneg=False) -> float:
 def _int(node: _Node, where: str, lo: int, hi: int) -> int:
     v = node.value
     if isinstance(v, bool) or not isinstance(v, int):
-        raise _Err(node.line, where, f"expected a whole number, got {_kind(v)} {v!r}")
+        shown = f" {v!r}" if not isinstance(v, (list, dict)) else ""
+        raise _Err(node.line, where, f"expected a whole number, got {_kind(v)}{shown}")
     if not lo <= v <= hi:
         raise _Err(node.line, where, f"must be between {lo} and {hi}, got {v}")
     return v
@@ -339,6 +352,9 @@ def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tup
         at = _num(f["at"], f"{w}.at")
         if not 0.0 <= at <= link_len:
             raise _Err(f["at"].line, f"{w}.at", f"gauge at {at:g} is outside the link [0, {link_len:g}]")
+        if EI is not None and any(abs(at - seg.end) <= 1e-9 * link_len for seg in EI.segments[:-1]):
+            raise _Err(f["at"].line, f"{w}.at", f"gauge at {at:g} sits on a step of EI: the strain "
+                       "there has two values; move it into one segment")
         off = _num(f["offset"], f"{w}.offset")
         if off == 0:
             raise _Err(f["offset"].line, f"{w}.offset", "a gauge on the neutral surface reads no bending strain")

@@ -21,8 +21,9 @@ are evaluated by adaptive quadrature, and the result says so (`method == "numeri
 """
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
-import signal
 import threading
 from dataclasses import dataclass, field
 
@@ -204,36 +205,105 @@ def _pick_at(segs, H):
 
 
 def _doit(e):
-    """Evaluate every integral; one left unevaluated means no closed form was found."""
-    out = e.doit(conds="none")
-    if out.has(sp.Integral):
-        raise _NoClosedForm(out)
+    """Evaluate every integral of a Castigliano derivative; raise _NoClosedForm if one stays.
+
+    SymPy integrates the whole integrand M dM/dP / EI poorly when it carries the load symbols
+    (for a rational EI(l) it has returned wrong closed forms), and slowly. The integrand is
+    linear in (Ft, M0, c, T), so each coefficient (l^k/EI, W l^k/EI, 1/K) is integrated on its
+    own, a rational one after partial fractions, term by term.
+    """
+    e = e.replace(lambda x: isinstance(x, sp.Integral) and x.variables == (t,), _integrate_t)
+    e = e.replace(lambda x: isinstance(x, sp.Integral), _integrate_l)
+    if e.has(sp.Integral):
+        raise _NoClosedForm(e)
+    return e
+
+
+def _integrate_t(integral):
+    """The inner W integral: int g(t) (l - t) dt, expanded so that l stays outside."""
+    (f, (var, a, b)), = [(integral.function, integral.limits[0])]
+    f = sp.expand(f)
+    out = sum((_definite(term, var, a, b) for term in sp.Add.make_args(f)), sp.Integer(0))
     return out
+
+
+def _integrate_l(integral):
+    f, (var, a, b) = integral.function, integral.limits[0]
+    f = sp.expand(f, deep=False)
+    total, rest = sp.Integer(0), f
+    for v in (Ft, M0, c, T):
+        coef = sp.diff(f, v)
+        if coef != 0:
+            total += v * _definite(coef, var, a, b)
+            rest -= v * coef
+    rest = sp.expand(rest)
+    if rest != 0:
+        total += _definite(rest, var, a, b)
+    return total
+
+
+def _definite(f, var, a, b):
+    """int_a^b f d(var): partial fractions first when f is rational in var."""
+    f = sp.together(f) if f.is_rational_function(var) else f
+    if f.is_rational_function(var) and not f.is_polynomial(var):
+        terms = sp.Add.make_args(sp.apart(f, var))
+    else:
+        terms = sp.Add.make_args(sp.expand(f))
+    out = sp.Integer(0)
+    for term in terms:
+        # Constants (pi, E, the geometry symbols) stay outside: SymPy's rational integrator is
+        # much faster over the rationals than over an expression domain.
+        k, g = term.as_independent(var, as_Add=False)
+        out += k * _antiderivative_between(g, var, a, b)
+    return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _antiderivative_between(g, var, a, b):
+    r = sp.integrate(g, (var, a, b), conds="none")
+    if r.has(sp.Integral):
+        raise _NoClosedForm(g)
+    return r
 
 
 class _NoClosedForm(Exception):
     pass
 
 
-class _Timeout(Exception):
-    pass
+class _Timeout(BaseException):
+    """A BaseException, so that no `except Exception` inside SymPy swallows it."""
 
 
 def _with_timeout(fn, seconds):
-    """Run fn() with a wall-clock bound (SIGALRM works in the main thread; elsewhere no bound)."""
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
-        return fn()
+    """Run fn() with a wall-clock bound, in any thread.
 
-    def on_alarm(signum, frame):
+    fn runs in a worker thread; past the bound the waiting thread raises _Timeout in it (SymPy
+    is pure Python, so it stops at its next bytecode) and, should it not stop, abandons it (a
+    daemon thread) rather than wait: the caller never hangs.
+    """
+    box = {}
+
+    def work():
+        try:
+            box["value"] = fn()
+        except _Timeout:
+            box["timeout"] = True
+        except BaseException as exc:      # handed to the caller, in its own thread
+            box["error"] = exc
+
+    worker = threading.Thread(target=work, name="flexarm-symbolic", daemon=True)
+    worker.start()
+    worker.join(seconds)
+    for _ in range(tol.SYMBOLIC_STOP_ATTEMPTS):
+        if not worker.is_alive():
+            break
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
+        worker.join(tol.SYMBOLIC_STOP_WAIT_S)
+    if worker.is_alive() or "timeout" in box:
         raise _Timeout()
-
-    old = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        return fn()
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def _segs(profile):
@@ -249,22 +319,32 @@ def _to_float(e) -> float:
 
 # --------------------------------------------------------------------------- numeric fallback
 
+def _scalar_function(profile):
+    """profile(x) for one float x: one math-module lambdify per segment, made once."""
+    pieces = [(seg.end, sp.lambdify(l, seg.expr, "math")) for seg in profile.segments]
+
+    def f(x):
+        for end, g in pieces:
+            if x <= end:
+                return float(g(x))
+        return float(pieces[-1][1](x))
+    return f
+
+
 def _numeric(link):
     """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks."""
-    EI, G, L = link.EI, link.weight, link.length
-    brk = sorted({0.0, L, *(s.end for s in EI.segments), *(s.end for s in G.segments)})
+    L = link.length
+    ei, G = _scalar_function(link.EI), _scalar_function(link.weight)
+    brk = sorted({0.0, L, *(s.end for s in link.EI.segments), *(s.end for s in link.weight.segments)})
 
     def quad(f, a, b):
         pts = [p for p in brk if a < p < b]
-        v, _ = spi.quad(f, a, b, points=pts or None, limit=200,
+        v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,
                         epsabs=tol.QUAD_EPSABS, epsrel=tol.QUAD_EPSREL)
         return v
 
     def W(x):
-        return quad(lambda s: float(G(s)) * (x - s), 0.0, x) if x > 0 else 0.0
-
-    def ei(x):
-        return float(EI(x))
+        return quad(lambda s: G(s) * (x - s), 0.0, x) if x > 0 else 0.0
 
     def integral(f):
         return sum(quad(f, a, b) for a, b in zip(brk[:-1], brk[1:]))
@@ -272,7 +352,7 @@ def _numeric(link):
     I0 = integral(lambda x: 1.0 / ei(x))
     I1 = integral(lambda x: x / ei(x))
     I2 = integral(lambda x: x * x / ei(x))
-    if G.is_zero:
+    if link.weight.is_zero:
         IW0 = IW1 = 0.0
     else:
         IW0 = integral(lambda x: W(x) / ei(x))

@@ -6,7 +6,9 @@ import sys
 
 import sympy as sp
 
+from flexarm import tolerances as tol
 from flexarm.derive import beam
+from flexarm.errors import InputError
 from flexarm.derive.armfile import load_arm
 
 
@@ -15,11 +17,16 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument("--symbolic", action="store_true",
                    help="also print the closed forms of a uniform link in the geometry symbols")
+    p.add_argument("--timeout", type=float, default=tol.SYMBOLIC_TIMEOUT_S, metavar="SECONDS",
+                   help="per link: past this, the integrals are done by quadrature "
+                        f"(default {tol.SYMBOLIC_TIMEOUT_S:g})")
 
 
 def run(args) -> int:
+    if not args.timeout > 0:
+        raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout:g}")
     arm = load_arm(args.arm)
-    beams = beam.arm_beams(arm)
+    beams = beam.arm_beams(arm, timeout=args.timeout)
     out = {"arm": arm.name, "links": [b.as_dict() for b in beams]}
     if args.symbolic:
         u = beam.uniform_symbolic()

@@ -11,6 +11,9 @@ MAX_EXPRESSION_DEPTH = 60
 SYMBOLIC_TIMEOUT_S = 8.0       # per link: past this, Castigliano integrals fall back to quadrature
 QUAD_EPSREL = 1e-12            # numeric fallback's relative tolerance
 QUAD_EPSABS = 0.0
+QUAD_LIMIT = 200               # subintervals scipy.quad may split one piece into
+SYMBOLIC_STOP_ATTEMPTS = 20    # times a timed-out derivation is asked to stop before it is abandoned
+SYMBOLIC_STOP_WAIT_S = 0.05    # wait after each ask
 
 # Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)
 POSE_TOLERANCE = 1e-4
