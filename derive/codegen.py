@@ -7,6 +7,7 @@ memory and exits 1 when the committed files differ (or are missing, or extra one
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import sys
 import time
@@ -84,27 +85,49 @@ def _link_weight(link) -> float:
     return float(np.trapezoid(g, xs)) if not link.weight.is_constant else float(g[0] * link.length)
 
 
-def build_module(arm, arm_path: Path, t0: float) -> ir.Module:
-    n = len(arm.links)
+def kinematics_module(name: str, lengths, header: str, params: dict | None = None,
+                      t0: float | None = None) -> ir.Module:
+    """The IR of an arm given by its link lengths (what tests use for random arms)."""
+    t0 = time.perf_counter() if t0 is None else t0
+    n = len(lengths)
     s = K.arm_symbols(n)
     method = K.ik_method(n)
-    _progress(f"{arm.name}: forward kinematics, {n} links", t0)
-    fns = [K.fk_plan(n)]
-    if method == "closed-form":
-        _progress(f"{arm.name}: closed-form IK (elimination, reduction, atan2 forms)", t0)
-        fns.append(K.closed_form_ik_plan(n))
-    else:
-        _progress(f"{arm.name}: {n} links are redundant: Jacobian for the numeric IK", t0)
-        fns.append(K.jacobian_plan(n))
-    _progress(f"{arm.name}: common subexpressions", t0)
-    lowered = tuple(ir.lower(f) for f in fns)
-    constants = {L: float(k.length) for L, k in zip(s.L, arm.links)}
+    _progress(f"{name}: {n} links, IK {method}: FK, "
+              + ("IK elimination and atan2 forms" if method == "closed-form" else "Jacobian")
+              + ", common subexpressions", t0)
+    lowered = _lowered(n)
+    constants = {L: float(v) for L, v in zip(s.L, lengths)}
     constants.update(K.tolerance_constants("double"))
-    return ir.Module(name=arm.name, n=n, ik_method=method, functions=lowered,
-                     constants=constants, header=_header(arm, arm_path), params=arm_params(arm))
+    return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
+                     header=header, params=params or default_params(lengths))
 
 
-def render_all(mod: ir.Module, t0: float) -> dict[str, bytes]:
+@functools.cache
+def _lowered(n: int) -> tuple:
+    """The lowered IR for n links; lengths stay symbols, so one derivation serves every arm."""
+    fns = [K.fk_plan(n)]
+    fns.append(K.closed_form_ik_plan(n) if K.ik_method(n) == "closed-form" else K.jacobian_plan(n))
+    return tuple(ir.lower(f) for f in fns)
+
+
+def default_params(lengths) -> dict:
+    """Constants-header data for an arm known by its lengths only (nothing derivable)."""
+    n = len(lengths)
+    z2x3 = [[0.0] * 3, [0.0] * 3]
+    return {"length": [float(v) for v in lengths], "Z": [[0.0] * 6] * n, "has_Z": [0] * n,
+            "compliance": [z2x3] * n, "has_compliance": [0] * n,
+            "sensitivity": [z2x3] * n, "has_sensitivity": [0] * n, "n_gauges": [0] * n,
+            "gauge_at": [[0.0, 0.0]] * n, "gauge_offset": [[0.0, 0.0]] * n,
+            "weight": [0.0] * n, "tip_weight": [0.0] * n, "gravity": [0.0, -1.0],
+            "payload": 0.0, "n": n}
+
+
+def build_module(arm, arm_path: Path, t0: float) -> ir.Module:
+    return kinematics_module(arm.name, arm.lengths, _header(arm, arm_path), arm_params(arm), t0)
+
+
+def render_all(mod: ir.Module, t0: float | None = None) -> dict[str, bytes]:
+    t0 = time.perf_counter() if t0 is None else t0
     from flexarm.derive.backends import c as c_backend
     from flexarm.derive.backends import casadi as casadi_backend
     from flexarm.derive.backends import python as py_backend

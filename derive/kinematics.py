@@ -278,7 +278,7 @@ def jacobian_plan(n: int) -> Function:
     """d(x, y, phi)/dq, for the numeric IK of redundant arms."""
     s = arm_symbols(n)
     J = sp.Matrix(forward(n)).jacobian(s.q)
-    return Function(name="jac", inputs=(("q", s.q), ("D", s.D), ("T", s.T)),
+    return Function(name="jacobian", inputs=(("q", s.q), ("D", s.D), ("T", s.T)),
                     outputs=(("J", tuple(J)),), body=())
 
 

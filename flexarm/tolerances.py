@@ -26,7 +26,10 @@ IK_ONE_LINK_RADIUS_REL = 1e-9  # 1-link arm: |r^2 - (L^2+D^2)| up to this share 
 IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding is ~1e-7)
 IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
 IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
-IK_NUMERIC_MAX_ITER = 100
+IK_NUMERIC_TOL_FLOAT = 1e-4    # the same in the C float variant (a 50 in arm's float ulp is ~4e-6)
+IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change part converges only linearly
+IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
+IK_NUMERIC_MAX_ITER = 200
 
 # Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two

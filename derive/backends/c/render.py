@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
 from flexarm.derive.backends.c.printer import KinematicsCPrinter
@@ -57,15 +58,19 @@ def render(mod: ir.Module) -> dict[str, str]:
         branches = [f.branch for f in mod.functions if f.branch is not None]
         pr = KinematicsCPrinter(constants, precision, int_symbols=branches)
         fns = {f.name: _function(f, pr, prefix) for f in mod.functions}
+        f = "f" if precision == "float" else ""
         variants.append({"ctype": pr.ctype, "suffix": SUFFIX[precision], "fns": fns,
-                         "zero": pr.literal(0.0)})
+                         "zero": pr.literal(0.0), "fabs": "fabs" + f, "sin": "sin" + f,
+                         "cos": "cos" + f, "atan2": "atan2" + f,
+                         "numeric_tol": pr.literal(tol.IK_NUMERIC_TOL_FLOAT if f else tol.IK_NUMERIC_TOL),
+                         "numeric_step_tol": pr.literal(tol.IK_NUMERIC_STEP_TOL_FLOAT if f else tol.IK_NUMERIC_STEP_TOL),
+                         "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER})
     ctx = {
         "header": comment_lines(mod.header, " *"),
         "name": mod.name, "ident": ident, "prefix": prefix, "n": mod.n,
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
         "pose_dim": 3,
         "params": {k: _format(v) for k, v in mod.params.items()},
-        "numeric_tol": _format(1e-12), "numeric_max_iter": 100,
     }
     return {
         f"{mod.name}.h": env.get_template("arm.h.j2").render(ctx),

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.derive.backends.python.printer import KinematicsPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
@@ -49,6 +50,8 @@ def render(mod: ir.Module) -> dict[str, str]:
         "name": mod.name, "n": mod.n, "ik_method": mod.ik_method,
         "lengths": [repr(float(v)) for v in mod.params["length"]],
         "status": ir.STATUS,
+        "numeric_tol": repr(tol.IK_NUMERIC_TOL),
+        "numeric_step_tol": repr(tol.IK_NUMERIC_STEP_TOL), "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER,
         "pose_args": [str(s) for s in fns["ik"].inputs[0][1]] if "ik" in fns else [],
         "fns": {name: _function(f, pr) for name, f in fns.items()},
     }

@@ -1,0 +1,227 @@
+"""Symbolic FK against conventions.md, and the generated closed-form IK: FK(IK(x)) = x.
+
+The IKFast-style rates (success, wrong, no-solution, missing-solution) are printed; run
+`pytest -s tests/test_kinematics.py -k rates` to see them.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from flexarm import conventions
+from flexarm.derive import kinematics as K
+from tests._kinematics_helpers import (COMMITTED, committed_kinematics, generate, ik_args,
+                                       import_file, pose_error, rigid_ik, wrap)
+
+N_RANDOM = 100_000
+SPECIAL = (0.0, np.pi / 2, -np.pi / 2, np.pi)
+ROUNDTRIP_TOL = 1e-9
+FOUND_TOL = 1e-6        # the sampled q counts as found when a branch returns it this closely
+
+
+def _random_arm_kinematics(tmp_path_factory, n, seed):
+    rng = np.random.default_rng(seed)
+    lengths = [float(v) for v in rng.uniform(0.3, 3.0, n)]
+    out = generate(tmp_path_factory.mktemp(f"arm{n}_{seed}"), f"rand{n}_{seed}", lengths)
+    return import_file(out / "kinematics.py", f"rand{n}_{seed}_kinematics")
+
+
+@pytest.fixture(scope="module")
+def arms(tmp_path_factory):
+    kins = {name: committed_kinematics(name) for name in COMMITTED}
+    for n, seed in ((2, 11), (2, 12), (3, 21), (3, 22)):
+        kins[f"rand{n}_{seed}"] = _random_arm_kinematics(tmp_path_factory, n, seed)
+    return kins
+
+
+# ------------------------------------------------------------------------- FK and its pieces
+
+@pytest.mark.parametrize("n", range(1, 7))
+def test_symbolic_fk_matches_conventions(n):
+    s = K.arm_symbols(n)
+    f = sp.lambdify((s.q, s.D, s.T, s.L), K.forward(n), "numpy")
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        q, D, T = rng.uniform(-3, 3, n), rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)
+        L = rng.uniform(0.5, 3, n)
+        np.testing.assert_allclose(f(q, D, T, L), conventions.forward(q, D, T, L), atol=1e-12)
+
+
+def test_transform_composition_is_the_matrix_product():
+    a, b, c, d, e, g = sp.symbols("a b c d e g", real=True)
+    A, B = K.Transform(a, b, c), K.Transform(d, e, g)
+    diff = (A * B).matrix() - A.matrix() * B.matrix()
+    assert all(sp.simplify(sp.expand_trig(v)) == 0 for v in diff)
+
+
+def test_deviation_matches_conventions_signs():
+    """A link along +x that sags (D, dth > 0) moves its tip down and turns it clockwise."""
+    H = K.deviation(sp.Symbol("D"), sp.Symbol("t"))
+    assert (H.px, H.py, H.angle) == (0, -sp.Symbol("D"), -sp.Symbol("t"))
+
+
+def test_generated_fk_matches_conventions(arms):
+    rng = np.random.default_rng(3)
+    for kin in arms.values():
+        n = kin.N_LINKS
+        q, D, T = rng.uniform(-4, 4, (500, n)), rng.uniform(-1, 1, (500, n)), rng.uniform(-.3, .3, (500, n))
+        np.testing.assert_allclose(np.stack(kin.fk(q, D, T), -1),
+                                   np.stack(conventions.forward(q, D, T, kin.LENGTHS), -1), atol=1e-12)
+
+
+def test_trig_linear_solution_lemma():
+    rng = np.random.default_rng(5)
+    a, b, k, br = sp.symbols("a b k br", real=True)
+    disc, sol = K._trig_linear_solution(a, b, k, br)
+    f = sp.lambdify((a, b, k, br), [disc, sol(sp.sqrt(disc))], "numpy")
+    A, B = rng.normal(size=1000), rng.normal(size=1000)
+    Kk = np.hypot(A, B) * rng.uniform(-1, 1, 1000)
+    for branch in (1, -1):
+        d, t = f(A, B, Kk, branch)
+        np.testing.assert_allclose(A * np.cos(t) + B * np.sin(t), Kk, atol=1e-12)
+
+
+def test_ik_method_per_link_count():
+    assert [K.ik_method(n) for n in range(1, 7)] == ["closed-form"] * 3 + ["numeric"] * 3
+    with pytest.raises(ValueError):
+        K.arm_symbols(7)
+
+
+# ------------------------------------------------------------------------------- IK round trip
+
+def _samples(n, lengths, rng):
+    """Random joints and deflections plus every combination of the special angles."""
+    L = np.asarray(lengths)
+    q = rng.uniform(-np.pi, np.pi, (N_RANDOM, n))
+    D = rng.uniform(-0.1, 0.1, (N_RANDOM, n)) * L
+    T = rng.uniform(-0.2, 0.2, (N_RANDOM, n))
+    sq = np.array(list(itertools.product(SPECIAL, repeat=n)))
+    m = len(sq)
+    q = np.concatenate([q, sq, sq])
+    D = np.concatenate([D, np.zeros((m, n)), rng.uniform(-0.1, 0.1, (m, n)) * L])
+    T = np.concatenate([T, np.zeros((m, n)), rng.uniform(-0.2, 0.2, (m, n))])
+    return q, D, T
+
+
+def ik_rates(kin, rng):
+    q, D, T = _samples(kin.N_LINKS, kin.LENGTHS, rng)
+    x, y, phi = kin.fk(q, D, T)
+    found = np.zeros(len(q), bool)
+    counts = {"success": 0, "wrong": 0, "no-solution": 0}
+    worst = 0.0
+    for branch in (1, -1):
+        qs, status = kin.ik_batch(*ik_args(kin, x, y, phi), D, T, branch)
+        solved = status == kin.STATUS_OK
+        err = pose_error(kin, qs, D, T, x, y, phi)
+        good = solved & (err <= ROUNDTRIP_TOL)
+        worst = max(worst, float(np.max(err[solved])) if solved.any() else 0.0)
+        counts["success"] += int(good.sum())
+        counts["wrong"] += int((solved & ~good).sum())
+        counts["no-solution"] += int((~solved).sum())
+        found |= good & (np.max(np.abs(wrap(qs - q)), axis=-1) <= FOUND_TOL)
+    total = 2 * len(q)
+    rates = {k: v / total for k, v in counts.items()}
+    rates["missing-solution"] = float(np.mean(~found))
+    return rates, worst, len(q)
+
+
+def test_roundtrip_rates(arms):
+    rng = np.random.default_rng(2026)
+    for name, kin in arms.items():
+        rates, worst, m = ik_rates(kin, rng)
+        print(f"\nIK rates {name} ({kin.N_LINKS} links, {m} targets x 2 branches): "
+              + ", ".join(f"{k} {100 * v:.4f} %" for k, v in rates.items())
+              + f"; worst |FK(IK(x)) - x| = {worst:.2e}")
+        assert rates["success"] == 1.0, (name, rates)
+        assert rates["wrong"] == 0.0
+        assert rates["missing-solution"] == 0.0
+        assert worst <= ROUNDTRIP_TOL
+
+
+def test_branch_convention_and_rigid_ik(arms):
+    """Zero deflections: the IK equals an independent law-of-cosines IK; +1 has q2 >= 0."""
+    rng = np.random.default_rng(8)
+    for kin in arms.values():
+        n = kin.N_LINKS
+        q = rng.uniform(-np.pi, np.pi, (20_000, n))
+        q[:, 1] = rng.uniform(0.05, np.pi - 0.05, 20_000) * rng.choice([-1, 1], 20_000)
+        zero = np.zeros_like(q)
+        x, y, phi = kin.fk(q, zero, zero)
+        pose = np.stack([x, y, phi], -1)
+        for branch in (1, -1):
+            got = kin.ik(*ik_args(kin, x, y, phi), zero, zero, branch)
+            want = rigid_ik(pose, kin.LENGTHS, branch)
+            np.testing.assert_allclose(wrap(got - want), 0, atol=1e-9)
+            assert np.all(branch * got[:, 1] >= 0)
+            # the sampled q is the branch matching the sign of its elbow
+            mine = np.sign(q[:, 1]) == branch
+            np.testing.assert_allclose(wrap(got[mine] - q[mine]), 0, atol=1e-9)
+
+
+def test_unreachable_raises_and_batch_masks(arms):
+    for kin in arms.values():
+        n = kin.N_LINKS
+        reach = sum(kin.LENGTHS)
+        D = T = np.zeros(n)
+        x = np.array([0.5 * kin.LENGTHS[0], 3 * reach])
+        y = np.zeros(2)
+        phi = np.zeros(2)
+        q, status = kin.ik_batch(*ik_args(kin, x, y, phi), D, T, 1)
+        assert status[1] == kin.STATUS_UNREACHABLE and np.all(np.isnan(q[1]))
+        with pytest.raises(kin.UnreachableError, match="unreachable"):
+            kin.ik(*ik_args(kin, x, y, phi), D, T, 1)
+        with pytest.raises(kin.NonFiniteInputError):
+            kin.ik(*ik_args(kin, np.nan, 0.0, 0.0), D, T, 1)
+        with pytest.raises(ValueError, match="branch"):
+            kin.ik(*ik_args(kin, 1.0, 0.0, 0.0), D, T, 0)
+
+
+def test_vectorised_over_leading_dimensions(arms):
+    kin = arms["feng3"]
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-1, 1, (4, 5, 3))
+    D = rng.uniform(-.1, .1, (5, 3))        # broadcasts against q's leading (4, 5)
+    T = np.zeros(3)
+    x, y, phi = kin.fk(q, D, T)
+    assert x.shape == (4, 5)
+    qs = kin.ik(x, y, phi, D, T, np.where(q[..., 1] >= 0, 1, -1))
+    assert qs.shape == (4, 5, 3)
+    np.testing.assert_allclose(wrap(qs - q), 0, atol=1e-9)
+
+
+def test_one_link_ik(tmp_path):
+    kin = import_file(generate(tmp_path, "one", [2.5]) / "kinematics.py", "one_kinematics")
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-np.pi, np.pi, (1000, 1))
+    D, T = rng.uniform(-.2, .2, (1000, 1)), rng.uniform(-.2, .2, (1000, 1))
+    x, y, _ = kin.fk(q, D, T)
+    np.testing.assert_allclose(wrap(kin.ik(x, y, D, T, 1) - q), 0, atol=1e-12)
+    with pytest.raises(kin.UnreachableError):
+        kin.ik(1.0, 0.0, D[0], T[0], 1)
+
+
+def test_numeric_ik_least_change(tmp_path):
+    """4-6 links: the numeric IK reaches the pose, from a seed, and moves least from it."""
+    rng = np.random.default_rng(9)
+    for n in (4, 6):
+        L = rng.uniform(0.5, 2, n)
+        kin = import_file(generate(tmp_path, f"num{n}", list(L)) / "kinematics.py", f"num{n}_k")
+        assert kin.IK_METHOD == "numeric"
+        q = rng.uniform(-2, 2, (500, n))
+        D, T = rng.uniform(-.05, .05, (500, n)), rng.uniform(-.1, .1, (500, n))
+        x, y, phi = kin.fk(q, D, T)
+        seed = q + rng.normal(0, 0.1, q.shape)
+        qs, status = kin.ik_batch(x, y, phi, D, T, seed)
+        ok = status == kin.STATUS_OK
+        assert ok.mean() > 0.99
+        assert np.max(pose_error(kin, qs[ok], D[ok], T[ok], x[ok], y[ok], phi[ok])) <= 1e-9
+        # stationarity of min |q - seed|^2 on fk(q) = pose: q - seed lies in the rows of J
+        J = kin.jacobian(qs[ok], D[ok], T[ok])
+        dq = qs[ok] - seed[ok]
+        coef = np.linalg.lstsq(J[0].T, dq[0], rcond=None)[0]
+        np.testing.assert_allclose(J[0].T @ coef, dq[0], atol=1e-9)
+        # and it changes less than the sampled q did
+        assert np.mean(np.linalg.norm(dq, axis=-1)) <= np.mean(np.linalg.norm(q[ok] - seed[ok], axis=-1))
