@@ -1,0 +1,120 @@
+"""`make demo`: Tables X and XI beside the thesis' printed values, Fig. 16 (path mode) as a PNG,
+and the two-link experiment (Tables XVII-XX) on the assumed arms/feng2_sim.yaml.
+
+    python -m flexarm.sim.demo --out build/demo
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+TABLES = ROOT.parent / "shared" / "thesis" / "tables"
+FIG16_PATH = ((20.0, 10.0, 0.0), (40.0, 20.0, 0.0))    # our choice: the thesis does not give it
+FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD = 20.0, 40, 10.0
+
+
+def _rows(name):
+    with open(TABLES / name, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def tables_x_xi(out):
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim.experiment import Setup, point_to_point
+    setup = Setup.of(load_arm(ROOT / "arms" / "feng3.yaml"), branch=-1)
+    lines, data = [], []
+    lines.append("Tables X and XI: 3-link Al arm of Table IX, own weight, branch q2 < 0 "
+                 "(thesis value / this simulation)")
+    head = (f"{'P':>3} {'pt':>2} | {'x uncomp':>15} {'y uncomp':>15} {'phi uncomp':>15} | "
+            f"{'x comp':>13} {'y comp':>13} {'phi comp':>13} | it  it_pred")
+    lines.append(head)
+    for r in _rows("table10_11_simulation_point_to_point.csv"):
+        P = float(r["payload_lbf"])
+        target = (float(r["desired_x"]), float(r["desired_y"]), math.radians(float(r["desired_phi_deg"])))
+        res = point_to_point(setup, target, P)
+        pred = point_to_point(setup, target, P, predictive=True)
+        u, c = res.rigid_pose, res.pose
+        f = lambda th, v: f"{float(th):6.2f} / {v:6.2f}"
+        lines.append(f"{P:3.0f} {r['point']:>2} | {f(r['uncompensated_x'], u[0]):>15} {f(r['uncompensated_y'], u[1]):>15} "
+                     f"{f(r['uncompensated_phi_deg'], math.degrees(u[2])):>15} | "
+                     f"{f(r['compensated_x'], c[0]):>13} {f(r['compensated_y'], c[1]):>13} "
+                     f"{f(r['compensated_phi_deg'], math.degrees(c[2]) + 0.0):>13} | {res.iterations:2d}  {pred.iterations:2d}")
+        d = res.as_dict()
+        d.update(payload=P, point=int(r["point"]), thesis=r, predictive_iterations=pred.iterations,
+                 predictive_error=pred.error)
+        data.append(d)
+    lines.append("it: commands of the Fig. 13 loop after the rigid one, to eq. (5.1) <= 1e-4; "
+                 "it_pred: the predictive variant on the same targets")
+    return lines, data, setup
+
+
+def figure_16(setup, out):
+    from flexarm.sim.experiment import path
+    from flexarm.sim.figures import path_figure
+    res = path(setup, FIG16_PATH[0], FIG16_PATH[1], FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD)
+    png = out / "fig16_path_mode.png"
+    path_figure(res, png, title=f"Fig. 16: path mode, {FIG16_PATH[0][:2]} -> {FIG16_PATH[1][:2]}, "
+                                f"{FIG16_PAYLOAD:g} lbf payload")
+    lines = [f"Fig. 16 ({png}): straight line {FIG16_PATH[0][:2]} -> {FIG16_PATH[1][:2]} in "
+             f"{FIG16_SECONDS:g} s, {FIG16_STEPS} steps; compensated commands per path point: "
+             f"{sorted(set(res.iterations.tolist()))} (the rigid arm needs 1); largest pose error "
+             f"flexible {np.max(np.hypot(*(res.flexible - res.targets)[:, :2].T)):.3f} in, compensated "
+             f"{np.max(np.hypot(*(res.compensated - res.targets)[:, :2].T)):.2e} in"]
+    return lines, png
+
+
+def two_link(out):
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim.experiment import Setup, point_to_point
+    arm_path = ROOT / "arms" / "feng2_sim.yaml"
+    arm = load_arm(arm_path)
+    setup = Setup.of(arm, branch=-1)
+    assumptions = [ln[2:] for ln in arm_path.read_text().splitlines() if ln.startswith("#")]
+    lines = ["Two-link experiment (Tables XVII-XX) on arms/feng2_sim.yaml, payload "
+             f"{arm.payload:g} lbf. Assumptions:"] + ["  " + a for a in assumptions]
+    lines.append(f"{'pt':>2} {'algorithm':>11} | {'x thesis':>8} {'x sim':>7} {'y thesis':>8} {'y sim':>7} | "
+                 f"{'th1 thesis':>10} {'th1 sim':>7} {'th2 thesis':>10} {'th2 sim':>7} | it")
+    by = {}
+    for r in _rows("table17_20_experiment_two_link.csv"):
+        by.setdefault(r["point"], {})[r["algorithm"]] = r
+    data = []
+    for pt, algs in sorted(by.items()):
+        r = algs["rigid"]
+        res = point_to_point(setup, (float(r["desired_x"]), float(r["desired_y"])), arm.payload)
+        for alg, pose, q, it in (("rigid", res.rigid_pose, res.rigid_q, 0),
+                                 ("compensated", res.pose, res.q, res.iterations)):
+            t = algs[alg]
+            qd = np.degrees(q)
+            lines.append(f"{pt:>2} {alg:>11} | {float(t['measured_x']):8.2f} {pose[0]:7.2f} "
+                         f"{float(t['measured_y']):8.2f} {pose[1]:7.2f} | {float(t['theta1_deg']):10.2f} "
+                         f"{qd[0]:7.2f} {float(t['theta2_deg']):10.2f} {qd[1]:7.2f} | {it}")
+        data.append(dict(res.as_dict(), point=int(pt), thesis=algs))
+    lines.append("x, y thesis: measured by the X-Y system (its calibration errors included); sim: the plant")
+    return lines, data
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="build/demo")
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    l1, d1, setup = tables_x_xi(out)
+    l2, png = figure_16(setup, out)
+    l3, d3 = two_link(out)
+    text = "\n".join(l1 + [""] + l2 + [""] + l3) + "\n"
+    sys.stdout.write(text)
+    (out / "tables.txt").write_text(text)
+    (out / "tables.json").write_text(json.dumps({"tables_x_xi": d1, "two_link": d3}, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,139 @@
+"""`flexarm simulate ARM.yaml --target X Y [PHI] ...`: rigid vs compensated poses on the plant.
+
+Point mode (default): per target the pose the rigid-body command reaches on the flexible plant
+and the one the compensation loop reaches, with joint commands and iterations. Path mode: the
+targets are the corners of a straight-line path at uniform speed (thesis Fig. 16).
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from flexarm.errors import InputError
+from flexarm.runtime.kinematics import Unreachable
+
+
+def add_arguments(p):
+    p.add_argument("arm", help="arm file (YAML)")
+    p.add_argument("--target", nargs="+", action="append", type=float, metavar="X Y [PHI]",
+                   required=True, help="target position (and orientation in deg for 3+ links); repeatable")
+    p.add_argument("--payload", type=float, default=None, help="payload at the end-effector (default: the arm file's)")
+    p.add_argument("--branch", type=int, choices=(1, -1), default=-1, help="IK branch (-1: q2 < 0, as in the thesis)")
+    p.add_argument("--mode", choices=("point", "path"), default="point")
+    p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
+    p.add_argument("--duration", type=float, default=20.0, help="path mode: seconds per segment")
+    p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the result")
+
+
+def _targets(args, n_links):
+    out = []
+    for k, t in enumerate(args.target, start=1):
+        want = "X Y PHI" if n_links >= 3 else "X Y"
+        if len(t) not in (2, 3) or (n_links < 3 and len(t) == 3 and t[2] != 0):
+            raise InputError(f"--target #{k}: expected {want}, got {len(t)} numbers")
+        if not all(math.isfinite(v) for v in t):
+            raise InputError(f"--target #{k}: values must be finite, got {t}")
+        x, y = t[0], t[1]
+        phi = math.radians(t[2]) if len(t) == 3 else 0.0
+        out.append((x, y, phi))
+    return out
+
+
+def run(args) -> int:
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim import experiment as ex
+
+    arm = load_arm(args.arm)
+    if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
+        raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
+    if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError("--steps must be >= 1 and --duration > 0")
+    targets = _targets(args, len(arm.links))
+    try:
+        setup = ex.Setup.of(arm, branch=args.branch)
+    except ModuleNotFoundError as exc:
+        raise InputError(f"{args.arm}: {exc}") from None
+    payload = arm.payload if args.payload is None else args.payload
+    if args.mode == "path":
+        return _path(args, setup, targets, payload)
+    results = []
+    for k, t in enumerate(targets, start=1):
+        try:
+            results.append(ex.point_to_point(setup, t, payload, predictive=args.predictive))
+        except Unreachable:
+            raise InputError(f"--target #{k} ({t[0]:g}, {t[1]:g}): outside the workspace of {arm.name}") from None
+    if args.plot:
+        from flexarm.sim.figures import arm_figure
+        arm_figure(setup.plant, results, payload, args.plot, title=f"{arm.name}, payload {payload:g}")
+    if args.json:
+        data = [r.as_dict() for r in results]
+        json.dump(data[0] if len(data) == 1 else data, sys.stdout, indent=2)
+        print()
+    else:
+        for r in results:
+            _print_point(r, setup.kin.orientation)
+    return 0 if all(r.status.name == "CONVERGED" for r in results) else 1
+
+
+def _print_point(r, orientation):
+    d = r.as_dict()
+    ph = (lambda v: f" phi {v:8.3f} deg") if orientation else (lambda v: "")
+    t, a, c = d["target"], d["rigid"], d["compensated"]
+    print(f"target      x {t[0]:8.3f}  y {t[1]:8.3f}" + ph(t[2]))
+    print(f"rigid       x {a['x']:8.3f}  y {a['y']:8.3f}" + ph(a["phi_deg"]) +
+          "   q_deg " + " ".join(f"{v:8.3f}" for v in a["q_deg"]))
+    print(f"compensated x {c['x']:8.3f}  y {c['y']:8.3f}" + ph(c["phi_deg"]) +
+          "   q_deg " + " ".join(f"{v:8.3f}" for v in c["q_deg"]) +
+          f"   iterations {c['iterations']}  {c['status']}  error {c['error']:.2e}")
+
+
+def _path(args, setup, targets, payload):
+    from flexarm.sim import experiment as ex
+    if len(targets) < 2:
+        raise InputError("--mode path needs at least two --target corners")
+    parts = []
+    try:
+        for a, b in zip(targets[:-1], targets[1:]):
+            parts.append(ex.path(setup, a, b, args.duration, args.steps, payload, args.predictive))
+    except Unreachable:
+        raise InputError("--mode path: the path leaves the workspace") from None
+    res = _join(parts, args.duration)
+    if args.plot:
+        from flexarm.sim.figures import path_figure
+        path_figure(res, args.plot, title=f"{setup.arm.name}: path mode, payload {payload:g}")
+    deg = np.degrees
+    rows = {"t": res.t.tolist(), "target": _poses(res.targets), "rigid_arm": _poses(res.rigid_arm),
+            "flexible": _poses(res.flexible), "compensated": _poses(res.compensated),
+            "iterations": res.iterations.tolist(), "status": [s.name.lower() for s in res.status]}
+    if args.json:
+        json.dump(rows, sys.stdout, indent=2)
+        print()
+    else:
+        print(f"{'t':>6} {'x_des':>8} {'y_des':>8} {'phi_des':>8} | {'x_flex':>8} {'y_flex':>8} {'phi_flex':>8} | "
+              f"{'x_comp':>8} {'y_comp':>8} {'phi_comp':>8} | it")
+        for k in range(len(res.t)):
+            a, f, c = res.targets[k], res.flexible[k], res.compensated[k]
+            print(f"{res.t[k]:6.2f} {a[0]:8.3f} {a[1]:8.3f} {deg(a[2]):8.3f} | {f[0]:8.3f} {f[1]:8.3f} "
+                  f"{deg(f[2]):8.3f} | {c[0]:8.3f} {c[1]:8.3f} {deg(c[2]):8.3f} | {res.iterations[k]}")
+    return 0 if all(s.name == "CONVERGED" for s in res.status) else 1
+
+
+def _poses(a):
+    return [[float(p[0]), float(p[1]), float(np.degrees(p[2]))] for p in a]
+
+
+def _join(parts, duration):
+    from flexarm.sim.experiment import PathResult
+    if len(parts) == 1:
+        return parts[0]
+    keep = [slice(None)] + [slice(1, None)] * (len(parts) - 1)
+    cat = lambda f: np.concatenate([getattr(p, f)[s] for p, s in zip(parts, keep)])
+    t = np.concatenate([p.t[s] + k * duration for k, (p, s) in enumerate(zip(parts, keep))])
+    status = [x for p, s in zip(parts, keep) for x in p.status[s]]
+    return PathResult(t, cat("targets"), cat("rigid_arm"), cat("flexible"), cat("compensated"),
+                      cat("iterations"), status)
