@@ -201,6 +201,11 @@ def test_statuses(built, dtype):
         assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == 2
         assert c.call_ik([1.0, 0, 0], z, z, 0, dtype, seed=seed)[0] == 3
         assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == 2
+        # finite but overflowing: never OK with inf/NaN outputs
+        huge = np.finfo(dtype).max
+        assert c.call_fk(z, np.full(n, huge), z, dtype)[0] == 2     # y = -sum D_i overflows
+        st, q = c.call_ik([huge, huge, 0.0], np.full(n, huge), z, 1, dtype, seed=seed)
+        assert st != 0 and np.all(q == seed.astype(dtype))
 
 
 def test_c_roundtrip_double(built):

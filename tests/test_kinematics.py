@@ -175,6 +175,8 @@ def test_unreachable_raises_and_batch_masks(arms):
             kin.ik(*ik_args(kin, x, y, phi), D, T, 1)
         with pytest.raises(kin.NonFiniteInputError):
             kin.ik(*ik_args(kin, np.nan, 0.0, 0.0), D, T, 1)
+        q, status = kin.ik_batch(*ik_args(kin, 1e300, 1e300, 0.0), np.full(n, 1e300), T, 1)
+        assert status != kin.STATUS_OK and np.all(np.isnan(q))
         with pytest.raises(ValueError, match="branch"):
             kin.ik(*ik_args(kin, 1.0, 0.0, 0.0), D, T, 0)
 

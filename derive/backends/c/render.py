@@ -35,8 +35,9 @@ def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str) -> dict:
         else:
             body.append(f"const {pr.ctype} {st.target} = {pr.doprint(st.expr)};")
     outputs = [f"{group}[{i}] = {e};" for group, exprs in fn.outputs for i, e in enumerate(exprs)]
+    finite = " && ".join(f"isfinite({e})" for _, exprs in fn.outputs for e in exprs)
     return {"unpack": unpack, "unused": unused, "body": body, "outputs": outputs,
-            "inputs": fn.inputs}
+            "finite": finite, "inputs": fn.inputs}
 
 
 def _format(v) -> str:
