@@ -12,6 +12,7 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(6)
+_MIN_PER_PIECE = 4       # elements between two breaks or probes (tiny elements ruin the conditioning)
 
 
 def _hermite(xi, h):
@@ -27,19 +28,21 @@ def cantilever(length, EI, G, *, Ft=0.0, M0=0.0, c=0.0, breaks=(), elements=160,
     and the distributed weight c*G(l); EI and G are functions of l (distance from the free end).
 
     `breaks` are l values where a profile jumps (nodes are put there); `probes` are l values
-    where the curvature v'' is returned as well (averaged over the two elements at a node).
+    where the curvature v'' is returned as well: from the element's end moment (k_e u_e - f_e),
+    which is far more accurate than differentiating the cubic twice, divided by EI there.
     Returns (D, dth, curvatures).
     """
     cuts = sorted({0.0, float(length), *map(float, breaks), *map(float, probes)})
     xs = [length - v for v in cuts[::-1]]          # node positions from the clamp
     nodes = [0.0]
     for a, b in zip(xs[:-1], xs[1:]):
-        n = max(1, int(round(elements * (b - a) / length)))
+        n = max(_MIN_PER_PIECE, int(round(elements * (b - a) / length)))
         nodes.extend(np.linspace(a, b, n + 1)[1:])
     nodes = np.array(nodes)
     ndof = 2 * len(nodes)
     K = np.zeros((ndof, ndof))
     f = np.zeros(ndof)
+    elems = []
     for e in range(len(nodes) - 1):
         a, h = nodes[e], nodes[e + 1] - nodes[e]
         xi = (_GAUSS_X + 1) / 2
@@ -50,6 +53,7 @@ def cantilever(length, EI, G, *, Ft=0.0, M0=0.0, c=0.0, breaks=(), elements=160,
             ke += w_i * h * EI(lpos) * np.outer(B, B)
             fe += w_i * h * c * G(lpos) * N
         idx = slice(2 * e, 2 * e + 4)
+        elems.append((ke, fe))
         K[idx, idx] += ke
         f[idx] += fe
     f[-2] += Ft
@@ -68,12 +72,8 @@ def cantilever(length, EI, G, *, Ft=0.0, M0=0.0, c=0.0, breaks=(), elements=160,
     u[free] = solve_banded((bw, bw), ab, f[free])
     curv = []
     for p in probes:
-        x = length - p
-        vals = []
-        for e in range(len(nodes) - 1):
-            a, b = nodes[e], nodes[e + 1]
-            if a - 1e-12 <= x <= b + 1e-12:
-                _, B = _hermite((x - a) / (b - a), b - a)
-                vals.append(B @ u[2 * e:2 * e + 4])
-        curv.append(float(np.mean(vals)))
+        e = int(np.argmin(np.abs(nodes - (length - p))))      # the probe is a node: element e starts there
+        ke, fe = elems[e]
+        r = ke @ u[2 * e:2 * e + 4] - fe
+        curv.append(float(-r[1] / EI(p)))
     return float(u[-2]), float(u[-1]), curv
