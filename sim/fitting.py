@@ -3,7 +3,7 @@
 Parameters are fitted in *scaled* units (value / typical size, `effects.typical_scale`), so one
 step of every candidate moves the data about equally and the Jacobian's conditioning speaks of
 directions, not units. Residual blocks are weighted by their noise level; the levels are
-re-estimated from the fit (sigma_b^2 = SSR_b / n_b) until they settle, which is the maximum of
+re-estimated at every step (sigma_b^2 = SSR_b / n_b), so the fit converges to the maximum of
 the likelihood with the noise profiled out (flexarm.sim.selection).
 """
 from __future__ import annotations
@@ -11,13 +11,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
+from flexarm import tolerances as tol
 from flexarm.sim import selection as S
 from flexarm.sim.effects import Candidate, RecordingModel, typical_scale, with_values
 
-FD_STEP = 1e-3          # finite-difference step in scaled units (1e-4 deg for an offset)
-SIGMA_ROUNDS = 3
+FD_STEP = tol.FIT_FD_STEP
+MAX_STEPS = tol.FIT_MAX_STEPS
+STEP_TOL = tol.FIT_STEP_TOL
 
 
 @dataclass
@@ -39,17 +40,30 @@ class Fit:
 
 
 class Fitter:
-    def __init__(self, model: RecordingModel, cands, scales: dict | None = None):
+    """Fits of effect sets on one recording.
+
+    Every candidate's Jacobian column is computed once, at the nominal model (one plant solve
+    each), and reused: by the screening and as the chord of every fit's Gauss-Newton iteration
+    (the residual itself is evaluated on the full nonlinear model at every step; effects are a
+    small change of the geometry, so the chord converges in a handful of steps). The Jacobian is
+    evaluated afresh at each solution for the standard errors and the identifiability check.
+    `parent=(fitter, rows)` makes a fitter of a subset of the poses that reuses those columns.
+    """
+
+    def __init__(self, model: RecordingModel, cands, scales: dict | None = None, parent=None):
         self.model = model
-        st = model.state(model.base)
-        var = model.variables()
-        shear_int = np.stack([var[f"shear integral {i + 1}"] for i in range(model.n)], axis=1)
         if scales is None:
+            st = model.state(model.base)
+            var = model.variables()
+            shear_int = np.stack([var[f"shear integral {i + 1}"] for i in range(model.n)], axis=1)
             scales = {c: typical_scale(c, model, st.tau, shear_int) for c in cands}
         self.scales = scales
         self.cands = [c for c in cands if scales.get(c, 0.0) > 0]
         self.dead = [c for c in cands if not scales.get(c, 0.0) > 0]
         self.layout = model.blocks_layout()
+        self.parent = parent
+        self._cols = {}
+        self._base_blocks = None
 
     # ---------------------------------------------------------------- vectors
     def physics(self, cands, p):
@@ -61,6 +75,19 @@ class Fitter:
     def weighted(self, blocks, sigma):
         parts = [np.nan_to_num(blocks[b] / sigma[b], nan=0.0).ravel() for b in self.layout]
         return np.concatenate(parts)
+
+    def raw_column(self, c):
+        """d residual blocks / d (scaled parameter of c) at the nominal model (cached)."""
+        if c not in self._cols:
+            if self.parent is not None:
+                pf, rows = self.parent
+                self._cols[c] = {b: v[rows] for b, v in pf.raw_column(c).items()}
+            else:
+                if self._base_blocks is None:
+                    self._base_blocks = self.blocks([], [])
+                r1 = self.blocks([c], [FD_STEP])
+                self._cols[c] = {b: (r1[b] - self._base_blocks[b]) / FD_STEP for b in r1}
+        return self._cols[c]
 
     def columns(self, cands, p, extra, sigma, base_vec=None):
         """Weighted d residual / d (scaled parameter) of each candidate in `extra`, at (cands, p)."""
@@ -78,6 +105,11 @@ class Fitter:
             cols.append((v - base_vec) / FD_STEP)
         return np.stack(cols, axis=1) if cols else np.zeros((base_vec.size, 0))
 
+    def chord(self, cands, sigma):
+        if not cands:
+            return np.zeros((sum(self.model.rec.n * m for m in self.layout.values()), 0))
+        return np.stack([self.weighted(self.raw_column(c), sigma) for c in cands], axis=1)
+
     @staticmethod
     def mle_sigma(blocks):
         out = {}
@@ -87,27 +119,29 @@ class Fitter:
         return out
 
     # ---------------------------------------------------------------- fits
-    def fit(self, cands, K: int, x0=None, sigma=None) -> Fit:
+    def fit(self, cands, K: int, x0=None, sigma=None, final_jacobian=True) -> Fit:
+        """Least squares with the noise levels profiled out (re-estimated at every step)."""
         cands = list(cands)
         p = np.zeros(len(cands)) if x0 is None else np.array(x0, dtype=float)
-        if sigma is None:
-            sigma = self.mle_sigma(self.blocks(cands, p))
-        for _ in range(SIGMA_ROUNDS):
-            if cands:
-                res = least_squares(lambda x: self.weighted(self.blocks(cands, x), sigma), p,
-                                    jac=lambda x: self.columns(cands, x, cands, sigma),
-                                    method="lm", xtol=1e-10, ftol=1e-10, max_nfev=60)
-                p = res.x
-            new = self.mle_sigma(self.blocks(cands, p))
-            settled = all(abs(new[b] / sigma[b] - 1.0) < 1e-3 for b in new)
-            sigma = new
-            if settled:
-                break
-        return self._finish(cands, p, sigma, K)
-
-    def _finish(self, cands, p, sigma, K):
         blocks = self.blocks(cands, p)
-        J = self.columns(cands, p, cands, sigma)
+        if cands:
+            for _ in range(MAX_STEPS):
+                sigma = self.mle_sigma(blocks)
+                r = self.weighted(blocks, sigma)
+                J = self.chord(cands, sigma)
+                step = np.linalg.lstsq(J, -r, rcond=None)[0]
+                p = p + step
+                blocks = self.blocks(cands, p)
+                if np.max(np.abs(step)) < STEP_TOL:
+                    break
+        sigma = self.mle_sigma(blocks)
+        return self._finish(cands, p, sigma, K, blocks, final_jacobian)
+
+    def _finish(self, cands, p, sigma, K, blocks, final_jacobian=True):
+        if final_jacobian:
+            J = self.columns(cands, p, cands, sigma, base_vec=self.weighted(blocks, sigma))
+        else:
+            J = self.chord(cands, sigma)
         ident = S.identifiability(J) if cands else {"rank": 0, "condition": 1.0, "columns": 0, "identifiable": True}
         scale = np.array([self.scales[c] for c in cands])
         try:
@@ -124,13 +158,12 @@ class Fitter:
     def screen(self, current: Fit, pool) -> list[tuple[float, Candidate, np.ndarray]]:
         """Linearised chi-square drop of adding each candidate to `current` (others projected out)."""
         cands = list(current.cands)
-        p = current.values / np.array([self.scales[c] for c in cands]) if cands else np.zeros(0)
         sigma = current.sigma
         r = self.weighted(current.blocks, sigma)
         pool = [c for c in pool if c not in cands]
-        J = self.columns(cands, p, pool, sigma, base_vec=r)
+        J = self.chord(pool, sigma)
         if cands:
-            Jc = current.J
+            Jc = self.chord(cands, sigma)
             J = J - Jc @ np.linalg.lstsq(Jc, J, rcond=None)[0]
         out = []
         for k, c in enumerate(pool):

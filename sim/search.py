@@ -125,7 +125,8 @@ def held_out(fitter: Fitter, fit: Fit) -> dict:
         for test in S.folds(N):
             train = np.setdiff1d(np.arange(N), test)
             mtrain = RecordingModel(model.arm, model.rec.subset(train), plant=model.plant)
-            ftrain = Fitter(mtrain, list(fit.cands), scales=fitter.scales).fit(fit.cands, 1, x0=x0, sigma=fit.sigma)
+            ftrain = Fitter(mtrain, list(fit.cands), scales=fitter.scales, parent=(fitter, train)).fit(
+                fit.cands, 1, x0=x0, final_jacobian=False)
             mtest = RecordingModel(model.arm, model.rec.subset(test), plant=model.plant)
             r = mtest.residuals(ftrain.physics)
             for b in blocks:

@@ -1,0 +1,184 @@
+"""Synthetic recordings with one effect concealed, for `flexarm prove`.
+
+The effect is put in as physics: an `armfile.Effect` handed to the plant (flexarm.sim.plant),
+which solves the joint spring, the dead band, the shear term, the extra weight or the tilted
+gravity inside its equilibrium. Nothing here calls the diagnosis' effect library or Jacobians.
+The recording then gets what a real one has and the diagnosis does not model: encoder
+quantisation (0.01 deg), noise on x, y, phi and the gauges, rounding in the CSV text.
+"""
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm.derive.armfile import Effect, load_arm, loads_arm
+from flexarm.sim.plant import Plant
+
+NOISE_STRAIN = 2e-6            # gauges, strain
+NOISE_POSE = 0.005             # x, y, length units
+NOISE_PHI_DEG = 0.02
+ENCODER_DEG = 0.01             # encoder resolution
+PAYLOADS = (0.0, 2.5, 5.0, 10.0, 15.0)
+
+# A second, two-link arm unlike feng3: a stiffer aluminium link and a soft composite tube.
+TWO_LINK = """
+name: bench2
+units: {length: in, force: lbf, angle: deg}
+links:
+  - length: 24.0
+    EI: 610000.0
+    weight_per_length: 0.09
+    tip_weight: 1.5
+    gauges: [{at: 4.0, offset: 0.55}, {at: 16.0, offset: 0.55}]
+  - length: 26.0
+    EI: 120000.0
+    weight_per_length: 0.02
+    gauges: [{at: 4.0, offset: 0.45}, {at: 17.0, offset: 0.45}]
+"""
+
+# Joint ranges (deg) that keep the elbow up, as the thesis' experiments do.
+RANGES = {3: [(-20, 110), (-150, -15), (-90, 90)], 2: [(-20, 110), (-150, -15)]}
+
+# name -> (low, high) of the visible size, log-uniform; signed effects get a random sign
+SIZES = {
+    "joint_offset": (0.05, 0.5, True),         # deg
+    "joint_compliance": (0.05, 0.5, False),    # deg of yield at the largest torque of the recording
+    "joint_backlash": (0.06, 0.5, False),      # deg total play
+    "link_length": (0.02, 0.2, True),          # in
+    "gauge_gain": (0.02, 0.10, True),          # fraction
+    "shear": (0.02, 0.2, False),               # in of shear deflection at the largest shear load
+    "tip_weight": (0.5, 5.0, False),           # lbf
+    "gravity_tilt": (0.5, 3.0, True),          # deg
+}
+EFFECTS = tuple(SIZES)
+
+
+@dataclass
+class Case:
+    index: int
+    arm_name: str
+    truth: Effect | None          # None: a null recording
+    csv: str
+    n_poses: int
+    strains: bool
+    corrupted: int = 0
+
+
+def arms():
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    return {"feng3": load_arm(root / "arms" / "feng3.yaml"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.sim.generate)")}
+
+
+def _poses(rng, n_links, count, widen=None):
+    lo, hi = np.array(RANGES[n_links], dtype=float).T
+    if widen is not None:
+        # A joint's torque changes sign only when what it carries swings past the vertical.
+        lo[widen - 1] -= 90.0
+        hi[widen - 1] += 90.0
+    return rng.uniform(lo, hi, size=(count, n_links))
+
+
+def _both_signs(rng, plant, joint, count, payloads):
+    """Poses with the torque at `joint` of both signs, at least a third on each side."""
+    n = plant.n
+    pool = _poses(rng, n, 6 * count, widen=joint)
+    pay = rng.choice(payloads, size=len(pool))
+    tau = plant.solve(np.radians(pool), pay).tau[:, joint - 1]
+    pos, neg = np.flatnonzero(tau > 0), np.flatnonzero(tau < 0)
+    k = max(count // 3, 1)
+    if len(pos) < k or len(neg) < k:
+        return None
+    take_pos = rng.choice(pos, size=min(len(pos), count - k), replace=False)
+    rest = min(count - len(take_pos), len(neg))
+    take = np.concatenate([take_pos, rng.choice(neg, size=rest, replace=False)])
+    return pool[take], pay[take]
+
+
+def make_case(index: int, seed: int, effect: str | None, *, corrupt: int = 0, arm_set=None) -> Case:
+    """Recording `index` of a run with `seed`; `effect` None makes a null recording."""
+    rng = np.random.default_rng([seed, index])
+    arm_set = arm_set or arms()
+    name = "feng3" if rng.random() < 0.7 else "bench2"
+    arm = arm_set[name]
+    n = len(arm.links)
+    # A gauge gain is invisible without recorded strains; otherwise a quarter are pose-only.
+    strains = effect == "gauge_gain" or rng.random() < 0.75
+    count = int(rng.integers(40, 121))
+    nominal = Plant(arm)
+    truth = None
+    payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)
+    where = {}
+    if effect in ("joint_offset", "joint_compliance", "joint_backlash"):
+        where["joint"] = int(rng.integers(1, n + 1))
+    elif effect in ("link_length", "shear", "tip_weight"):
+        where["link"] = int(rng.integers(1, n + 1))
+    elif effect == "gauge_gain":
+        where["link"], where["gauge"] = int(rng.integers(1, n + 1)), int(rng.integers(1, 3))
+    if effect == "joint_backlash":
+        got = _both_signs(rng, nominal, where["joint"], count, payloads)
+        if got is None:
+            raise RuntimeError("no poses on both sides of the torque sign")
+        q_deg, pay = got
+    else:
+        q_deg = _poses(rng, n, count)
+        pay = rng.choice(payloads, size=count)
+    if effect is not None:
+        lo, hi, signed = SIZES[effect]
+        size = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+        if signed and rng.random() < 0.5:
+            size = -size
+        st = nominal.solve(np.radians(q_deg), pay)
+        if effect == "joint_compliance":
+            size = size / float(np.max(np.abs(st.tau[:, where["joint"] - 1])))
+        elif effect == "shear":
+            i = where["link"] - 1
+            w = nominal.weights[i]
+            v = st.loads[:, i, 0] * arm.links[i].length + st.loads[:, i, 2] * w.moment
+            size = size / float(np.max(np.abs(v)))
+        truth = Effect(effect, size, **where)
+    plant = Plant(arm, effects=[truth] if truth else [])
+    st = plant.solve(np.radians(q_deg), pay)
+    ok = np.asarray(st.converged, dtype=bool)
+    q_deg, pay = q_deg[ok], pay[ok]
+    pose, eps = st.pose[ok], st.strains[ok]
+    N = len(q_deg)
+    q_rec = np.round(q_deg / ENCODER_DEG) * ENCODER_DEG
+    x = pose[:, 0] + rng.normal(0, NOISE_POSE, N)
+    y = pose[:, 1] + rng.normal(0, NOISE_POSE, N)
+    phi = np.degrees(pose[:, 2]) + rng.normal(0, NOISE_PHI_DEG, N)
+    e = (eps + rng.normal(0, NOISE_STRAIN, eps.shape)) * 1e6
+    if corrupt:
+        rows = rng.choice(N, size=corrupt, replace=False)
+        for r in rows:
+            kind = rng.integers(3)
+            if kind == 0:
+                x[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)      # a misread position
+            elif kind == 1:
+                q_rec[r, rng.integers(n)] += rng.choice([-1, 1]) * rng.uniform(2, 10)   # an encoder glitch
+            elif strains:
+                e[r, rng.integers(n), rng.integers(2)] *= -1                    # a swapped gauge lead
+            else:
+                y[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)
+    return Case(index, name, truth, _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains, corrupt)
+
+
+def _csv(q, eps, pay, x, y, phi) -> str:
+    N, n = q.shape
+    out = io.StringIO()
+    out.write("# synthetic recording: flexarm.sim.generate (effect concealed)\n")
+    cols = ["sample"] + [f"q{i + 1}" for i in range(n)]
+    if eps is not None:
+        cols += [f"eps{i + 1}_{g + 1}" for i in range(n) for g in range(2)]
+    cols += ["payload", "x", "y", "phi"]
+    out.write(",".join(cols) + "\n")
+    for r in range(N):
+        vals = [str(r + 1)] + [f"{v:.2f}" for v in q[r]]
+        if eps is not None:
+            vals += [f"{v:.2f}" for v in eps[r].ravel()]
+        vals += [f"{pay[r]:g}", f"{x[r]:.4f}", f"{y[r]:.4f}", f"{phi[r]:.4f}"]
+        out.write(",".join(vals) + "\n")
+    return out.getvalue()
