@@ -41,8 +41,10 @@ bench: $(STAMP)
 prove: $(STAMP)
 	$(FLEXARM) prove
 
+## Cortex-M4F and ARM Linux cross builds (qemu vs host), sanitizers, a bounded fuzz run.
+EMBEDDED_FLAGS ?=
 embedded: $(STAMP)
-	$(PY) -m flexarm.runtime.embedded --out build/embedded
+	$(PY) -m flexarm.runtime.embedded --out build/embedded $(EMBEDDED_FLAGS)
 
 clean:
 	rm -rf build

@@ -1,0 +1,258 @@
+"""`make bench`: ns per call of the generated C next to CasADi's generated C, numpy and the floor.
+
+    python bench/run.py --out build/bench.json [--quick] [--arms feng3 ...]
+
+For each arm with generated C, one shared library (bench/driver.c + the arm's C + CasADi's C of
+the same functions + the floor, all at -O2) is loaded into this process and timed with
+clock_gettime over many calls on varying inputs; the numpy module is timed in the same process,
+per point of one vectorised call. The floor is C making only the math-library calls the
+generated function makes (counted from its source by bench/mathcalls.py). Each figure is the
+best of several repeats. Also timed: `flexarm derive` per thesis arm (into a scratch folder),
+and `flexarm diagnose` per recording when the diagnosis and recordings exist.
+
+A measurement, not a test: nothing here asserts a speed.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import importlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+
+from mathcalls import floor_arguments, floor_c, math_calls  # noqa: E402
+
+from flexarm.runtime.embedded import find_arms, sample_cases, tool  # noqa: E402
+
+CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
+D_PTR = ctypes.POINTER(ctypes.c_double)
+
+
+def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
+    cc = tool("gcc")
+    source = arm.source.read_text()
+    calls = {f: math_calls(source, f"{arm.name}_{f}") for f in ("fk", "ik")}
+    floor = out / f"{arm.name}_floor.c"
+    floor.write_text("\n".join(floor_c(calls[f], f"bench_floor_{f}_impl") for f in ("fk", "ik")))
+    casadi_c = arm.directory / f"{arm.name}_casadi.c"
+    if not casadi_c.exists():
+        raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")
+    lib = out / f"lib{arm.name}_bench.so"
+    cmd = [cc, *CFLAGS, *arm.defines(), str(HERE / "driver.c"), str(arm.source), str(casadi_c),
+           str(floor), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode:
+        raise SystemExit(f"bench: building {lib.name} failed:\n{proc.stderr}")
+    dll = ctypes.CDLL(str(lib))
+    for name in ("bench_fk", "bench_casadi_fk", "bench_ik", "bench_casadi_ik", "bench_floor_fk",
+                 "bench_floor_ik"):
+        getattr(dll, name).restype = ctypes.c_double
+    dll.bench_check_ik.restype = ctypes.c_int
+    return dll, calls
+
+
+def cases(arm, m: int, seed: int = 6) -> dict:
+    """m reachable cases (embedded.sample_cases) and, for each, the IK branch that gives back q."""
+    c = sample_cases(arm, m, seed)
+    x, y, phi = c["pose"].T
+    mod = importlib.import_module(f"flexarm.generated.{arm.name}.kinematics")
+    q_plus = mod.ik_batch(*((x, y, phi) if arm.n >= 3 else (x, y)), c["D"], c["T"], 1)[0]
+    back = np.abs(np.angle(np.exp(1j * (q_plus[..., -1] - c["q"][..., -1])))) < 1e-6
+    branch = np.where(back, 1, -1)
+    return {**c, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
+
+
+def floor_rows(calls, c: dict) -> np.ndarray:
+    """Arguments of the floor's calls in the ranges the real ones see: angles for sin/cos,
+    coordinate pairs for atan2, squared radii for sqrt (taken from the cases, so they vary)."""
+    m = len(c["q"])
+    angles = np.concatenate([c["q"], c["pose"][:, 2:]], axis=1)
+    cols, ka = [], 0
+    for fn, count in sorted(calls.counts.items()):
+        for _ in range(count):
+            if fn == "sincos" or fn in ("sin", "cos", "tan"):
+                cols.append(angles[:, ka % angles.shape[1]])
+                ka += 1
+            elif fn == "atan2":
+                cols += [c["pose"][:, 1] + c["D"][:, 0], c["pose"][:, 0] - c["D"][:, -1]]
+            elif fn == "sqrt":
+                cols.append(c["pose"][:, 0] ** 2 + c["pose"][:, 1] ** 2)
+            else:
+                cols.append(np.abs(c["pose"][:, 0]) + 1.0)
+    rows = np.stack(cols, axis=1) if cols else np.zeros((m, 1))
+    assert rows.shape[1] == max(floor_arguments(calls), 1)
+    return np.ascontiguousarray(rows)
+
+
+def _p(a):
+    return a.ctypes.data_as(D_PTR)
+
+
+def best(fn, repeats: int) -> float:
+    fn()                                   # warm caches, resolve symbols
+    return min(fn() for _ in range(repeats))
+
+
+def time_c(dll, calls, c: dict, reps: int, repeats: int) -> dict:
+    m = len(c["q"])
+    q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
+    br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
+    br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+    floors = {f: floor_rows(calls[f], c) for f in ("fk", "ik")}
+    M, R = ctypes.c_long(m), ctypes.c_long(reps)
+    return {
+        "fk": {
+            "generated_c": best(lambda: dll.bench_fk(_p(q), _p(D), _p(T), M, R), repeats),
+            "casadi_c": best(lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R), repeats),
+            "floor": best(lambda: dll.bench_floor_fk(_p(floors["fk"]), M, R), repeats),
+        },
+        "ik": {
+            "generated_c": best(lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R), repeats),
+            "casadi_c": best(lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R), repeats),
+            "floor": best(lambda: dll.bench_floor_ik(_p(floors["ik"]), M, R), repeats),
+        },
+    }
+
+
+def check_agreement(dll, c: dict) -> float:
+    """Largest |q_generated - q_casadi| over the cases: both must solve the same problem."""
+    worst = 0.0
+    n = c["q"].shape[1]
+    for i in range(len(c["q"])):
+        qa, qb = np.zeros(n), np.zeros(n)
+        st = dll.bench_check_ik(_p(np.ascontiguousarray(c["pose"][i])), _p(np.ascontiguousarray(c["D"][i])),
+                                _p(np.ascontiguousarray(c["T"][i])), int(c["branch"][i]), _p(qa), _p(qb))
+        if st:
+            raise SystemExit(f"bench: case {i} not solved by both IKs")
+        worst = max(worst, float(np.max(np.abs(qa - qb))))
+    return worst
+
+
+def time_numpy(arm, points: int, repeats: int) -> dict:
+    mod = importlib.import_module(f"flexarm.generated.{arm.name}.kinematics")
+    c = cases(arm, points, seed=7)
+    x, y, phi = c["pose"].T
+    pose_args = (x, y, phi) if arm.n >= 3 else (x, y)
+
+    def run(fn):
+        t0 = time.perf_counter_ns()
+        fn()
+        return (time.perf_counter_ns() - t0) / points
+    return {"fk": best(lambda: run(lambda: mod.fk(c["q"], c["D"], c["T"])), repeats),
+            "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])), repeats)}
+
+
+def time_derive(names) -> dict:
+    """Wall time of `flexarm derive arms/<name>.yaml` (a fresh process, as `make derive` runs it),
+    writing into a scratch folder so the committed generated/ stays untouched."""
+    out = {}
+    for name in names:
+        arm_file = REPO / "arms" / f"{name}.yaml"
+        if not arm_file.exists():
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(arm_file),
+                                   "--out", tmp], capture_output=True, text=True, cwd=REPO)
+            dt = time.perf_counter() - t0
+        out[name] = round(dt, 3) if proc.returncode == 0 else f"failed: {proc.stderr.strip()[-300:]}"
+    return out
+
+
+def time_diagnose(limit: int) -> dict:
+    """Wall time of `flexarm diagnose <recording>` per recording found in the repository."""
+    try:
+        importlib.import_module("flexarm.sim.diagnose")
+    except ImportError:
+        return {"skipped": "flexarm.sim.diagnose not present"}
+    recordings = sorted(p for d in ("recordings", "sim/recordings", "tests/data")
+                        for p in (REPO / d).glob("**/*") if p.suffix in (".csv", ".yaml", ".json")
+                        and "record" in p.name.lower())[:limit]
+    if not recordings:
+        return {"skipped": "no recordings found"}
+    out = {}
+    for rec in recordings:
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(rec)],
+                              capture_output=True, text=True, cwd=REPO)
+        dt = time.perf_counter() - t0
+        out[rec.relative_to(REPO).as_posix()] = (round(dt, 3) if proc.returncode in (0, 1)
+                                                 else f"failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
+    return out
+
+
+def print_table(name: str, r: dict):
+    print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
+    head = f"  {'function':18s} {'gen C':>8s} {'CasADi C':>9s} {'numpy':>8s} {'floor':>8s} {'gen/CasADi':>11s} {'gen/floor':>10s}"
+    print(head)
+    for fn in ("fk", "ik"):
+        t = r["c"][fn]
+        print(f"  {fn:18s} {t['generated_c']:8.1f} {t['casadi_c']:9.1f} {r['numpy'][fn]:8.1f} "
+              f"{t['floor']:8.1f} {t['generated_c'] / t['casadi_c']:11.2f} {t['generated_c'] / t['floor']:10.2f}")
+    ctl = r.get("controller_step")
+    if isinstance(ctl, dict):
+        print(f"  {'controller step':18s} {ctl['ns']:8.1f}   (strains -> deflections -> FK -> IK)")
+    elif ctl:
+        print(f"  controller step: {ctl}")
+    for fn in ("fk", "ik"):
+        print(f"  floor of {fn}: {r['calls'][fn]}")
+    print(f"  generated vs CasADi IK agree to {r['ik_agreement']:.2g} rad")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="ns per call of the generated kinematics")
+    ap.add_argument("--out", default="build/bench.json")
+    ap.add_argument("--quick", action="store_true", help="tiny counts: checks the harness runs, measures nothing")
+    ap.add_argument("--arms", nargs="*")
+    ap.add_argument("--no-derive", action="store_true")
+    ap.add_argument("--no-diagnose", action="store_true")
+    args = ap.parse_args(argv)
+    m, reps, repeats, points = (64, 2, 2, 256) if args.quick else (256, 4000, 7, 200_000)
+    out = Path(args.out)
+    build = out.parent / "bench"
+    build.mkdir(parents=True, exist_ok=True)
+    arms = [a for a in find_arms() if not args.arms or a.name in args.arms]
+    results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+                           "python": platform.python_version(), "numpy": np.__version__,
+                           "cflags": " ".join(CFLAGS), "cpus": os.cpu_count()},
+               "quick": args.quick, "arms": {}}
+    for arm in arms:
+        dll, calls = build_library(arm, build)
+        c = cases(arm, m)
+        r = {"repeats": repeats, "numpy_points": points, "calls_per_repeat": m * reps,
+             "calls": {f: calls[f].text() for f in calls}}
+        r["ik_agreement"] = check_agreement(dll, c)
+        r["c"] = time_c(dll, calls, c, reps, repeats)
+        r["numpy"] = time_numpy(arm, points, repeats)
+        r["controller_step"] = "C controller not built yet (runtime/c/)"
+        for fn in ("fk", "ik"):
+            t = r["c"][fn]
+            t["ratio_to_casadi"] = t["generated_c"] / t["casadi_c"]
+            t["ratio_to_floor"] = t["generated_c"] / t["floor"]
+        results["arms"][arm.name] = r
+        print_table(arm.name, r)
+    if not args.no_derive:
+        results["derive_s"] = time_derive([a.name for a in arms])
+        print(f"\nflexarm derive (s, one fresh process per arm): {results['derive_s']}")
+    if not args.no_diagnose:
+        results["diagnose_s"] = time_diagnose(limit=2 if args.quick else 20)
+        print(f"flexarm diagnose (s per recording): {results['diagnose_s']}")
+    out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(f"\nbench: written {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,33 @@
+/* One arm's generated C under fixed names, so that the drivers in this folder serve every arm.
+ * Compiled with -DARM_HEADER='"name.h"' -DARM_N=n -DARM_PREFIX=name -DARM_UPPER=NAME
+ * (flexarm.runtime.embedded.ArmC.defines).
+ */
+#ifndef ARM_GLUE_H
+#define ARM_GLUE_H
+
+#include ARM_HEADER
+
+#define GLUE_STR2(a) #a
+#define GLUE_STR(a) GLUE_STR2(a)
+#define GLUE_CAT2(a, b) a##b
+#define GLUE_CAT(a, b) GLUE_CAT2(a, b)
+
+#define ARM_NAME GLUE_STR(ARM_PREFIX)
+#define ARM_FK GLUE_CAT(ARM_PREFIX, _fk)
+#define ARM_IK GLUE_CAT(ARM_PREFIX, _ik)
+#define ARM_FK_F GLUE_CAT(ARM_PREFIX, _fk_f)
+#define ARM_IK_F GLUE_CAT(ARM_PREFIX, _ik_f)
+#define ARM_PARAMS GLUE_CAT(ARM_PREFIX, _params)
+#define ARM_PARAMS_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_DEFAULTS)
+
+/* Values one controller step reports: q_cmd[n], D[n], T[n], pose[3], error. */
+#define CTL_OUT (3 * ARM_N + 4)
+/* Inputs of one controller step: target[3], q_meas[n], strains[2n], branch. */
+#define CTL_IN (3 + 3 * ARM_N + 1)
+
+/* fuzz/controller_shim.c, built once in double and once with -DFA_FLOAT (suffix _f): a
+ * controller initialised from the arm's default constants, reset to target, stepped once. */
+int shim_ctl_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+int shim_ctl_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+
+#endif /* ARM_GLUE_H */

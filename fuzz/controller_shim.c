@@ -1,0 +1,60 @@
+/* One step of the C controller (runtime/c/controller.h) behind a double-in, double-out call, so
+ * that one driver can run the double and the float controller side by side (controller.h picks
+ * its precision once per translation unit). Built once plainly and once with -DFA_FLOAT.
+ * Configuration as the Python controller's defaults: the arm's Z and gravity from its generated
+ * constants header, tolerance FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS commands.
+ */
+#include "controller.h"
+#include "arm_glue.h"
+
+#ifdef FA_FLOAT
+#define SHIM_FK ARM_FK_F
+#define SHIM_IK ARM_IK_F
+#else
+#define SHIM_FK ARM_FK
+#define SHIM_IK ARM_IK
+#endif
+
+int FA_NAME(shim_ctl_step)(const double in[CTL_IN], int branch, double out[CTL_OUT])
+{
+    static const ARM_PARAMS params = ARM_PARAMS_DEFAULTS;
+    FA_NAME(fa_controller) c;
+    fa_real Z[6 * ARM_N], g[2], target[3], q[ARM_N], strains[2 * ARM_N], q_cmd[ARM_N];
+    int i, k, st;
+    for (i = 0; i < ARM_N; ++i) {
+        for (k = 0; k < 6; ++k) {
+            Z[6 * i + k] = (fa_real)params.Z[i][k];
+        }
+    }
+    g[0] = (fa_real)params.gravity[0];
+    g[1] = (fa_real)params.gravity[1];
+    for (k = 0; k < 3; ++k) {
+        target[k] = (fa_real)in[k];
+    }
+    for (i = 0; i < ARM_N; ++i) {
+        q[i] = (fa_real)in[3 + i];
+        strains[2 * i] = (fa_real)in[3 + ARM_N + 2 * i];
+        strains[2 * i + 1] = (fa_real)in[3 + ARM_N + 2 * i + 1];
+    }
+    st = FA_NAME(fa_control_init)(&c, ARM_N, Z, g, SHIM_FK, SHIM_IK, branch,
+                                  (fa_real)FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS);
+    if (st != FA_CONVERGED) {
+        /* Rejected configuration (e.g. the branch): no step, and no command, as a failed step. */
+        for (i = 0; i < ARM_N; ++i) {
+            out[i] = (double)q[i];
+        }
+        return st;
+    }
+    FA_NAME(fa_control_reset)(&c, target);
+    st = FA_NAME(fa_control_step)(&c, q, strains, q_cmd);
+    for (i = 0; i < ARM_N; ++i) {
+        out[i] = (double)q_cmd[i];
+        out[ARM_N + i] = (double)c.D[i];
+        out[2 * ARM_N + i] = (double)c.T[i];
+    }
+    for (k = 0; k < 3; ++k) {
+        out[3 * ARM_N + k] = (double)c.pose[k];
+    }
+    out[3 * ARM_N + 3] = (double)c.error;
+    return st;
+}
