@@ -60,11 +60,16 @@ EFFECTS = tuple(SIZES)
 class Case:
     index: int
     arm_name: str
-    truth: Effect | None          # None: a null recording
+    truths: tuple                 # the concealed Effects; () for a null recording
     csv: str
     n_poses: int
     strains: bool
     corrupted: int = 0
+    one_sided: bool = False
+
+    @property
+    def truth(self):
+        return self.truths[0] if self.truths else None
 
 
 def arms():
@@ -98,40 +103,68 @@ def _both_signs(rng, plant, joint, count, payloads):
     return pool[take], pay[take]
 
 
-def make_case(index: int, seed: int, effect: str | None, *, corrupt: int = 0, arm_set=None) -> Case:
-    """Recording `index` of a run with `seed`; `effect` None makes a null recording."""
+def _place(rng, effect, n, taken):
+    for _ in range(100):
+        where = {}
+        if effect in ("joint_offset", "joint_compliance", "joint_backlash"):
+            where["joint"] = int(rng.integers(1, n + 1))
+        elif effect in ("link_length", "shear", "tip_weight"):
+            where["link"] = int(rng.integers(1, n + 1))
+        elif effect == "gauge_gain":
+            where["link"], where["gauge"] = int(rng.integers(1, n + 1)), int(rng.integers(1, 3))
+        key = (effect, tuple(sorted(where.items())))
+        if key not in taken:
+            taken.add(key)
+            return where
+    raise RuntimeError(f"no free place for {effect}")
+
+
+def _one_side(rng, plant, joint, count, payloads):
+    """Poses whose torque at `joint` never changes sign: a backlash there looks like an offset."""
+    pool = _poses(rng, plant.n, 6 * count)
+    pay = rng.choice(payloads, size=len(pool))
+    tau = plant.solve(np.radians(pool), pay).tau[:, joint - 1]
+    side = np.flatnonzero(tau > 0) if np.sum(tau > 0) >= np.sum(tau < 0) else np.flatnonzero(tau < 0)
+    take = rng.choice(side, size=min(count, len(side)), replace=False)
+    return pool[take], pay[take]
+
+
+def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided: bool = False,
+              arm_set=None) -> Case:
+    """Recording `index` of a run with `seed`, with the named effects concealed (none: null).
+
+    `one_sided`: a backlash among the effects gets poses whose torque keeps one sign."""
+    effects = (effects,) if isinstance(effects, str) else tuple(e for e in (effects or ()) if e)
     rng = np.random.default_rng([seed, index])
     arm_set = arm_set or arms()
     name = "feng3" if rng.random() < 0.7 else "bench2"
     arm = arm_set[name]
     n = len(arm.links)
     # A gauge gain is invisible without recorded strains; otherwise a quarter are pose-only.
-    strains = effect == "gauge_gain" or rng.random() < 0.75
+    strains = "gauge_gain" in effects or rng.random() < 0.75
     count = int(rng.integers(40, 121))
     nominal = Plant(arm)
-    truth = None
     payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)
-    where = {}
-    if effect in ("joint_offset", "joint_compliance", "joint_backlash"):
-        where["joint"] = int(rng.integers(1, n + 1))
-    elif effect in ("link_length", "shear", "tip_weight"):
-        where["link"] = int(rng.integers(1, n + 1))
-    elif effect == "gauge_gain":
-        where["link"], where["gauge"] = int(rng.integers(1, n + 1)), int(rng.integers(1, 3))
-    if effect == "joint_backlash":
-        got = _both_signs(rng, nominal, where["joint"], count, payloads)
+    taken = set()
+    places = [_place(rng, e, n, taken) for e in effects]
+    backlash = [w["joint"] for e, w in zip(effects, places) if e == "joint_backlash"]
+    if backlash and one_sided:
+        q_deg, pay = _one_side(rng, nominal, backlash[0], count, payloads)
+    elif backlash:
+        got = _both_signs(rng, nominal, backlash[0], count, payloads)
         if got is None:
             raise RuntimeError("no poses on both sides of the torque sign")
         q_deg, pay = got
     else:
         q_deg = _poses(rng, n, count)
         pay = rng.choice(payloads, size=count)
-    if effect is not None:
+    st = nominal.solve(np.radians(q_deg), pay)
+    truths = []
+    for effect, where in zip(effects, places):
         lo, hi, signed = SIZES[effect]
         size = math.exp(rng.uniform(math.log(lo), math.log(hi)))
         if signed and rng.random() < 0.5:
             size = -size
-        st = nominal.solve(np.radians(q_deg), pay)
         if effect == "joint_compliance":
             size = size / float(np.max(np.abs(st.tau[:, where["joint"] - 1])))
         elif effect == "shear":
@@ -139,8 +172,8 @@ def make_case(index: int, seed: int, effect: str | None, *, corrupt: int = 0, ar
             w = nominal.weights[i]
             v = st.loads[:, i, 0] * arm.links[i].length + st.loads[:, i, 2] * w.moment
             size = size / float(np.max(np.abs(v)))
-        truth = Effect(effect, size, **where)
-    plant = Plant(arm, effects=[truth] if truth else [])
+        truths.append(Effect(effect, size, **where))
+    plant = Plant(arm, effects=truths)
     st = plant.solve(np.radians(q_deg), pay)
     ok = np.asarray(st.converged, dtype=bool)
     q_deg, pay = q_deg[ok], pay[ok]
@@ -163,7 +196,8 @@ def make_case(index: int, seed: int, effect: str | None, *, corrupt: int = 0, ar
                 e[r, rng.integers(n), rng.integers(2)] *= -1                    # a swapped gauge lead
             else:
                 y[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)
-    return Case(index, name, truth, _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains, corrupt)
+    return Case(index, name, tuple(truths), _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains,
+                corrupt, one_sided)
 
 
 def _csv(q, eps, pay, x, y, phi) -> str:

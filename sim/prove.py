@@ -35,42 +35,61 @@ def _arm_set():
     return _ARMS
 
 
-def plan(n_cases: int, n_null: int, n_corrupt: int):
-    """(index, effect or None, corrupted rows) of every case; effects take turns."""
-    out = [(i, G.EFFECTS[i % len(G.EFFECTS)], 0) for i in range(n_cases)]
-    out += [(n_cases + i, None, 0) for i in range(n_null)]
-    base = n_cases + n_null
-    out += [(base + i, None if i % 2 == 0 else G.EFFECTS[(i // 2) % len(G.EFFECTS)], 3) for i in range(n_corrupt)]
+def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased: int = 0):
+    """(index, kind, effects, corrupted rows) of every case; effects take turns."""
+    E = G.EFFECTS
+    out = [(i, "single", (E[i % len(E)],), 0) for i in range(n_cases)]
+    k = n_cases
+    out += [(k + i, "null", (), 0) for i in range(n_null)]
+    k += n_null
+    out += [(k + i, "corrupted", () if i % 2 == 0 else (E[(i // 2) % len(E)],), 3) for i in range(n_corrupt)]
+    k += n_corrupt
+    out += [(k + i, "pair", (E[i % len(E)], E[(i + 1 + (i // len(E)) % (len(E) - 1)) % len(E)]), 0)
+            for i in range(n_pairs)]
+    k += n_pairs
+    out += [(k + i, "aliased", ("joint_backlash",), 0) for i in range(n_aliased)]
     return out
 
 
-def run_case(seed: int, index: int, effect, corrupt: int) -> dict:
+def run_case(seed: int, index: int, kind: str, effects, corrupt: int) -> dict:
     from flexarm.sim.diagnose import diagnose
     from flexarm.sim.recording import parse_recording
     arms = _arm_set()
     t0 = time.perf_counter()
-    case = G.make_case(index, seed, effect, corrupt=corrupt, arm_set=arms)
+    case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms)
     arm = arms[case.arm_name]
     rec = parse_recording(case.csv, arm, path=f"case-{index}.csv")
     res = diagnose(arm, rec)
     t = time.perf_counter() - t0
-    truth = case.truth
-    out = {"index": index, "arm": case.arm_name, "poses": case.n_poses, "strains": case.strains,
-           "corrupted": corrupt, "effect": truth.effect if truth else None,
-           "place": _place(truth) if truth else None, "true_value": truth.value if truth else None,
+    found = [(f["effect"], _place_of(f)) for f in res.findings]
+    truths = [(e.effect, _place(e)) for e in case.truths]
+    out = {"index": index, "kind": kind, "arm": case.arm_name, "poses": case.n_poses, "strains": case.strains,
+           "corrupted": corrupt, "truths": [(e.effect, _place(e), e.value) for e in case.truths],
+           "effect": case.truth.effect if case.truth else None,
+           "place": _place(case.truth) if case.truth else None,
            "findings": [(f["effect"], _place_of(f), f["value"]) for f in res.findings],
            "aliases_first": res.findings[0]["aliases"] if res.findings else [],
            "rms_before": res.rms_before, "rms_after": res.rms_after, "flagged": len(res.flagged_lines),
            "seconds": t}
-    if truth and res.findings:
-        f = res.findings[0]
-        out["right_first"] = f["effect"] == truth.effect and _place_of(f) == _place(truth)
-        out["as_alias"] = (not out["right_first"]) and _label(truth) in f["aliases"]
+    first = found[0] if found else None
+    if kind in ("single", "corrupted") and case.truth:
+        truth = case.truth
+        out["right_first"] = first == truths[0]
+        out["as_alias"] = bool(found) and not out["right_first"] and _label(truth) in res.findings[0]["aliases"]
         if out["right_first"]:
-            out["size_error"] = abs(f["value"] - truth.value) / abs(truth.value)
-    elif truth:
-        out["right_first"] = False
-        out["as_alias"] = False
+            out["size_error"] = abs(res.findings[0]["value"] - truth.value) / abs(truth.value)
+    elif kind == "pair":
+        errs = []
+        for e, key in zip(case.truths, truths):
+            if key in found:
+                errs.append(abs(res.findings[found.index(key)]["value"] - e.value) / abs(e.value))
+        out["both_found"] = len(errs) == 2
+        out["size_errors"] = errs
+    elif kind == "aliased":
+        j = case.truth.joint
+        pair = {("joint_backlash", (("joint", j),)), ("joint_offset", (("joint", j),))}
+        other = {"joint_backlash": f"joint_offset at joint {j}", "joint_offset": f"joint_backlash at joint {j}"}
+        out["alias_named"] = bool(first in pair and other[first[0]] in res.findings[0]["aliases"])
     return out
 
 
@@ -97,13 +116,13 @@ def _run_all(seed, cases, jobs, progress):
         except ImportError:
             bar = None
     if jobs <= 1:
-        for idx, eff, cor in cases:
-            results.append(run_case(seed, idx, eff, cor))
+        for c in cases:
+            results.append(run_case(seed, *c))
             if bar:
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run_case, seed, idx, eff, cor) for idx, eff, cor in cases]
+            futs = [ex.submit(run_case, seed, *c) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:
@@ -114,9 +133,11 @@ def _run_all(seed, cases, jobs, progress):
 
 
 def summarise(results) -> dict:
-    concealed = [r for r in results if r["effect"] and not r["corrupted"]]
-    null = [r for r in results if not r["effect"] and not r["corrupted"]]
-    corrupted = [r for r in results if r["corrupted"]]
+    concealed = [r for r in results if r["kind"] == "single"]
+    null = [r for r in results if r["kind"] == "null"]
+    corrupted = [r for r in results if r["kind"] == "corrupted"]
+    pairs = [r for r in results if r["kind"] == "pair"]
+    aliased = [r for r in results if r["kind"] == "aliased"]
     per = {}
     for e in G.EFFECTS:
         rs = [r for r in concealed if r["effect"] == e]
@@ -140,6 +161,9 @@ def summarise(results) -> dict:
            "null": len(null), "false_discoveries": fd, "fdr": fd / len(null) if null else None,
            "corrupted": len(corrupted), "corrupted_wrong": wrong_corrupt,
            "corrupted_flagged_rows": sum(r["flagged"] for r in corrupted),
+           "pairs": len(pairs), "pairs_both_found": sum(r["both_found"] for r in pairs),
+           "pairs_sizes_within": sum(r["both_found"] and max(r["size_errors"]) <= ACCEPT_SIZE for r in pairs),
+           "aliased": len(aliased), "aliased_named": sum(r["alias_named"] for r in aliased),
            "seconds_per_case": float(np.mean([r["seconds"] for r in results])) if results else None}
     tot["accepted"] = bool(n and tot["recovery"] >= ACCEPT_RECOVERY and (tot["size_rate"] or 0) >= ACCEPT_RECOVERY
                            and (not null or tot["fdr"] <= ACCEPT_FDR))
@@ -170,6 +194,12 @@ def table(summary) -> str:
                  f" = {f(tot['fdr'], '.1%')}   (acceptance <= {ACCEPT_FDR:.0%})")
     lines.append(f"recordings with 3 corrupted rows: {tot['corrupted']}, confident wrong findings: "
                  f"{tot['corrupted_wrong']}, rows flagged: {tot['corrupted_flagged_rows']}")
+    if tot["pairs"]:
+        lines.append(f"two effects concealed: both found in {tot['pairs_both_found']}/{tot['pairs']}, "
+                     f"both sizes within {ACCEPT_SIZE:.0%} in {tot['pairs_sizes_within']}/{tot['pairs']}")
+    if tot["aliased"]:
+        lines.append(f"backlash with the torque of one sign only (looks like an offset): the pair named as "
+                     f"aliases in {tot['aliased_named']}/{tot['aliased']}")
     lines.append(f"mean diagnosis time per case: {f(tot['seconds_per_case'])} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
@@ -179,6 +209,8 @@ def add_arguments(p):
     p.add_argument("--cases", type=int, default=216, help="recordings with one effect concealed (default 216)")
     p.add_argument("--nulls", type=int, default=60, help="recordings with nothing concealed (default 60)")
     p.add_argument("--corrupted", type=int, default=20, help="recordings with 3 corrupted rows (default 20)")
+    p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
+    p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
     p.add_argument("--seed", type=int, default=1993, help="seed of the whole run (default 1993)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     p.add_argument("--json", metavar="FILE", help="also write every case and the summary as JSON")
@@ -187,12 +219,12 @@ def add_arguments(p):
 
 def run(args) -> int:
     from flexarm.errors import InputError
-    for name in ("cases", "nulls", "corrupted"):
+    for name in ("cases", "nulls", "corrupted", "pairs", "aliased"):
         if getattr(args, name) < 0:
             raise InputError(f"--{name}: must not be negative")
     if args.jobs < 1:
         raise InputError("--jobs: must be at least 1")
-    cases = plan(args.cases, args.nulls, args.corrupted)
+    cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
     t0 = time.perf_counter()
     results = _run_all(args.seed, cases, args.jobs, not args.quiet)
     summary = summarise(results)
