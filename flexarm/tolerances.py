@@ -15,6 +15,13 @@ QUAD_LIMIT = 200               # subintervals scipy.quad may split one piece int
 SYMBOLIC_STOP_ATTEMPTS = 20    # times a timed-out derivation is asked to stop before it is abandoned
 SYMBOLIC_STOP_WAIT_S = 0.05    # wait after each ask
 
+# Identification from calibration loadings (flexarm.derive.identify, thesis ch. III)
+CALIB_RANK_REL = 1e-10         # singular values of the column-scaled design below this share of the largest count as zero
+CALIB_NULL_SHARE = 1e-8        # a constant with a larger component in the design's null space is not determined
+CALIB_SAME_C = 1e-9            # loadings whose c = cos(theta) differ by less than this are at one orientation
+CALIB_C_ZERO = 1e-12           # |cos(theta)| below this is a vertical link (cos(90 deg) rounds to 6e-17, not 0)
+CALIB_CONDITION_WARN = 1e8     # column-scaled condition number beyond which the fit is called ill-conditioned
+
 # Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)
 POSE_TOLERANCE = 1e-4
 REACH_MARGIN = 0.0             # distance inside the workspace boundary counted as reachable
