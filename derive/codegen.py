@@ -197,7 +197,19 @@ def run(args) -> int:
         return 0
     write(out_dir, files)
     print(f"{shown}: {len(files)} files", file=sys.stderr)
+    _hint_package_list(out_dir)
     return 0
+
+
+def _hint_package_list(out_dir: Path):
+    """A new generated folder is a package that pyproject.toml must list (tests/test_layout.py)."""
+    pyproject = REPO / "pyproject.toml"
+    if out_dir.parent.resolve() != GENERATED.resolve() or not pyproject.exists():
+        return
+    package = f"flexarm.generated.{out_dir.name}"
+    if f'"{package}"' not in pyproject.read_text():
+        print(f"note: add \"{package}\" to [tool.setuptools] packages in pyproject.toml",
+              file=sys.stderr)
 
 
 def derive_main(argv=None) -> int:

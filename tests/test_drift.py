@@ -6,10 +6,18 @@ import sys
 
 import pytest
 
-from tests._kinematics_helpers import COMMITTED, REPO
+from tests._kinematics_helpers import REPO
+
+# every committed generated folder whose arm file is in arms/ (feng2, feng3 and any added later)
+DERIVED = sorted(d.name for d in (REPO / "generated").iterdir()
+                 if d.is_dir() and (REPO / "arms" / f"{d.name}.yaml").exists())
 
 
-@pytest.mark.parametrize("name", COMMITTED)
+def test_the_thesis_arms_are_committed():
+    assert {"feng2", "feng3"} <= set(DERIVED)
+
+
+@pytest.mark.parametrize("name", DERIVED)
 def test_committed_generated_code_is_up_to_date(name):
     res = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", f"arms/{name}.yaml", "--check"],
                          cwd=REPO, capture_output=True, text=True)
