@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
 
@@ -26,6 +25,9 @@ GENERATED = REPO / "generated"
 # the beam model are left out on purpose: what they change (numbers) shows as content drift,
 # and hashing them would mark every file stale at each unrelated edit there.
 DERIVATION_SOURCES = ("codegen.py", "ir.py", "kinematics.py")
+
+
+MAX_GAUGES = 2      # the strain-deflection model reads two gauges per link (conventions.md)
 
 
 def _progress(msg: str, t0: float):
@@ -69,20 +71,23 @@ def arm_params(arm) -> dict:
             p["has_" + key].append(int(val is not None))
             p[key].append(np.zeros((2, 3)).tolist() if val is None
                           else np.asarray(val, dtype=float).tolist())
-        g = list(link.gauges)[:2]
+        g = list(link.gauges)
+        if len(g) > MAX_GAUGES:
+            raise ValueError(f"{arm.name}: the constants header holds {MAX_GAUGES} gauges per link, "
+                             f"a link has {len(g)}")
         p["n_gauges"].append(len(g))
-        p["gauge_at"].append([float(x.at) for x in g] + [0.0] * (2 - len(g)))
-        p["gauge_offset"].append([float(x.offset) for x in g] + [0.0] * (2 - len(g)))
+        p["gauge_at"].append([float(x.at) for x in g] + [0.0] * (MAX_GAUGES - len(g)))
+        p["gauge_offset"].append([float(x.offset) for x in g] + [0.0] * (MAX_GAUGES - len(g)))
         p["weight"].append(_link_weight(link))
         p["tip_weight"].append(float(link.tip_weight or 0.0))
     return p
 
 
 def _link_weight(link) -> float:
-    """Total own weight of a link (integral of G over its length)."""
-    xs = np.linspace(0.0, link.length, tol.PROFILE_SAMPLES)
-    g = np.asarray(link.weight(xs), dtype=float) if link.weight is not None else np.zeros_like(xs)
-    return float(np.trapezoid(g, xs)) if not link.weight.is_constant else float(g[0] * link.length)
+    """Total own weight of a link: the integral of G(l) over its segments."""
+    import sympy as sp
+    from flexarm.derive.expr import l
+    return float(sum(sp.integrate(seg.expr, (l, seg.start, seg.end)) for seg in link.weight.segments))
 
 
 def kinematics_module(name: str, lengths, header: str, params: dict | None = None,

@@ -227,3 +227,13 @@ def test_numeric_ik_least_change(tmp_path):
         np.testing.assert_allclose(J[0].T @ coef, dq[0], atol=1e-9)
         # and it changes less than the sampled q did
         assert np.mean(np.linalg.norm(dq, axis=-1)) <= np.mean(np.linalg.norm(q[ok] - seed[ok], axis=-1))
+
+
+def test_folded_arm_at_its_base(tmp_path):
+    """L1 = L2 folded back onto the base: q1 is arbitrary (atan2(0, 0)), the pose still holds."""
+    kin = import_file(generate(tmp_path, "fold", [1.0, 1.0]) / "kinematics.py", "fold_kinematics")
+    z = np.zeros(2)
+    for branch in (1, -1):
+        q = kin.ik(0.0, 0.0, z, z, branch)
+        assert np.isfinite(q).all() and abs(abs(q[1]) - np.pi) < 1e-7
+        assert pose_error(kin, q, z, z, 0.0, 0.0, 0.0) <= 1e-9
