@@ -132,7 +132,7 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
              "channel": ev["channel"], "coordinate": ev["coordinate"], "where": ev["where"],
              "variable": ev["variable"], "aliases": [a.label for a, _ in step.aliases],
              "alias_reasons": [why for _, why in step.aliases],
-             "evidence": ev["text"]}
+             "evidence": ev["text"], "strength": strength(step.fit.crit - step.prev.crit)}
         findings.append(f)
     # Values of earlier findings move when later ones join: report the final joint fit.
     fin = search.final
@@ -148,6 +148,12 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
     summary = _summary(search, findings, remaining, rms_before, rms_after, held, noise, located)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
                   flagged_lines, notes, evid, remaining)
+
+
+def strength(delta: float) -> str:
+    """Kass & Raftery's (1995) reading of a BIC difference, applied to the extended BIC."""
+    d = -delta
+    return ("very strong" if d > 10 else "strong" if d > 6 else "positive" if d > 2 else "weak")
 
 
 def _fmt(v):
@@ -167,7 +173,7 @@ def _summary(search, findings, remaining, before, after, held, noise, located) -
         descr = []
         for f in findings:
             s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
-            s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']}"
+            s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
             if f["aliases"]:
                 s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
             descr.append(s)
@@ -182,6 +188,14 @@ def _summary(search, findings, remaining, before, after, held, noise, located) -
             pieces.append(f"{ch} RMS {before[ch]:.3g} -> {after[ch]:.3g} {u} (held out {held.get(ch, float('nan')):.3g}, "
                           f"noise {noise.get(ch, float('nan')):.3g})")
     parts.append("Residuals: " + "; ".join(pieces) + ".")
+    model = search.model
+    if model.rigid_links and not model.rec.has_strain and findings:
+        parts.append(f"Caution: link(s) {', '.join(map(str, model.rigid_links))} have no stiffness in the arm file "
+                     f"and the recording has no strains, so their sag is not in the model and these effects "
+                     f"absorb it (a sag looks like clockwise joint offsets and shorter links).")
+    npar = len(search.final.cands)
+    if findings and model.rec.n < 5 * (npar + 1):
+        parts.append(f"Only {model.rec.n} poses for {npar} parameter(s): treat the sizes as indications.")
     if remaining:
         z, coord, var, r = remaining[0]
         parts.append(f"A significant mismatch remains: the {coord} residual still follows {var} (r = {r:.2f}).")
@@ -211,7 +225,7 @@ def report_text(res: Result) -> str:
         for f, st in zip(res.findings, s.steps):
             where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
             lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
-                         f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f}, held-out -2logL "
+                         f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
                          f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
             lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
             for a, why in st.aliases:

@@ -205,5 +205,5 @@ def typical_scale(c: Candidate, model: RecordingModel, tau: np.ndarray, shear_in
         return 1e-3 * span / m if m > 0 else 0.0
     if c.effect == "tip_weight":
         total = float(np.sum(model.plant.model.weight)) + float(np.mean(model.payload))
-        return 0.02 * max(total, 1e-9)
+        return 0.02 * total if total > 0 else 0.02
     raise ValueError(c.effect)

@@ -58,12 +58,20 @@ class Fitter:
             shear_int = np.stack([var[f"shear integral {i + 1}"] for i in range(model.n)], axis=1)
             scales = {c: typical_scale(c, model, st.tau, shear_int) for c in cands}
         self.scales = scales
-        self.cands = [c for c in cands if scales.get(c, 0.0) > 0]
-        self.dead = [c for c in cands if not scales.get(c, 0.0) > 0]
         self.layout = model.blocks_layout()
         self.parent = parent
         self._cols = {}
         self._base_blocks = None
+        alive = [c for c in cands if scales.get(c, 0.0) > 0]
+        if parent is None and alive:
+            # An effect that leaves every residual unchanged on this data (a joint spring where
+            # no torque acts) has no signature: it is reported, not fitted.
+            sigma = self.mle_sigma(self.blocks([], []))
+            norms = {c: float(np.linalg.norm(self.weighted(self.raw_column(c), sigma))) for c in alive}
+            ref = float(np.median(list(norms.values())))
+            alive = [c for c in alive if norms[c] > tol.DEAD_COLUMN_REL * ref]
+        self.cands = alive
+        self.dead = [c for c in cands if c not in alive]
 
     # ---------------------------------------------------------------- vectors
     def physics(self, cands, p):

@@ -67,8 +67,12 @@ def run(model: RecordingModel) -> Search:
             x0 = [*_scaled(cur, fitter), guess]
             f = fitter.fit([*cur.cands, c], K, x0=x0)
             trials.append((f, c, col))
-        ok = [t for t in trials if t[0].ident["identifiable"]]
+        ok = [t for t in trials if t[0].ident["identifiable"] and _physical(t[0])]
         for f, c, _ in trials:
+            if not f.crit < cur.crit:
+                continue          # not an improvement anyway: nothing to report
+            if f.ident["identifiable"] and not _physical(f):
+                rejected.append((c, f"fitted value {f.value_of(c):.3g} is unphysical (must be positive)"))
             if not f.ident["identifiable"]:
                 rejected.append((c, f"not identifiable with {', '.join(x.label for x in cur.cands) or 'the nominal model'} "
                                     f"(condition {f.ident['condition']:.3g})"))
@@ -85,6 +89,14 @@ def run(model: RecordingModel) -> Search:
         steps.append(Step(best, cur, c, aliases, cv_cur["crit"], cv_new["crit"]))
         cur, cv_cur = best, cv_new
     return Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead))
+
+
+# A play, a joint spring, a shear flexibility and a missing weight cannot be negative.
+POSITIVE = {"joint_compliance", "joint_backlash", "shear", "tip_weight"}
+
+
+def _physical(fit: Fit) -> bool:
+    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.effect in POSITIVE)
 
 
 def _scaled(fit: Fit, fitter: Fitter):
@@ -108,7 +120,8 @@ def _aliases(best: Fit, c, col, ranked, trials):
             out.append((other, f"same signature on this data (|cos| = {abs(cos):.4f})"))
     named = {o for o, _ in out}
     for f, other, _ in trials:
-        if other != c and other not in named and f.ident["identifiable"] and f.crit - best.crit < tol.ALIAS_DELTA_BIC:
+        if (other != c and other not in named and f.ident["identifiable"] and _physical(f)
+                and f.crit - best.crit < tol.ALIAS_DELTA_BIC):
             out.append((other, f"fits as well (EBIC {f.crit - best.crit:+.1f})"))
     return out
 

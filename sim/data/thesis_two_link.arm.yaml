@@ -1,0 +1,1 @@
+../../arms/feng2.yaml

@@ -1,0 +1,199 @@
+"""The diagnosis against recordings it did not make: the spec's examples (an independent
+simulator), corrupted copies of them, the improved model fed back, the statistics on known
+closed forms, and the thesis' two-link experiment."""
+import csv
+import json
+import math
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm import tolerances as tol
+from flexarm.derive.armfile import load_arm
+from flexarm.sim import selection as S
+from flexarm.sim.diagnose import diagnose, plot, write_improved
+from flexarm.sim.recording import load_recording, parse_recording
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT.parent / "shared" / "spec" / "examples"
+TABLE = ROOT.parent / "shared" / "thesis" / "tables" / "table17_20_experiment_two_link.csv"
+JC_TRUE = 4.296e-4       # examples/README.md: joint 1 yields 4.296e-4 deg per lbf*in
+
+
+def _example(name):
+    arm = load_arm(EXAMPLES / f"example_{name}.arm.yaml")
+    return arm, load_recording(EXAMPLES / f"example_{name}.recording.csv", arm)
+
+
+@pytest.fixture(scope="module")
+def null_case():
+    arm, rec = _example("null")
+    return arm, rec, diagnose(arm, rec)
+
+
+@pytest.fixture(scope="module")
+def jc_case():
+    arm, rec = _example("joint_compliance")
+    return arm, rec, diagnose(arm, rec)
+
+
+def test_null_example_has_no_findings(null_case):
+    _, _, res = null_case
+    assert res.findings == []
+    assert res.explained
+    # The noise the README states: gauges about 2 microstrain, pose 0.005 in, phi 0.02 deg.
+    assert res.noise["strain"] == pytest.approx(2.0, rel=0.25)
+    assert res.noise["pose"] == pytest.approx(0.005, rel=0.3)
+    assert res.noise["phi"] == pytest.approx(0.02, rel=0.4)
+
+
+def test_joint_compliance_example_is_found(jc_case):
+    _, _, res = jc_case
+    assert len(res.findings) == 1
+    f = res.findings[0]
+    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
+    assert f["value"] == pytest.approx(JC_TRUE, rel=0.02)
+    assert abs(f["value"] - JC_TRUE) < 4 * f["stderr"]
+    assert f["channel"] == "pose" and "tau_1" in f["evidence"]
+    assert res.rms_after["pose"] < 0.1 * res.rms_before["pose"]
+    assert res.held_out["pose"] < 1.3 * res.rms_after["pose"]
+    assert res.explained
+
+
+def test_improved_model_closes_the_loop(jc_case, tmp_path):
+    from flexarm.sim.plant import Plant
+    arm, rec, res = jc_case
+    path = tmp_path / "improved.yaml"
+    write_improved(arm, res, path)
+    better = load_arm(path)
+    assert [(e.effect, e.joint) for e in better.effects] == [("joint_compliance", 1)]
+    Plant(better)                                   # simulate can use it
+    again = diagnose(better, rec)
+    assert again.findings == []
+    assert again.rms_before["pose"] == pytest.approx(res.rms_after["pose"], rel=1e-6)
+
+
+def _corrupt(path, edits):
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    for row, col, fn in edits:
+        parts = lines[row].split(",")
+        k = header.index(col)
+        parts[k] = repr(fn(float(parts[k])))
+        lines[row] = ",".join(parts)
+    return "\n".join(lines) + "\n"
+
+
+def test_corrupted_rows_give_no_confident_wrong_finding():
+    arm, _ = _example("null")
+    text = _corrupt(EXAMPLES / "example_null.recording.csv",
+                    [(5, "x", lambda v: v + 1.5), (17, "q2", lambda v: v - 6.0), (40, "eps1_2", lambda v: -v - 300)])
+    res = diagnose(arm, parse_recording(text, arm, path="corrupt.csv"))
+    assert res.findings == []
+    assert set(res.flagged_lines) == {6, 18, 41}
+
+
+def test_corrupted_rows_do_not_hide_the_effect():
+    arm, _ = _example("joint_compliance")
+    text = _corrupt(EXAMPLES / "example_joint_compliance.recording.csv",
+                    [(3, "y", lambda v: v - 2.0), (30, "q1", lambda v: v + 4.0)])
+    res = diagnose(arm, parse_recording(text, arm, path="corrupt.csv"))
+    f = res.findings[0]
+    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
+    assert f["value"] == pytest.approx(JC_TRUE, rel=0.03)
+    assert {4, 31} <= set(res.flagged_lines)
+
+
+def test_backlash_with_one_torque_sign_is_an_alias_of_an_offset(jc_case):
+    # tau_1 > 0 at every pose of this example, so a play at joint 1 and an offset there move
+    # the data identically: the search must say so rather than pick one.
+    from flexarm.sim.effects import Candidate
+    _, _, res = jc_case
+    fitter = res.search.fitter
+    assert np.all(res.search.model.variables()["tau_1"] > 0)
+    sigma = res.search.nominal.sigma
+    a = fitter.weighted(fitter.raw_column(Candidate("joint_offset", joint=1)), sigma)
+    b = fitter.weighted(fitter.raw_column(Candidate("joint_backlash", joint=1)), sigma)
+    assert abs(S.cosine(a, b)) > tol.ALIAS_COSINE
+    assert S.identifiability(np.stack([a, b], axis=1))["identifiable"] is False
+
+
+def test_cli_json_and_plot(tmp_path):
+    png = tmp_path / "r.png"
+    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose",
+                          str(EXAMPLES / "example_joint_compliance.arm.yaml"),
+                          str(EXAMPLES / "example_joint_compliance.recording.csv"), "--json", "--plot", str(png)],
+                         capture_output=True, text=True, check=True)
+    data = json.loads(out.stdout)
+    for key in ("explained", "findings", "residual_rms_before", "residual_rms_after", "held_out_rms_after",
+                "noise_estimate", "summary"):
+        assert key in data
+    f = data["findings"][0]
+    for key in ("effect", "joint", "value", "unit", "stderr", "delta_bic", "channel", "aliases", "evidence"):
+        assert key in f
+    assert f["unit"] == "deg/(lbf*in)"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_human_report_by_default():
+    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(EXAMPLES / "example_null.arm.yaml"),
+                          str(EXAMPLES / "example_null.recording.csv")], capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("The model explains this recording")
+    assert "Findings: none." in out.stdout
+
+
+# --------------------------------------------------------------------------- statistics
+
+def test_profiled_likelihood_and_ebic_closed_forms():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(0, 2.0, 50), rng.normal(0, 1e-6, 30)
+    blocks = {"a": a, "b": b}
+    want = 50 * math.log(a @ a / 50) + 30 * math.log(b @ b / 30)
+    assert S.neg2loglik(blocks) == pytest.approx(want)
+    assert S.bic(blocks, 2) == pytest.approx(want + 2 * math.log(80))
+    assert S.ebic(blocks, 2, 10) == pytest.approx(want + 2 * math.log(80) + 2 * math.log(45))
+
+
+def test_identifiability_rank_and_condition():
+    x = np.linspace(0, 1, 40)
+    good = np.stack([np.ones_like(x), x], axis=1)
+    same = np.stack([x, 3 * x], axis=1)
+    assert S.identifiability(good)["identifiable"]
+    r = S.identifiability(same)
+    assert r["rank"] == 1 and not r["identifiable"]
+
+
+def test_folds_partition_and_structure_score():
+    fs = S.folds(23, 4)
+    assert sorted(np.concatenate(fs).tolist()) == list(range(23))
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=200)
+    assert abs(S.structure_score(rng.normal(size=200), v)[1]) < tol.STRUCTURE_Z
+    assert S.structure_score(v + 0.3 * rng.normal(size=200), v)[1] > tol.STRUCTURE_Z
+
+
+# --------------------------------------------------------------------------- real data
+
+def test_thesis_recording_is_tables_17_to_20():
+    arm = load_arm(ROOT / "arms" / "feng2.yaml")
+    rec = load_recording(ROOT / "sim" / "data" / "thesis_two_link.recording.csv", arm)
+    rows = list(csv.DictReader(TABLE.open()))
+    assert rec.n == len(rows) == 8
+    assert np.allclose(np.degrees(rec.q), [[float(r["theta1_deg"]), float(r["theta2_deg"])] for r in rows])
+    assert np.allclose(rec.x, [float(r["measured_x"]) for r in rows])
+    assert np.allclose(rec.y, [float(r["measured_y"]) for r in rows])
+
+
+def test_thesis_experiment_is_diagnosed_honestly():
+    arm = load_arm(ROOT / "arms" / "feng2.yaml")
+    rec = load_recording(ROOT / "sim" / "data" / "thesis_two_link.recording.csv", arm)
+    res = diagnose(arm, rec)
+    # No stiffness, no weight, no strains: nothing that acts through a torque has a signature.
+    dead = {c.label for c in res.search.unidentifiable}
+    assert {"joint_compliance at joint 1", "joint_compliance at joint 2", "gravity_tilt"} <= dead
+    assert any("rigid" in n for n in res.notes)
+    assert "Caution" in res.summary and "8 poses" in res.summary
+    assert res.rms_after["pose"] < res.rms_before["pose"]
