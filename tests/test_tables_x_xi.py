@@ -43,3 +43,16 @@ def test_predictive_needs_no_more_iterations(setup, row):
     pred = point_to_point(setup, target, float(row["payload_lbf"]), predictive=True)
     assert pred.status.name == "CONVERGED" and pred.error <= tol.POSE_TOLERANCE
     assert pred.iterations <= base.iterations
+
+
+def test_undeflected_geometry_misses_table_xi(setup):
+    """One pass of the fixed point = loads on the undeflected geometry: misses Table XI beyond its
+    printed precision (thesis README), so the deflected-geometry equilibrium is what matters."""
+    from flexarm.runtime.statics import equilibrium
+    worst = 0.0
+    for row in ROWS:
+        target = (float(row["desired_x"]), float(row["desired_y"]), 0.0)
+        q = setup.controller().rigid_command(target)
+        eq = equilibrium(setup.plant.model, q, float(row["payload_lbf"]), max_iter=1)
+        worst = max(worst, abs(math.degrees(eq.pose[2]) - float(row["uncompensated_phi_deg"])))
+    assert worst > 3 * PRINTED_DEG
