@@ -77,7 +77,8 @@ def _cross(a, g):
 
 
 def _suffix_sum(a, axis):
-    return np.flip(np.cumsum(np.flip(a, axis=axis), axis=axis), axis=axis)
+    a = np.moveaxis(a, axis, -1)[..., ::-1]
+    return np.moveaxis(np.cumsum(a, axis=-1)[..., ::-1], -1, axis)
 
 
 def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX_ITERATIONS,
@@ -92,7 +93,10 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     q = np.broadcast_to(q, shape + (n,))
     g = np.asarray(model.gravity, dtype=float)
     L = model.lengths
-    C = model.compliance
+    # rows D, dth, B per link: one matrix product per iteration
+    K = np.concatenate([model.compliance, model.cw[:, None, :]], axis=1)
+    shear_L = model.shear * L
+    shear_A = model.shear * model.moment
     tw = np.broadcast_to(model.tip_weight, shape + (n,)).copy()
     tw[..., -1] += payload
     Wt = model.weight
@@ -112,7 +116,7 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         phi = cv.root_angles(q_true, dth)
         t = cv.link_tangent(phi)
         nrm = cv.link_normal(phi)
-        c = cv.transverse_share(g, phi)
+        c = nrm @ g                               # conventions.transverse_share, n computed once
         step = L[:, None] * t + D[..., None] * nrm
         tips = np.cumsum(step, axis=-2)
         roots = tips - step
@@ -123,9 +127,10 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         M0 = -_cross(beyond - Wb[..., None] * tips, g)
         tau = -_cross(from_root - Wsum[..., None] * roots, g)
         loads = np.stack([Ft, M0, c], axis=-1)
-        D_new = np.einsum("nk,...nk->...n", C[:, 0, :], loads) + model.shear * (Ft * L + c * model.moment)
-        dth_new = np.einsum("nk,...nk->...n", C[:, 1, :], loads)
-        B = np.einsum("nk,...nk->...n", model.cw, loads)
+        lin = (K @ loads[..., None])[..., 0]
+        D_new = lin[..., 0] + shear_L * Wb * c + shear_A * c
+        dth_new = lin[..., 1]
+        B = lin[..., 2]
         q_new = q + model.joint_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
