@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm.derive import ir
+from flexarm.errors import InputError
 from flexarm.derive import kinematics as K
 
 DERIVE_DIR = Path(__file__).resolve().parent
@@ -73,7 +74,7 @@ def arm_params(arm) -> dict:
                           else np.asarray(val, dtype=float).tolist())
         g = list(link.gauges)
         if len(g) > MAX_GAUGES:
-            raise ValueError(f"{arm.name}: the constants header holds {MAX_GAUGES} gauges per link, "
+            raise InputError(f"{arm.name}: the constants header holds {MAX_GAUGES} gauges per link, "
                              f"a link has {len(g)}")
         p["n_gauges"].append(len(g))
         p["gauge_at"].append([float(x.at) for x in g] + [0.0] * (MAX_GAUGES - len(g)))

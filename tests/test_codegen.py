@@ -74,6 +74,8 @@ def test_casadi_loader_and_status(tmp_path):
     np.testing.assert_allclose(np.array(q).ravel(), [0.3, -0.5, 0.2], atol=1e-12)
     assert int(ik([500.0, 0, 0], [0] * 3, [0] * 3, 1)[1]) == ir.STATUS["UNREACHABLE"]
     assert int(ik(pose, [0] * 3, [0] * 3, 2)[1]) == ir.STATUS["BAD_BRANCH"]
+    assert int(ik([np.nan, 0, 0], [0] * 3, [0] * 3, 1)[1]) == ir.STATUS["NONFINITE"]
+    assert int(ik(pose, [np.inf, 0, 0], [0] * 3, 1)[1]) == ir.STATUS["NONFINITE"]
     with pytest.raises(KeyError):
         cas.load("nope")
 
@@ -109,3 +111,11 @@ def test_check_reports_drift_and_extra_files(tmp_path):
     assert codegen.drift(out, files) == ["differs: kinematics.py", "extra: stale.c"]
     codegen.write(out, files)
     assert codegen.drift(out, files) == []
+
+
+def test_too_many_links_is_an_input_error(tmp_path):
+    arm = tmp_path / "seven.yaml"
+    arm.write_text("name: seven\nlinks:\n" + "  - {length: 1.0, Z: [1, 1, 0, 1, 1, 0]}\n" * 7)
+    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(arm), "--out",
+                          str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
+    assert res.returncode == 2 and "6 links" in res.stderr and "Traceback" not in res.stderr

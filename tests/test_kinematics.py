@@ -237,3 +237,32 @@ def test_folded_arm_at_its_base(tmp_path):
         q = kin.ik(0.0, 0.0, z, z, branch)
         assert np.isfinite(q).all() and abs(abs(q[1]) - np.pi) < 1e-7
         assert pose_error(kin, q, z, z, 0.0, 0.0, 0.0) <= 1e-9
+
+
+def test_agrees_with_the_thesis_half_angle_form(arms):
+    """Thesis eqs. (4.15)-(4.16), re-signed to conventions.md (dth clockwise): with
+    K5 = 2(L1 L2 + D1 D2), K6 = 2(L1 D2 - L2 D1), K7 = |wrist|^2 - L1^2 - L2^2 - D1^2 - D2^2,
+    q2 = 2 atan2(K6 +- sqrt(K5^2 + K6^2 - K7^2), K5 + K7) + dth1. Both branches, as a set."""
+    rng = np.random.default_rng(12)
+    for kin in arms.values():
+        n = kin.N_LINKS
+        L = np.asarray(kin.LENGTHS)
+        q = rng.uniform(-np.pi, np.pi, (5000, n))
+        D, T = rng.uniform(-.1, .1, (5000, n)) * L, rng.uniform(-.2, .2, (5000, n))
+        x, y, phi = kin.fk(q, D, T)
+        wx, wy = x, y
+        if n == 3:
+            a3 = phi + T[:, 2]                      # root angle of link 3
+            wx = x - L[2] * np.cos(a3) - D[:, 2] * np.sin(a3)
+            wy = y - L[2] * np.sin(a3) + D[:, 2] * np.cos(a3)
+        K5 = 2 * (L[0] * L[1] + D[:, 0] * D[:, 1])
+        K6 = 2 * (L[0] * D[:, 1] - L[1] * D[:, 0])
+        K7 = wx**2 + wy**2 - L[0]**2 - L[1]**2 - D[:, 0]**2 - D[:, 1]**2
+        root = np.sqrt(np.maximum(K5**2 + K6**2 - K7**2, 0))
+        thesis = np.sort(np.stack(
+            [wrap(2 * np.arctan2(K6 + s * root, K5 + K7) + T[:, 0]) for s in (1, -1)], -1), -1)
+        ours = np.sort(np.stack([kin.ik(*ik_args(kin, x, y, phi), D, T, b)[:, 1] for b in (1, -1)],
+                                -1), -1)
+        ok = np.abs(K5 + K7) > 1e-3 * K5               # the half-angle form's own singularity
+        np.testing.assert_allclose(wrap(ours - thesis)[ok], 0, atol=1e-7)
+        assert ok.mean() > 0.95

@@ -47,6 +47,13 @@ def build_functions(mod: ir.Module) -> dict[str, ca.Function]:
             args.append(b)
             names.append("branch")
         outs, status = _evaluate(fn, env, mod.constants)
+        if fn.name == "ik":
+            # |v| < inf is false for NaN and inf alike (and SX does not simplify it away)
+            finite = ca.SX(1)
+            for v in args:
+                for i in range(v.shape[0]):
+                    finite = ca.logic_and(finite, ca.fabs(v[i]) < float("inf"))
+            status = ca.if_else(finite, status, float(ir.STATUS["NONFINITE"]))
         if fn.branch is not None:
             status = ca.if_else(ca.logic_or(b == 1, b == -1), status, float(ir.STATUS["BAD_BRANCH"]))
         if fn.name == "ik":
