@@ -97,7 +97,27 @@ def two_link(out):
                          f"{qd[0]:7.2f} {float(t['theta2_deg']):10.2f} {qd[1]:7.2f} | {it}")
         data.append(dict(res.as_dict(), point=int(pt), thesis=algs))
     lines.append("x, y thesis: measured by the X-Y system (its calibration errors included); sim: the plant")
+    lines += _two_link_motion(setup, arm, by["1"]["rigid"], out)
     return lines, data
+
+
+def _two_link_motion(setup, arm, row, out):
+    """Point 1 driven as in VI.5: from rest, cubic joint moves at 5 deg/s on average to the
+    rigid command, then to each compensated command; 100 Hz samples, quasi-static plant."""
+    from flexarm.sim.experiment import joint_motion, point_to_point
+    from flexarm.sim.figures import motion_figure
+    target = (float(row["desired_x"]), float(row["desired_y"]), 0.0)
+    res = point_to_point(setup, target, arm.payload)
+    cmds = [np.zeros(setup.kin.n), res.rigid_q] + [s.q_cmd for s in res.history if s.status.name == "MOVE"]
+    t, q = joint_motion(cmds, math.radians(5.0), 100.0)
+    poses = setup.plant.solve(q, arm.payload).pose
+    png = out / "two_link_motion.png"
+    motion_figure(t, q, poses, target, png, f"Two-link point 1: cubic joint moves (eqs. 6.5-6.10), "
+                                          f"rest -> rigid -> compensated")
+    err = np.hypot(*(poses[-1, :2] - np.array(target[:2])))
+    return [f"Motion of point 1 ({png}): {len(cmds) - 1} cubic moves in {t[-1]:.1f} s (5 deg/s average, "
+            f"100 Hz); end-effector error after the rigid move {np.hypot(*(res.rigid_pose[:2] - target[:2])):.3f} in, "
+            f"at the end {err:.1e} in"]
 
 
 def main(argv=None) -> int:

@@ -136,3 +136,19 @@ def path(setup: Setup, start, end, duration, steps, payload=None, predictive=Fal
         its.append(res.iterations)
         status.append(res.status)
     return PathResult(t, targets, rigid_arm, flexible, np.array(comp), np.array(its), status)
+
+
+def joint_motion(commands, speed, rate):
+    """Cubic joint moves (eqs. 6.5-6.10) through successive commands, as the two-link experiment
+    drives its joints: each move's planned time T is the largest joint change over the average
+    speed (rad/s), sampled at `rate` Hz. Returns times (m,) and joint angles (m, n)."""
+    commands = np.asarray(commands, dtype=float)
+    times, qs, t0 = [0.0], [commands[0]], 0.0
+    for a, b in zip(commands[:-1], commands[1:]):
+        T = max(float(np.max(np.abs(b - a))) / speed, 1.0 / rate)
+        t = np.arange(1, int(np.ceil(T * rate)) + 1) / rate
+        pos, _, _ = trajectory.cubic(a, b, T, t)
+        times.extend(t0 + np.minimum(t, T))
+        qs.extend(pos)
+        t0 += T
+    return np.array(times), np.array(qs)

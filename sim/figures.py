@@ -53,3 +53,25 @@ def arm_figure(plant, results, payload, out, title="Rigid command vs compensated
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
+
+
+def motion_figure(t, q, poses, target, out, title):
+    """Joint angles along the cubic moves and the end-effector the plant reaches meanwhile."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for j in range(q.shape[1]):
+        axes[0].plot(t, np.degrees(q[:, j]), label=f"joint {j + 1}")
+    axes[0].set_ylabel("joint angle (deg)")
+    axes[0].legend(fontsize=8)
+    for k, name in enumerate("xy"):
+        axes[1].plot(t, poses[:, k] - target[k], label=f"{name} - {name}_target")
+    axes[1].axhline(0.0, color="k", lw=0.5)
+    axes[1].set_ylabel("end-effector error (in)")
+    axes[1].set_xlabel("Time (s)")
+    axes[1].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

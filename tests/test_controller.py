@@ -44,6 +44,15 @@ def test_unreachable_target(setup):
         point_to_point(setup, (60.0, 10.0, 0.0), 10.0)
 
 
+def test_unreachable_target_status_in_the_loop(setup):
+    ctrl = setup.controller()
+    q = ctrl.rigid_command((30.0, 10.0, 0.0))
+    ctrl.reset((60.0, 10.0, 0.0))
+    s = ctrl.step(q, setup.plant.solve(q, 10.0).strains)
+    assert s.status == Status.UNREACHABLE
+    np.testing.assert_array_equal(s.q_cmd, q)          # no command issued
+
+
 def test_target_leaves_workspace_as_deflection_grows(setup):
     """Reachable by the rigid arm (wrist 1e-4 inside full reach, arm hanging down); the measured
     deflections move it out: the loop stops with UNREACHABLE instead of commanding nonsense."""
@@ -122,3 +131,16 @@ def test_runtime_imports_nothing_symbolic():
             "print(any(m == 'sympy' or m.startswith('sympy.') or m.startswith('flexarm.derive') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_joint_motion_through_commands():
+    from flexarm.sim.experiment import joint_motion
+    cmds = np.radians([[0.0, 0.0], [59.12, -87.38], [59.57, -85.95]])
+    t, q = joint_motion(cmds, math.radians(5.0), 100.0)
+    assert np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(q[0], cmds[0])
+    np.testing.assert_allclose(q[-1], cmds[-1], atol=1e-12)
+    k = int(np.argmin(np.abs(t - 87.38 / 5.0)))          # end of the first move: at its command
+    np.testing.assert_allclose(q[k], cmds[1], atol=1e-12)
+    v = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    assert v.max() <= 1.5 * math.radians(5.0) + 1e-9    # cubic peak speed = 1.5 x the average
