@@ -37,10 +37,6 @@ class Function:
     body: tuple = ()
     branch: sp.Symbol | None = None   # an int input that must be +1 or -1
 
-    @property
-    def guards(self):
-        return [s for s in self.body if isinstance(s, Guard)]
-
 
 @dataclass(frozen=True)
 class Module:
@@ -143,8 +139,3 @@ def _cse_segment(stmts, guard_exprs, names, guard_status=None):
     if guard_exprs:
         out.append(Guard(reduced[-1], guard_status))
     return out
-
-
-def free_inputs(fn: Function):
-    """Every input symbol in declaration order."""
-    return [s for _, group in fn.inputs for s in group]

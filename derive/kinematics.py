@@ -11,8 +11,8 @@ The inverse kinematics is *derived* here from those FK expressions, not typed in
   relative elbow angle, solved by atan2 with the reachability discriminant a^2+b^2-k^2 checked
   before its square root;
 - q1 then follows from the linear solve as one atan2.
-Arms of 4-6 links are redundant for a planar pose: they get a numeric IK (least change from a
-seed, see `numeric_ik_plan`).
+Arms of 4-6 links are redundant for a planar pose: they get a numeric IK, least change from a
+seed (`ik_method`; the backends build it on `jacobian_plan`).
 
 Lengths stay symbols (L1..Ln) so the derivation is done once per link count; the backends
 print their numeric values.
@@ -198,8 +198,8 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
 
     if m == 1:
         # One link reaches a circle only: accept the target if its radius matches.
-        body.append(Assign(sp.Symbol("rdet", real=True), det))
         rdet = sp.Symbol("rdet", real=True)
+        body.append(Assign(rdet, det))
         body.append(Guard(ONE_LINK_RADIUS_REL * rdet - sp.Abs(rr - rdet), "UNREACHABLE"))
         q1v = sp.Symbol("q1v", real=True)
         body.append(Assign(q1v, sp.atan2(snum, cnum)))
@@ -223,7 +223,7 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     q1v, q2v = sp.symbols("q1v q2v", real=True)
     body.append(Assign(q1v, sp.atan2(snum, cnum)))
     body.append(Assign(q2v, _wrap(q2_of_beta.subs(beta, bsym))))
-    _check_branch_convention(s, a, b, k, solution)
+    _check_branch_convention(s, a, b)
     return q1v, q2v
 
 
@@ -232,7 +232,7 @@ def _wrap(angle):
     return sp.atan2(sp.sin(angle), sp.cos(angle))
 
 
-def _check_branch_convention(s, a, b, k, solution):
+def _check_branch_convention(s, a, b):
     """branch=+1 must give q2 >= 0 with zero deflections (alpha = atan2(b, a) = 0 there)."""
     zero = {d: 0 for d in s.D + s.T}
     a0, b0 = sp.simplify(a.subs(zero)), sp.simplify(b.subs(zero))
