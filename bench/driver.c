@@ -3,34 +3,39 @@
  * with ctypes, so every number of one arm comes from the same process and the same compiler flags.
  *
  * Each bench_* runs `reps` passes over m prepared cases (so inputs vary call to call and stay in
- * cache), reads the clock (CLOCK_MONOTONIC) around the whole loop and returns ns per call. The
+ * cache), reads the clock around the whole loop and returns ns per call. The clock is this
+ * thread's CPU time (CLOCK_THREAD_CPUTIME_ID): on a shared host, time spent preempted by other
+ * jobs is not counted, which wall-clock time would add to whichever figure it happened to hit. The
  * outputs are summed into a volatile sink so no call can be dropped as dead code; the callees
  * live in other translation units, so nothing is inlined into the loops either.
- * Compiled with -DARM_HEADER='"name.h"' -DARM_N=n -DARM_PREFIX=name.
+ * Defines: fuzz/arm_glue.h.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <limits.h>
 #include <time.h>
 
-#include ARM_HEADER
+#include "controller.h"
+#include "arm_glue.h"
 
-#define CAT2(a, b) a##b
-#define CAT(a, b) CAT2(a, b)
-#define FK CAT(ARM_PREFIX, _fk)
-#define IK CAT(ARM_PREFIX, _ik)
+#define FK ARM_FK
+#define IK ARM_IK
 
 typedef long long int casadi_int_t;
 /* CasADi's generated entry points (exported unprefixed: one arm per library). */
 int fk(const double **arg, double **res, casadi_int_t *iw, double *w, int mem);
 int ik(const double **arg, double **res, casadi_int_t *iw, double *w, int mem);
-double bench_floor_fk_impl(const double *args, long m, long reps);
-double bench_floor_ik_impl(const double *args, long m, long reps);
+/* The floors of bench/mathcalls.py: fk, ik, each chained and independent. */
+double bench_floor_fk_chained(const double *args, long m, long reps);
+double bench_floor_ik_chained(const double *args, long m, long reps);
+double bench_floor_fk_independent(const double *args, long m, long reps);
+double bench_floor_ik_independent(const double *args, long m, long reps);
 
 volatile double bench_sink;
 
 static double now_ns(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
@@ -119,18 +124,79 @@ double bench_casadi_ik(const double *pose, const double *D, const double *T, con
     return t0 / ((double)reps * (double)m);
 }
 
-double bench_floor_fk(const double *args, long m, long reps)
+static double (*const FLOORS[4])(const double *, long, long) = {
+    bench_floor_fk_chained, bench_floor_ik_chained, bench_floor_fk_independent,
+    bench_floor_ik_independent,
+};
+
+/* which: 0 fk chained, 1 ik chained, 2 fk independent, 3 ik independent. */
+double bench_floor(int which, const double *args, long m, long reps)
 {
     double t0 = now_ns();
-    bench_sink = bench_floor_fk_impl(args, m, reps);
+    bench_sink = FLOORS[which & 3](args, m, reps);
     return (now_ns() - t0) / ((double)reps * (double)m);
 }
 
-double bench_floor_ik(const double *args, long m, long reps)
+/* Two controllers (branch +1 and -1) with the arm's default Z, as a controller starts. */
+static int ctl_init(fa_controller c[2])
 {
-    double t0 = now_ns();
-    bench_sink = bench_floor_ik_impl(args, m, reps);
-    return (now_ns() - t0) / ((double)reps * (double)m);
+    static const ARM_PARAMS params = ARM_PARAMS_DEFAULTS;
+    int k;
+    for (k = 0; k < 2; ++k) {
+        /* No iteration limit: every step that misses the tolerance solves the IK. */
+        int st = fa_control_init(&c[k], ARM_N, &params.Z[0][0], params.gravity, FK, IK,
+                                 k == 0 ? 1 : -1, FA_SHIM_TOLERANCE, INT_MAX);
+        if (st != FA_CONVERGED) {
+            return st;
+        }
+    }
+    return 0;
+}
+
+/* One controller step per call: reset to the case's target (a new set point), then
+ * strains -> deflections -> FK -> error -> IK -> command. */
+double bench_ctl(const double *target, const double *q_meas, const double *strains,
+                 const int *branch, long m, long reps)
+{
+    fa_controller c[2];
+    double q_cmd[ARM_N], acc = 0.0, t0;
+    long r, i;
+    int j;
+    if (ctl_init(c)) {
+        return -1.0;
+    }
+    t0 = now_ns();
+    for (r = 0; r < reps; ++r) {
+        for (i = 0; i < m; ++i) {
+            fa_controller *ci = &c[branch[i] == 1 ? 0 : 1];
+            fa_control_reset(ci, target + 3 * i);
+            acc += fa_control_step(ci, q_meas + i * ARM_N, strains + 2 * i * ARM_N, q_cmd);
+            for (j = 0; j < ARM_N; ++j) {
+                acc += q_cmd[j];
+            }
+        }
+    }
+    t0 = now_ns() - t0;
+    bench_sink = acc;
+    return t0 / ((double)reps * (double)m);
+}
+
+/* The statuses bench_ctl's steps return, so that the harness can check each one solved an IK. */
+int bench_ctl_statuses(const double *target, const double *q_meas, const double *strains,
+                       const int *branch, long m, int *status)
+{
+    fa_controller c[2];
+    double q_cmd[ARM_N];
+    long i;
+    if (ctl_init(c)) {
+        return -1;
+    }
+    for (i = 0; i < m; ++i) {
+        fa_controller *ci = &c[branch[i] == 1 ? 0 : 1];
+        fa_control_reset(ci, target + 3 * i);
+        status[i] = fa_control_step(ci, q_meas + i * ARM_N, strains + 2 * i * ARM_N, q_cmd);
+    }
+    return 0;
 }
 
 /* Correctness hook for the harness test: one generated and one CasADi IK on the same case. */

@@ -1,8 +1,15 @@
 """The math-library calls a generated C function makes, read from its source, and the C of the
-benchmark floor: a function that makes exactly those calls and nothing else.
+benchmark floors: functions that make exactly those calls and nothing else.
 
-sin and cos of the same argument count as one sincos pair, because GCC merges them into one
-sincos call at -O2 in the generated code as in the floor (the floor pairs them the same way).
+Two floors, because the closed form's calls are not independent: the IK's square root needs
+the wrist point's sincos, its elbow sincos needs two atan2s, and so on.
+- `chained`: every call waits for the results of the calls its argument depends on in the
+  generated code (the argument is the prepared value plus those results: one add per edge).
+  That is the least any code with these calls and this data flow can take: the floor.
+- independent: the same calls with prepared arguments only, so the CPU overlaps them freely; a
+  throughput bound no implementation of this data flow reaches, reported for comparison.
+sin and cos of one argument are one sincos node: GCC merges them into one sincos call at -O2,
+in the generated code as in the floors.
 """
 from __future__ import annotations
 
@@ -11,17 +18,38 @@ from dataclasses import dataclass
 
 MATH = ("sin", "cos", "atan2", "sqrt", "tan", "asin", "acos", "atan", "exp", "log", "pow",
         "hypot", "sinh", "cosh", "tanh")
-_CALL = re.compile(r"\b(" + "|".join(MATH) + r")(f?)\s*\(")
+_CALL = re.compile(r"\b(" + "|".join(MATH) + r")f?\s*\(")
+_STATEMENT = re.compile(r"const\s+(?:double|float)\s+(\w+)\s*=\s*(.*?);", re.S)
+# How many argument values each call reads.
+ARITY = {"sincos": 1, "atan2": 2, "pow": 2, "hypot": 2}
+
+
+@dataclass(frozen=True)
+class Node:
+    fn: str             # 'sincos', 'atan2', 'sqrt', ...
+    arg: str            # argument text (first argument's dependencies drive the chain)
+    deps: frozenset     # indices of the calls whose results flow into the argument directly
 
 
 @dataclass(frozen=True)
 class Calls:
     function: str
-    counts: dict          # 'sincos', 'sin', 'cos', 'atan2', 'sqrt', ...: number of calls
+    nodes: tuple
+
+    @property
+    def counts(self) -> dict:
+        out = {}
+        for nd in self.nodes:
+            out[nd.fn] = out.get(nd.fn, 0) + 1
+        return out
 
     @property
     def total(self) -> int:
-        return sum(self.counts.values())
+        return len(self.nodes)
+
+    @property
+    def edges(self) -> int:
+        return sum(len(nd.deps) for nd in self.nodes)
 
     def text(self) -> str:
         return ", ".join(f"{v} {k}" for k, v in sorted(self.counts.items()))
@@ -38,69 +66,101 @@ def function_body(source: str, name: str) -> str:
     return source[m.end():i - 1]
 
 
-def _argument(text: str, start: int) -> tuple[str, int]:
-    depth, i = 1, start
-    while depth:
-        depth += {"(": 1, ")": -1}.get(text[i], 0)
-        i += 1
-    return " ".join(text[start:i - 1].split()), i
+def _outer_calls(text: str):
+    """(fn, argument text, start, end) of the calls in text that are not inside another call."""
+    out, i = [], 0
+    while True:
+        m = _CALL.search(text, i)
+        if not m:
+            return out
+        depth, j = 1, m.end()
+        while depth:
+            depth += {"(": 1, ")": -1}.get(text[j], 0)
+            j += 1
+        out.append((m.group(1), " ".join(text[m.end():j - 1].split()), m.start(), j))
+        i = j
 
 
 def math_calls(source: str, name: str) -> Calls:
+    """The call graph of one generated function: its straight-line `const T t = expr;` body."""
     body = function_body(source, name)
-    sins, coss, counts = [], [], {}
-    for m in _CALL.finditer(body):
-        fn = m.group(1)
-        arg, _ = _argument(body, m.end())
-        if fn == "sin":
-            sins.append(arg)
-        elif fn == "cos":
-            coss.append(arg)
-        else:
-            counts[fn] = counts.get(fn, 0) + 1
-    for arg in sins:
-        if arg in coss:
-            coss.remove(arg)
-            counts["sincos"] = counts.get("sincos", 0) + 1
-        else:
-            counts["sin"] = counts.get("sin", 0) + 1
-    if coss:
-        counts["cos"] = counts.get("cos", 0) + len(coss)
-    return Calls(name, counts)
+    nodes: list[Node] = []
+    keys: dict = {}                  # (fn, arg) -> node index; sin/cos of one arg share a node
+    temp_deps: dict = {}             # temporary -> calls flowing into it directly
+
+    def deps_of(text: str) -> frozenset:
+        found = set()
+        rest = text
+        for fn, arg, a, b in reversed(_outer_calls(text)):
+            found.add(node(fn, arg))
+            rest = rest[:a] + " " + rest[b:]
+        for ident in re.findall(r"\b[A-Za-z_]\w*\b", rest):
+            found |= temp_deps.get(ident, frozenset())
+        return frozenset(found)
+
+    def node(fn: str, arg: str) -> int:
+        kind = "sincos" if fn in ("sin", "cos") else fn
+        key = (kind, arg)
+        if key not in keys:
+            deps = deps_of(arg)
+            keys[key] = len(nodes)
+            nodes.append(Node(kind, arg, deps))
+        return keys[key]
+
+    for target, expr in _STATEMENT.findall(body):
+        temp_deps[target] = deps_of(expr)
+    return Calls(name, tuple(_split_lone(nodes, body)))
 
 
-# How many argument values each floor call reads.
-ARITY = {"sincos": 1, "atan2": 2, "pow": 2, "hypot": 2}
+def _split_lone(nodes: list, body: str) -> list:
+    """sincos nodes whose argument has only a sin or only a cos in the body become sin / cos."""
+    out = []
+    for nd in nodes:
+        if nd.fn == "sincos":
+            has_sin = re.search(rf"\bsinf?\s*\(\s*{re.escape(nd.arg)}\s*\)", body) is not None
+            has_cos = re.search(rf"\bcosf?\s*\(\s*{re.escape(nd.arg)}\s*\)", body) is not None
+            if not (has_sin and has_cos):
+                nd = Node("sin" if has_sin else "cos", nd.arg, nd.deps)
+        out.append(nd)
+    return out
 
 
 def floor_arguments(calls: Calls) -> int:
-    return sum(ARITY.get(k, 1) * v for k, v in calls.counts.items())
+    return sum(ARITY.get(nd.fn, 1) for nd in calls.nodes)
 
 
-def floor_c(calls: Calls, symbol: str) -> str:
+def floor_c(calls: Calls, symbol: str, chained: bool) -> str:
     """C of `double symbol(const double *args, long m, long reps)`: for each of m argument rows
-    (floor_arguments(calls) values each), the calls and a sum of their results, reps times."""
-    width = floor_arguments(calls)
+    (floor_arguments(calls) values each), the calls, reps times; returns the sum of results."""
+    width = max(floor_arguments(calls), 1)
     lines, k = [], 0
-    for fn, count in sorted(calls.counts.items()):
-        for _ in range(count):
-            if fn == "sincos":
-                lines.append(f"acc += sin(a[{k}]) + cos(a[{k}]);")
-            elif ARITY.get(fn, 1) == 2:
-                lines.append(f"acc += {fn}(a[{k}], a[{k + 1}]);")
-            else:
-                lines.append(f"acc += {fn}(a[{k}]);")
-            k += ARITY.get(fn, 1)
+    for j, nd in enumerate(calls.nodes):
+        dep = "".join(f" + r{d}" for d in sorted(nd.deps)) if chained else ""
+        if nd.fn == "sincos":
+            lines.append(f"const double x{j} = a[{k}]{dep};")
+            lines.append(f"const double r{j} = sin(x{j}), c{j} = cos(x{j});")
+            lines.append(f"acc += r{j} + c{j};")
+        elif nd.fn == "sqrt":
+            lines.append(f"const double r{j} = sqrt(fabs(a[{k}]{dep}));")
+            lines.append(f"acc += r{j};")
+        elif ARITY.get(nd.fn, 1) == 2:
+            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep}, a[{k + 1}]);")
+            lines.append(f"acc += r{j};")
+        else:
+            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep});")
+            lines.append(f"acc += r{j};")
+        k += ARITY.get(nd.fn, 1)
     body = "\n            ".join(lines)
+    kind = "chained as in the generated code" if chained else "independent"
     return f"""#include <math.h>
-/* Floor of {calls.function}: {calls.text()}. */
+/* Floor of {calls.function} ({kind}): {calls.text()}. */
 double {symbol}(const double *args, long m, long reps)
 {{
     double acc = 0.0;
     long r, i;
     for (r = 0; r < reps; ++r) {{
         for (i = 0; i < m; ++i) {{
-            const double *a = args + i * {max(width, 1)};
+            const double *a = args + i * {width};
             {body}
         }}
     }}

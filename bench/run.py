@@ -18,6 +18,7 @@ import argparse
 import ctypes
 import importlib
 import json
+import math
 import os
 import platform
 import subprocess
@@ -34,7 +35,7 @@ sys.path.insert(0, str(HERE))
 
 from mathcalls import floor_arguments, floor_c, math_calls  # noqa: E402
 
-from flexarm.runtime.embedded import find_arms, sample_cases, tool  # noqa: E402
+from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
 
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
 D_PTR = ctypes.POINTER(ctypes.c_double)
@@ -45,21 +46,22 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     source = arm.source.read_text()
     calls = {f: math_calls(source, f"{arm.name}_{f}") for f in ("fk", "ik")}
     floor = out / f"{arm.name}_floor.c"
-    floor.write_text("\n".join(floor_c(calls[f], f"bench_floor_{f}_impl") for f in ("fk", "ik")))
+    floor.write_text("\n".join(floor_c(calls[f], f"bench_floor_{f}_{kind}", kind == "chained")
+                                for f in ("fk", "ik") for kind in ("chained", "independent")))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
     if not casadi_c.exists():
         raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")
     lib = out / f"lib{arm.name}_bench.so"
     cmd = [cc, *CFLAGS, *arm.defines(), str(HERE / "driver.c"), str(arm.source), str(casadi_c),
-           str(floor), "-o", str(lib), "-lm"]
+           str(CONTROLLER), str(floor), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise SystemExit(f"bench: building {lib.name} failed:\n{proc.stderr}")
     dll = ctypes.CDLL(str(lib))
-    for name in ("bench_fk", "bench_casadi_fk", "bench_ik", "bench_casadi_ik", "bench_floor_fk",
-                 "bench_floor_ik"):
+    for name in ("bench_fk", "bench_casadi_fk", "bench_ik", "bench_casadi_ik", "bench_floor", "bench_ctl"):
         getattr(dll, name).restype = ctypes.c_double
     dll.bench_check_ik.restype = ctypes.c_int
+    dll.bench_ctl_statuses.restype = ctypes.c_int
     return dll, calls
 
 
@@ -79,21 +81,28 @@ def floor_rows(calls, c: dict) -> np.ndarray:
     coordinate pairs for atan2, squared radii for sqrt (taken from the cases, so they vary)."""
     m = len(c["q"])
     angles = np.concatenate([c["q"], c["pose"][:, 2:]], axis=1)
-    cols, ka = [], 0
-    for fn, count in sorted(calls.counts.items()):
-        for _ in range(count):
-            if fn == "sincos" or fn in ("sin", "cos", "tan"):
-                cols.append(angles[:, ka % angles.shape[1]])
-                ka += 1
-            elif fn == "atan2":
-                cols += [c["pose"][:, 1] + c["D"][:, 0], c["pose"][:, 0] - c["D"][:, -1]]
-            elif fn == "sqrt":
-                cols.append(c["pose"][:, 0] ** 2 + c["pose"][:, 1] ** 2)
-            else:
-                cols.append(np.abs(c["pose"][:, 0]) + 1.0)
+    cols = []
+    for j, nd in enumerate(calls.nodes):
+        if nd.fn in ("sincos", "sin", "cos", "tan"):
+            cols.append(angles[:, j % angles.shape[1]])
+        elif nd.fn == "atan2":
+            cols += [c["pose"][:, 1] + c["D"][:, 0], c["pose"][:, 0] - c["D"][:, -1]]
+        elif nd.fn == "sqrt":
+            cols.append(c["pose"][:, 0] ** 2 + c["pose"][:, 1] ** 2)
+        else:
+            cols += [np.abs(c["pose"][:, 0]) + 1.0] * (2 if nd.fn in ("pow", "hypot") else 1)
     rows = np.stack(cols, axis=1) if cols else np.zeros((m, 1))
     assert rows.shape[1] == max(floor_arguments(calls), 1)
     return np.ascontiguousarray(rows)
+
+
+def controller_inputs(arm, c: dict, seed: int = 8) -> dict:
+    """Measured angles near the cases' joint angles and gauge-sized strains: with the target the
+    case's pose, every step is outside the tolerance and solves the IK."""
+    rng = np.random.default_rng(seed)
+    return {"target": c["pose"], "q_meas": np.ascontiguousarray(c["q"] + rng.uniform(-0.01, 0.01, c["q"].shape)),
+            "strains": np.ascontiguousarray(rng.uniform(-STRAIN, STRAIN, (len(c["q"]), 2 * arm.n))),
+            "branch": np.ascontiguousarray(np.where(c["q"][:, min(1, arm.n - 1)] >= 0, 1, -1).astype(np.int32))}
 
 
 def _p(a):
@@ -105,25 +114,58 @@ def best(fn, repeats: int) -> float:
     return min(fn() for _ in range(repeats))
 
 
-def time_c(dll, calls, c: dict, reps: int, repeats: int) -> dict:
+def interleaved(fns: dict, repeats: int) -> dict:
+    """Best of `repeats` for each timer, taking turns, so that a change of machine load (other
+    jobs on a shared host) hits every figure alike and the ratios stay fair."""
+    for fn in fns.values():
+        fn()
+    out = {k: math.inf for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            out[k] = min(out[k], fn())
+    return out
+
+
+def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     m = len(c["q"])
     q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
     br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
     br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
     floors = {f: floor_rows(calls[f], c) for f in ("fk", "ik")}
     M, R = ctypes.c_long(m), ctypes.c_long(reps)
-    return {
-        "fk": {
-            "generated_c": best(lambda: dll.bench_fk(_p(q), _p(D), _p(T), M, R), repeats),
-            "casadi_c": best(lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R), repeats),
-            "floor": best(lambda: dll.bench_floor_fk(_p(floors["fk"]), M, R), repeats),
-        },
-        "ik": {
-            "generated_c": best(lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R), repeats),
-            "casadi_c": best(lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R), repeats),
-            "floor": best(lambda: dll.bench_floor_ik(_p(floors["ik"]), M, R), repeats),
-        },
-    }
+    ctl_br = ctl["branch"].ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+
+    t = interleaved({
+        ("fk", "generated_c"): lambda: dll.bench_fk(_p(q), _p(D), _p(T), M, R),
+        ("fk", "casadi_c"): lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R),
+        ("fk", "floor"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
+        ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
+        ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
+        ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
+        ("ik", "floor"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
+        ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
+        ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
+                                                       _p(ctl["strains"]), ctl_br, M, R),
+    }, repeats)
+    out = {"fk": {}, "ik": {}}
+    for (fn, what), v in t.items():
+        if what:
+            out[fn][what] = v
+        else:
+            out[fn] = v
+    return out
+
+
+def check_controller(dll, ctl: dict) -> dict:
+    """Statuses of the timed controller steps: all must be MOVE (1), i.e. each one ran the IK."""
+    m = len(ctl["target"])
+    st = np.zeros(m, dtype=np.int32)
+    rc = dll.bench_ctl_statuses(_p(ctl["target"]), _p(ctl["q_meas"]), _p(ctl["strains"]),
+                                ctl["branch"].ctypes.data_as(ctypes.POINTER(ctypes.c_int)), m,
+                                st.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+    if rc or np.any(st != 1):
+        raise SystemExit(f"bench: controller steps did not all solve the IK: statuses {np.unique(st)}")
+    return {"statuses": "all MOVE (IK solved)", "steps": m}
 
 
 def check_agreement(dll, c: dict) -> float:
@@ -146,10 +188,10 @@ def time_numpy(arm, points: int, repeats: int) -> dict:
     x, y, phi = c["pose"].T
     pose_args = (x, y, phi) if arm.n >= 3 else (x, y)
 
-    def run(fn):
-        t0 = time.perf_counter_ns()
+    def run(fn):                           # CPU time of this thread, as the C timers
+        t0 = time.thread_time_ns()
         fn()
-        return (time.perf_counter_ns() - t0) / points
+        return (time.thread_time_ns() - t0) / points
     return {"fk": best(lambda: run(lambda: mod.fk(c["q"], c["D"], c["T"])), repeats),
             "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])), repeats)}
 
@@ -171,43 +213,51 @@ def time_derive(names) -> dict:
     return out
 
 
+RECORDING_DIRS = (REPO / "sim" / "data", REPO / "tests" / "data", REPO.parent / "shared" / "spec" / "examples")
+
+
+def recordings(dirs=RECORDING_DIRS) -> list[tuple[Path, Path]]:
+    """(arm file, recording) pairs named NAME.arm.yaml + NAME.recording.csv in one folder."""
+    pairs = []
+    for d in dirs:
+        for rec in sorted(Path(d).glob("*.recording.csv")):
+            arm = rec.with_name(rec.name.replace(".recording.csv", ".arm.yaml"))
+            if arm.exists():
+                pairs.append((arm, rec))
+    return pairs
+
+
 def time_diagnose(limit: int) -> dict:
-    """Wall time of `flexarm diagnose <recording>` per recording found in the repository."""
-    try:
-        importlib.import_module("flexarm.sim.diagnose")
-    except ImportError:
-        return {"skipped": "flexarm.sim.diagnose not present"}
-    recordings = sorted(p for d in ("recordings", "sim/recordings", "tests/data")
-                        for p in (REPO / d).glob("**/*") if p.suffix in (".csv", ".yaml", ".json")
-                        and "record" in p.name.lower())[:limit]
-    if not recordings:
-        return {"skipped": "no recordings found"}
+    """Wall time of `flexarm diagnose ARM RECORDING` (a fresh process) per recording found."""
+    pairs = recordings()[:limit]
+    if not pairs:
+        return {"skipped": "no NAME.arm.yaml + NAME.recording.csv pairs in " +
+                ", ".join(str(d) for d in RECORDING_DIRS)}
     out = {}
-    for rec in recordings:
+    for arm, rec in pairs:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(rec)],
+        proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(arm), str(rec)],
                               capture_output=True, text=True, cwd=REPO)
         dt = time.perf_counter() - t0
-        out[rec.relative_to(REPO).as_posix()] = (round(dt, 3) if proc.returncode in (0, 1)
-                                                 else f"failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
+        out[rec.name] = (round(dt, 3) if proc.returncode == 0
+                         else f"failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
     return out
 
 
 def print_table(name: str, r: dict):
     print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
-    head = f"  {'function':18s} {'gen C':>8s} {'CasADi C':>9s} {'numpy':>8s} {'floor':>8s} {'gen/CasADi':>11s} {'gen/floor':>10s}"
-    print(head)
+    print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor':>7s} {'floor||':>8s} "
+          f"{'gen/CasADi':>10s} {'gen/floor':>9s} {'gen/floor||':>11s}")
     for fn in ("fk", "ik"):
         t = r["c"][fn]
-        print(f"  {fn:18s} {t['generated_c']:8.1f} {t['casadi_c']:9.1f} {r['numpy'][fn]:8.1f} "
-              f"{t['floor']:8.1f} {t['generated_c'] / t['casadi_c']:11.2f} {t['generated_c'] / t['floor']:10.2f}")
-    ctl = r.get("controller_step")
-    if isinstance(ctl, dict):
-        print(f"  {'controller step':18s} {ctl['ns']:8.1f}   (strains -> deflections -> FK -> IK)")
-    elif ctl:
-        print(f"  controller step: {ctl}")
+        print(f"  {fn:16s} {t['generated_c']:7.1f} {t['casadi_c']:9.1f} {r['numpy'][fn]:7.1f} "
+              f"{t['floor']:7.1f} {t['floor_independent']:8.1f} {t['ratio_to_casadi']:10.2f} "
+              f"{t['ratio_to_floor']:9.2f} {t['ratio_to_floor_independent']:11.2f}")
+    print(f"  {'controller step':16s} {r['c']['controller_step']:7.1f}   "
+          "(reset to a new target, strains -> deflections -> FK -> error -> IK -> command)")
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
+    print("  floor: those calls in the generated code's data flow; floor||: the same calls independent")
     print(f"  generated vs CasADi IK agree to {r['ik_agreement']:.2g} rad")
 
 
@@ -219,7 +269,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-derive", action="store_true")
     ap.add_argument("--no-diagnose", action="store_true")
     args = ap.parse_args(argv)
-    m, reps, repeats, points = (64, 2, 2, 256) if args.quick else (256, 4000, 7, 200_000)
+    # Short timed batches, many turns: on a shared host the best of many short runs is the one
+    # no other job interrupted.
+    m, reps, repeats, points = (64, 2, 2, 256) if args.quick else (256, 200, 41, 200_000)
     out = Path(args.out)
     build = out.parent / "bench"
     build.mkdir(parents=True, exist_ok=True)
@@ -232,15 +284,17 @@ def main(argv=None) -> int:
         dll, calls = build_library(arm, build)
         c = cases(arm, m)
         r = {"repeats": repeats, "numpy_points": points, "calls_per_repeat": m * reps,
-             "calls": {f: calls[f].text() for f in calls}}
+             "calls": {f: f"{calls[f].text()}; {calls[f].edges} data dependencies" for f in calls}}
+        ctl = controller_inputs(arm, c)
         r["ik_agreement"] = check_agreement(dll, c)
-        r["c"] = time_c(dll, calls, c, reps, repeats)
+        r["controller_check"] = check_controller(dll, ctl)
+        r["c"] = time_c(dll, calls, c, ctl, reps, repeats)
         r["numpy"] = time_numpy(arm, points, repeats)
-        r["controller_step"] = "C controller not built yet (runtime/c/)"
         for fn in ("fk", "ik"):
             t = r["c"][fn]
             t["ratio_to_casadi"] = t["generated_c"] / t["casadi_c"]
             t["ratio_to_floor"] = t["generated_c"] / t["floor"]
+            t["ratio_to_floor_independent"] = t["generated_c"] / t["floor_independent"]
         results["arms"][arm.name] = r
         print_table(arm.name, r)
     if not args.no_derive:

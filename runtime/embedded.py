@@ -10,7 +10,11 @@ For every arm under generated/ that has C (`<name>.c`, `<name>.h`):
    tolerances.EMBEDDED_DOUBLE_ABS, float to EMBEDDED_FLOAT_REL).
 3. Sanitizers: the host driver built with -fsanitize=address,undefined, run over the vectors and
    over hostile inputs (NaN, Inf, huge, denormal, bad branch).
-4. Fuzzing: a bounded libFuzzer run (clang) of fuzz/fuzz_arm.c.
+4. Fuzzing: a bounded libFuzzer run (clang, ASan, UBSan) of fuzz/fuzz_arm.c over the
+   kinematics and the controller step (tests/test_fuzz_contract.py does the same through
+   hypothesis and ctypes where clang is missing).
+The C controller (runtime/c/controller.c) is built in float and double; fuzz/controller_shim.c
+puts one step of each behind the same call. Design: docs/adr/0004.
 
 A missing toolchain is reported and its step skipped; `--require-toolchains` (CI) makes that an
 error. Exit status 1 if any step fails. Imports no sympy: the generated numpy module and
@@ -113,17 +117,18 @@ CONTROLLER = CONTROLLER_C / "controller.c"
 SHIM = FUZZ / "controller_shim.c"
 
 
-def units(arm: ArmC, main: Path, *, double=True) -> list[tuple[Path, tuple]]:
-    """Translation units of one program: (source, extra flags). controller.h fixes its precision
-    per unit, so the controller and its shim are built once per precision."""
+def units(arm: ArmC, main: Path | None, *, double=True) -> list[tuple[Path, tuple]]:
+    """Translation units of one program (or, main=None, library): (source, extra flags).
+    controller.h fixes its precision per unit, so the controller and its shim are built once
+    per precision."""
     precisions = [(), ("-DFA_FLOAT",)] if double else [("-DFA_FLOAT",)]
     out = [(arm.source, ())]
     for p in precisions:
         out += [(CONTROLLER, p), (SHIM, p)]
-    return out + [(main, () if double else ("-DFA_FLOAT",))]
+    return out + ([(main, () if double else ("-DFA_FLOAT",))] if main else [])
 
 
-def build(cc: str, arm: ArmC, main: Path, exe: Path, cflags, ldflags=(), double=True) -> Path:
+def build(cc: str, arm: ArmC, main: Path | None, exe: Path, cflags, ldflags=(), double=True) -> Path:
     """Compile the units of `main`'s program separately with cflags, link them into exe."""
     objs = []
     for src, extra in units(arm, main, double=double):

@@ -1,0 +1,202 @@
+"""The embedded builds (flexarm.runtime.embedded) and the bench harness.
+
+Cross-toolchain tests skip, saying which package is missing, where the toolchain is absent;
+.ci/run installs them, so in CI they run. No timing is asserted anywhere.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm import conventions
+from flexarm import tolerances as tol
+from flexarm.runtime import embedded as E
+
+REPO = Path(__file__).resolve().parents[1]
+ARMS = E.find_arms()
+THESIS = [a for a in ARMS if a.name in ("feng3", "feng2")]
+
+
+def needs(*tools):
+    missing = [t for t in tools if shutil.which(t) is None]
+    return pytest.mark.skipif(bool(missing), reason=(
+        f"{', '.join(missing)} not installed (Debian: apt-get install --no-install-recommends "
+        + " ".join(E.INSTALL_HINT.get(t, t) for t in missing) + "); .ci/run installs it"))
+
+
+def test_thesis_arms_have_generated_c():
+    assert {a.name for a in THESIS} == {"feng3", "feng2"}
+    assert {a.name: a.n for a in THESIS} == {"feng3": 3, "feng2": 2}
+
+
+@needs("gcc", "arm-linux-gnueabihf-gcc", "qemu-arm")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_arm_linux_under_qemu_equals_host(arm, tmp_path):
+    lines, hostile = E.vector_lines(arm, count=40), E.hostile_lines(arm)
+    report = E.armlinux_step(arm, tmp_path, lines, hostile)     # raises on any difference
+    v = report["vectors"]
+    assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
+    assert v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL
+    # Every interior case was solved, so the comparison covered all of them, not just statuses.
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+
+
+@needs("gcc")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_replay_driver_feeds_the_c_the_right_inputs(arm, tmp_path):
+    """The host replay's FK and IK results against the conventions' numpy FK (independent of the
+    generated code): a swapped argument in the driver would show here, not only as a cross-machine
+    difference."""
+    exe = E.build("gcc", arm, E.FUZZ / "replay.c", tmp_path / "replay", ("-O2", *E.STRICT))
+    c = E.sample_cases(arm, 30, seed=11)
+    lines = E.vector_lines(arm, count=30, seed=11)
+    res = E.parse_results(E.run([exe], stdin="\n".join(lines) + "\n").stdout)
+    fk = np.array([v for op, st, v in res if op == "fk"])
+    ik = [(v, st) for op, st, v in res if op == "ik"]
+    x, y, phi = conventions.forward(c["q"], c["D"], c["T"], arm.lengths())
+    np.testing.assert_allclose(fk, np.stack([x, y, phi], axis=-1), atol=1e-12, rtol=0)
+    for i, (q, st) in enumerate(ik):
+        assert st == 0
+        k = i // 2
+        gx, gy, gphi = conventions.forward(np.array(q), c["D"][k], c["T"][k], arm.lengths())
+        np.testing.assert_allclose([gx, gy], [x[k], y[k]], atol=1e-9)
+        if arm.n >= 3:               # IK angles come back wrapped: compare phi modulo 2 pi
+            assert abs(math.remainder(gphi - phi[k], 2 * math.pi)) < 1e-9
+
+
+@needs("arm-none-eabi-gcc")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_cortex_m4f_build_is_strict_and_float_only(arm, tmp_path):
+    m4f = E.m4f_step(arm, tmp_path)          # -Werror -Wdouble-promotion; raises on double in float code
+    sizes = m4f["function_bytes"]
+    for fn in (f"{arm.name}_fk_f", f"{arm.name}_ik_f", "fa_control_step_f", "fa_deflections_f"):
+        assert sizes[fn]["-O2"] > 0 and sizes[fn]["-Os"] > 0, fn
+    assert m4f["image"]["text"] > sum(sizes[f"{arm.name}_{f}_f"]["-O2"] for f in ("fk", "ik"))
+
+
+@needs("arm-none-eabi-gcc")
+def test_double_promotion_in_float_code_is_caught(tmp_path):
+    """The per-function check finds a double call in float code (a sinf written as sin)."""
+    arm = THESIS[0]
+    d = tmp_path / arm.name
+    shutil.copytree(arm.directory, d)
+    src = d / f"{arm.name}.c"
+    text = src.read_text()
+    body = text[text.index(f"int {arm.name}_fk_f("):]
+    broken = body.replace("sinf(", "(float)sin((double)", 1)
+    assert broken != body
+    src.write_text(text[:text.index(f"int {arm.name}_fk_f(")] + broken)
+    with pytest.raises(E.StepFailed, match=rf"{arm.name}_fk_f: .*\bsin\b"):
+        E.m4f_step(E.ArmC(arm.name, d, arm.n, arm.functions), tmp_path)
+
+
+@needs("gcc")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_sanitized_replay_of_hostile_inputs_is_clean(arm, tmp_path):
+    E.sanitizer_step(arm, tmp_path, E.vector_lines(arm, count=10), E.hostile_lines(arm))
+
+
+def test_hostile_inputs_cover_the_listed_kinds():
+    lines = E.hostile_lines(THESIS[0])
+    text = " ".join(lines)
+    for kind in ("nan", "inf", "0x1.fffffffffffffp+1023", "0x0.0000000000001p-1022", "0x1.7e43c8800759cp+996"):
+        assert kind in text, kind
+    assert {ln.split()[0] for ln in lines} == {"fk", "fkf", "ik", "ikf", "ctl", "ctlf"}
+
+
+def test_compare_flags_value_and_status_differences():
+    ref = [("fk", 0, [1.0, 2.0, 3.0]), ("ikf", 0, [0.5, 0.25, 1.0]), ("ctl", 2, [math.nan])]
+    assert E.compare(ref, ref, scaled=False) == []
+    off = [("fk", 0, [1.0, 2.0 + 2 * tol.EMBEDDED_DOUBLE_ABS, 3.0])] + ref[1:]
+    assert "output 1" in E.compare(ref, off, scaled=False)[0]
+    offf = ref[:1] + [("ikf", 0, [0.5, 0.25 + 2 * tol.EMBEDDED_FLOAT_REL, 1.0])] + ref[2:]
+    assert len(E.compare(ref, offf, scaled=False)) == 1
+    status = ref[:2] + [("ctl", 3, [math.nan])]
+    assert "status" in E.compare(ref, status, scaled=False)[0]
+
+
+def test_missing_toolchain_is_reported_and_required_in_ci(tmp_path):
+    env = {**os.environ, "PATH": str(tmp_path)}            # no compilers at all
+    cmd = [sys.executable, "-m", "flexarm.runtime.embedded", "--out", str(tmp_path / "b"), "--arms", "feng2"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    assert "SKIPPED cortex-m4f for feng2: arm-none-eabi-gcc not found" in proc.stdout
+    assert "apt-get install --no-install-recommends gcc-arm-none-eabi" in proc.stdout
+    proc = subprocess.run(cmd + ["--require-toolchains"], capture_output=True, text=True, env=env, cwd=REPO)
+    assert proc.returncode == 1
+    assert "--require-toolchains" in proc.stderr
+
+
+# ---------------------------------------------------------------------------------- bench harness
+
+sys.path.insert(0, str(REPO / "bench"))
+
+
+@needs("gcc")
+def test_floor_counts_the_calls_the_compiler_emits(tmp_path):
+    """bench/mathcalls.py reads the calls from the C text; the object code GCC makes of the same
+    text is the independent count (sin+cos of one argument become one sincos call)."""
+    from mathcalls import math_calls
+    arm = next(a for a in THESIS if a.name == "feng3")
+    obj = tmp_path / "k.o"
+    E.run(["gcc", "-O2", "-std=c99", "-c", arm.source, "-o", obj])
+    dump = E.run(["objdump", "-dr", "--no-show-raw-insn", obj]).stdout
+    for fn in ("fk", "ik"):
+        name = f"{arm.name}_{fn}"
+        section = dump[dump.index(f"<{name}>:"):]
+        section = section[:section.index("\n\n")]
+        relocs = re.findall(r"R_X86_64_PLT32\s+(\w+)-0x4", section)
+        calls = math_calls(arm.source.read_text(), name).counts
+        for kind in ("sincos", "atan2", "sqrt"):
+            assert calls.get(kind, 0) == relocs.count(kind), (name, kind, calls, relocs)
+
+
+def test_floor_chain_follows_the_data_flow():
+    from mathcalls import Calls, floor_c, math_calls
+    src = """int f_ik(const double pose[3], double q[])
+{
+    {
+        const double t0 = pose[0];
+        const double t1 = sin(t0);
+        const double t2 = cos(t0);
+        const double t3 = sqrt(t1*t1 + 2.0);
+        const double t4 = atan2(t3, t2);
+        const double t5 = atan2(pose[1], pose[2]);
+        q[0] = t4 + t5;
+    }
+    return 0;
+}
+"""
+    c = math_calls(src, "f_ik")
+    assert [n.fn for n in c.nodes] == ["sincos", "sqrt", "atan2", "atan2"]
+    assert [sorted(n.deps) for n in c.nodes] == [[], [0], [0, 1], []]
+    assert isinstance(c, Calls) and c.edges == 3
+    chained, free = floor_c(c, "fl", True), floor_c(c, "fl", False)
+    assert "atan2(a[2] + r0 + r1, a[3])" in chained and "atan2(a[2], a[3])" in free
+
+
+@needs("gcc")
+def test_bench_harness_runs_on_tiny_counts(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "run.py"), "--quick", "--no-derive",
+                           "--no-diagnose", "--arms", "feng3", "--out", str(out)],
+                          capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(out.read_text())["arms"]["feng3"]
+    for fn in ("fk", "ik"):
+        for k in ("generated_c", "casadi_c", "floor", "floor_independent"):
+            assert r["c"][fn][k] > 0
+        assert r["numpy"][fn] > 0
+    assert r["c"]["controller_step"] > 0
+    assert r["controller_check"]["statuses"] == "all MOVE (IK solved)"
+    assert r["ik_agreement"] < 1e-12          # generated and CasADi's C solve the same IK
+    assert "gen/CasADi" in proc.stdout
