@@ -97,8 +97,26 @@ def two_link(out):
                          f"{qd[0]:7.2f} {float(t['theta2_deg']):10.2f} {qd[1]:7.2f} | {it}")
         data.append(dict(res.as_dict(), point=int(pt), thesis=algs))
     lines.append("x, y thesis: measured by the X-Y system (its calibration errors included); sim: the plant")
+    lines += _thesis_z(setup, by)
     lines += _two_link_motion(setup, arm, by["1"]["rigid"], out)
     return lines, data
+
+
+def _thesis_z(setup, by):
+    """The same plant, but the controller uses Tables XII-XIII's identified Z (arms/feng2.yaml)
+    instead of the Z of the assumed geometry: what a Z mismatch leaves after compensation."""
+    from flexarm.derive.armfile import load_arm
+    from flexarm.derive.beam import arm_beams
+    from flexarm.sim.experiment import Setup, point_to_point
+    Z = np.array([b.Z for b in arm_beams(load_arm(ROOT / "arms" / "feng2.yaml"))], dtype=float)
+    other = Setup(setup.arm, setup.plant, setup.kin, Z, setup.branch)
+    out = ["Controller with the thesis' Z (Tables XII-XIII) on the same plant:"]
+    for pt, algs in sorted(by.items()):
+        r = algs["rigid"]
+        res = point_to_point(other, (float(r["desired_x"]), float(r["desired_y"])), setup.arm.payload)
+        out.append(f"{pt:>2} compensated x {res.pose[0]:6.2f} y {res.pose[1]:6.2f}  th1 {np.degrees(res.q[0]):6.2f} "
+                   f"th2 {np.degrees(res.q[1]):6.2f}  iterations {res.iterations} ({res.status.name.lower()})")
+    return out
 
 
 def _two_link_motion(setup, arm, row, out):

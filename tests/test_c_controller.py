@@ -131,3 +131,16 @@ int main(void) {{
     assert out == ["1", "1"]        # zero strains still leave the Z3 c self-weight term: one command
     nm = subprocess.run(["nm", str(exe)], capture_output=True, text=True).stdout if shutil.which("nm") else ""
     assert "malloc" not in nm
+
+
+ARM_CC = shutil.which("arm-none-eabi-gcc")
+
+
+@pytest.mark.skipif(ARM_CC is None, reason="no arm-none-eabi-gcc")
+@pytest.mark.parametrize("flags", [[], ["-DFA_FLOAT"]])
+def test_compiles_for_cortex_m4f(tmp_path, flags):
+    cmd = [ARM_CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-mcpu=cortex-m4", "-mthumb",
+           "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", *flags, "-c", str(C_DIR / "controller.c"),
+           "-o", str(tmp_path / "controller.o")]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    assert (tmp_path / "controller.o").stat().st_size > 0
