@@ -1,6 +1,6 @@
 """Quasi-static equilibrium of a planar arm under gravity, solved on the deflected geometry.
 
-The one implementation of the arm's statics (docs/adr/0003-plant-and-controller.md). The plant
+The one implementation of the arm's statics (docs/adr/0003-plant-statics-and-controller.md). The plant
 (flexarm.sim.plant) builds a `StaticModel` from an arm file and the effect vocabulary and calls
 `equilibrium`; the predictive controller calls it with its nominal model and an estimated
 payload. Plain numpy, no sympy: numbers in, numbers out, vectorised over poses.

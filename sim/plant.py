@@ -35,6 +35,8 @@ all solved on the deflected geometry (flexarm.runtime.statics). The effect vocab
     gauge_gain        (fraction)   reading = (1 + value) * true strain
     shear             (1/force)    extra transverse tip deflection value * integral_0^L V dl,
                                    V = Ft + c * integral_0^l G; the bending gauges do not see it
+                                   (it moves the tip, not the tip's tangent; the shear sag of the
+                                   link's own weight along the link is not carried to lever arms)
     tip_weight        (force)      extra lumped weight at the link's tip
     gravity_tilt      (deg)        gravity rotated counter-clockwise by value
 
