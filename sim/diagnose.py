@@ -48,12 +48,17 @@ class Result:
         fit = self.search.final
         out["identifiability"] = {"rank": fit.ident["rank"], "condition": _finite(fit.ident["condition"]),
                                   "parameters": fit.ident["columns"]}
-        out["where"] = [{k: (_finite(v) if isinstance(v, float) else v) for k, v in d.items() if k != "block"}
-                        for d in self.located]
+        out["where"] = [{"coordinate": d["coordinate"], "rms_before": _display(d), "follows": d["follows"],
+                         "r": _finite(d["r"])} for d in self.located]
         out["flagged_rows"] = {"lines": self.flagged_lines, "why": f"residual above {tol.OUTLIER_Z:g} robust sigmas"}
         out["not_identifiable"] = [c.label for c in self.search.unidentifiable]
         out["notes"] = self.notes
         return out
+
+
+def _display(d) -> float:
+    """A located coordinate's RMS in the report's units (length, deg, microstrain)."""
+    return {"strain": d["rms"] * 1e6, "phi": math.degrees(d["rms"])}.get(d["block"], d["rms"])
 
 
 def _finite(v):
@@ -88,7 +93,29 @@ def diagnose(arm, rec) -> Result:
     if flagged.any():
         notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
                      + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
-    return _result(search, notes, [int(x) for x in rec.lines[flagged]])
+    res = _result(search, notes, [int(x) for x in rec.lines[flagged]])
+    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings:
+        _stability(search, res)
+    return res
+
+
+def _stability(search: SR.Search, res: Result) -> None:
+    """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
+    model = search.model
+    N = model.rec.n
+    seen = {}
+    for i in range(N):
+        sub = RecordingModel(model.arm, model.rec.subset(np.delete(np.arange(N), i)), plant=model.plant)
+        for c in SR.run(sub).final.cands:
+            seen[c] = seen.get(c, 0) + 1
+    for f, c in zip(res.findings, search.final.cands):
+        f["leave_one_out"] = f"{seen.get(c, 0)}/{N}"
+    others = sorted(((k, c) for c, k in seen.items() if c not in search.final.cands), key=lambda t: -t[0])
+    text = "; ".join(f"{c.label} {f['leave_one_out']}" for f, c in zip(res.findings, search.final.cands))
+    res.summary += f" Leaving one pose out, the search finds {text}"
+    if others:
+        res.summary += " (also picked: " + ", ".join(f"{c.label} {k}/{N}" for k, c in others[:3]) + ")"
+    res.summary += "."
 
 
 def _rms(blocks) -> dict:
@@ -216,9 +243,7 @@ def report_text(res: Result) -> str:
     lines.append("Where the nominal model disagrees (before any fit):")
     lines.append(f"  {'coordinate':<12} {'RMS':>11}  follows (r)")
     for d in res.located:
-        rms = d["rms"] * (1e6 if d["block"] == "strain" else 1.0)
-        rms = math.degrees(d["rms"]) if d["block"] == "phi" else rms
-        lines.append(f"  {d['coordinate']:<12} {rms:>11.4g}  {d['follows']} ({d['r']:+.2f})")
+        lines.append(f"  {d['coordinate']:<12} {_display(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
     lines.append("")
     if res.findings:
         lines.append("Findings (most important first):")
@@ -329,4 +354,6 @@ def run(args) -> int:
         sys.stdout.write(report_text(res))
         if args.improved:
             sys.stdout.write(f"improved model written to {args.improved}\n")
+        elif res.findings:
+            sys.stdout.write("(--improved FILE.yaml writes the arm file with these effects, for simulate and diagnose)\n")
     return 0

@@ -176,15 +176,17 @@ class RecordingModel:
         for i in range(self.n):
             out[f"link {i + 1} angle"] = np.degrees(phi[:, i])
             out[f"shear integral {i + 1}"] = st.loads[:, i, 0] * self.plant.model.lengths[i] + st.loads[:, i, 2] * self.moment[i]
+        # Strains and reach as the model predicts them: the measured ones carry the very noise
+        # of the residuals, and a residual always "follows" its own noise.
         if self.rec.has_strain:
             for i in range(self.n):
-                for g in range(2):
-                    out[f"eps{i + 1}_{g + 1}"] = self.rec.eps[:, i, g] * 1e6
+                if self.gauged[i]:
+                    for g in range(2):
+                        out[f"eps{i + 1}_{g + 1}"] = st.strains[:, i, g] * 1e6
         if self.payload_known:
             out["payload"] = self.payload
         out["sample"] = self.rec.sample
-        reach = np.hypot(self.rec.x, self.rec.y)
-        out["reach"] = reach
+        out["reach"] = np.hypot(st.pose[:, 0], st.pose[:, 1])
         return out
 
 

@@ -70,7 +70,7 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int) -> dict:
            "findings": [(f["effect"], _place_of(f), f["value"]) for f in res.findings],
            "aliases_first": res.findings[0]["aliases"] if res.findings else [],
            "rms_before": res.rms_before, "rms_after": res.rms_after, "flagged": len(res.flagged_lines),
-           "seconds": t}
+           "explained": res.explained, "seconds": t}
     first = found[0] if found else None
     if kind in ("single", "corrupted") and case.truth:
         truth = case.truth
@@ -158,7 +158,8 @@ def summarise(results) -> dict:
                         (not r["effect"] or (r["findings"][0][0], r["findings"][0][1]) != (r["effect"], r["place"])))
     tot = {"concealed": n, "right_first": right, "recovery": right / n if n else None,
            "size_within": within, "size_rate": within / right if right else None,
-           "null": len(null), "false_discoveries": fd, "fdr": fd / len(null) if null else None,
+           "null": len(null), "false_discoveries": fd, "null_unexplained": sum(not r["explained"] for r in null),
+           "concealed_unexplained": sum(not r["explained"] for r in concealed), "fdr": fd / len(null) if null else None,
            "corrupted": len(corrupted), "corrupted_wrong": wrong_corrupt,
            "corrupted_flagged_rows": sum(r["flagged"] for r in corrupted),
            "pairs": len(pairs), "pairs_both_found": sum(r["both_found"] for r in pairs),
@@ -192,6 +193,8 @@ def table(summary) -> str:
                  f" = {f(tot['size_rate'], '.1%')}")
     lines.append(f"false discoveries on null recordings: {tot['false_discoveries']}/{tot['null']}"
                  f" = {f(tot['fdr'], '.1%')}   (acceptance <= {ACCEPT_FDR:.0%})")
+    lines.append(f"called 'not explained' (structure left after the fit): {tot['null_unexplained']}/{tot['null']} null, "
+                 f"{tot['concealed_unexplained']}/{tot['concealed']} concealed")
     lines.append(f"recordings with 3 corrupted rows: {tot['corrupted']}, confident wrong findings: "
                  f"{tot['corrupted_wrong']}, rows flagged: {tot['corrupted_flagged_rows']}")
     if tot["pairs"]:
