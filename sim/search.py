@@ -227,9 +227,13 @@ def evidence(search: Search, step: Step) -> dict:
             "gravity_tilt": "apparent gravity tilt"}[b.effect]
     # A growing effect shows as apparent * variable; a constant one as a level.
     shown = before * v if b.effect in ("gauge_gain", "shear") else before
-    rr, z = S.structure_score(shown, v)
+    # A play is a step at zero torque: it follows the torque's sign, not its size.
+    follows = np.sign(v) if c.effect == "joint_backlash" else v
+    rr, z = S.structure_score(shown, follows)
     ok = np.isfinite(before)
-    if c.effect in GROWING:
+    if c.effect == "joint_backlash":
+        text = f"{what} steps with the sign of {vname} (r = {rr:.2f})"
+    elif c.effect in GROWING:
         text = f"{what} follows {vname} (r = {rr:.2f})"
     else:
         m, s = float(np.nanmean(before)), float(np.nanstd(before))

@@ -1,0 +1,1 @@
+../../arms/feng3.yaml
