@@ -144,3 +144,18 @@ def test_joint_motion_through_commands():
     np.testing.assert_allclose(q[k], cmds[1], atol=1e-12)
     v = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     assert v.max() <= 1.5 * math.radians(5.0) + 1e-9    # cubic peak speed = 1.5 x the average
+
+
+from hypothesis import assume, given, settings, strategies as st_
+
+
+@settings(max_examples=25, deadline=None)
+@given(r=st_.floats(15.0, 45.0), a=st_.floats(-0.6, 1.2), phi=st_.floats(-0.5, 0.5), P=st_.floats(0.0, 20.0))
+def test_loop_reaches_random_targets(setup, r, a, phi, P):
+    """Anywhere well inside the workspace the loop converges and the plant is on target."""
+    target = (r * math.cos(a), r * math.sin(a), phi)
+    wrist = math.hypot(target[0] - 5 * math.cos(phi), target[1] - 5 * math.sin(phi))
+    assume(12.0 < wrist < 48.0)                # away from both workspace boundaries (|L1-L2|, L1+L2)
+    res = point_to_point(setup, target, P)
+    assert res.status == Status.CONVERGED
+    assert res.error <= tol.POSE_TOLERANCE

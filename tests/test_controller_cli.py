@@ -90,3 +90,15 @@ def test_two_link_experiment_on_assumed_arm():
         assert res.status.name == "CONVERGED" and res.error <= tol.POSE_TOLERANCE
         # the rigid command misses low, as measured
         assert res.rigid_pose[1] < float(r["desired_y"]) - 0.1
+
+
+def test_arm_file_effects_reach_the_simulation(tmp_path, capsys):
+    """An improved model (effects from the diagnosis) is simulated, not ignored."""
+    text = (ROOT / "arms/feng3.yaml").read_text() + "effects:\n  - {effect: joint_offset, joint: 1, value: 0.5}\n"
+    arm = tmp_path / "feng3.yaml"              # same name: runs on generated/feng3
+    arm.write_text(text)
+    assert main(["simulate", str(arm), "--target", "40", "20", "0", "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert main(["simulate", FENG3, "--target", "40", "20", "0", "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert a["rigid"]["phi_deg"] - b["rigid"]["phi_deg"] == pytest.approx(0.5, abs=0.01)
