@@ -14,6 +14,7 @@ import subprocess
 import numpy as np
 
 from flexarm.runtime.controller import Result, Status, Step, run_loop
+from flexarm.runtime.kinematics import NonFinite, Unreachable
 
 HERE = pathlib.Path(__file__).resolve().parent
 C_DIR = HERE / "c"
@@ -94,10 +95,16 @@ class CController:
         tt, tp = _arr(t, 3)
         self.lib.fa_control_reset(ctypes.byref(self.ctl), tp)
 
-    def rigid_command(self):
+    def rigid_command(self, target) -> np.ndarray:
+        """As Controller.rigid_command: the rigid IK of `target` (sets it as the target)."""
+        self.reset(target)
         q = np.zeros(self.n)
-        st = self.lib.fa_rigid_command(ctypes.byref(self.ctl), q.ctypes.data_as(_P))
-        return Status(st), q
+        st = Status(self.lib.fa_rigid_command(ctypes.byref(self.ctl), q.ctypes.data_as(_P)))
+        if st == Status.NONFINITE:
+            raise NonFinite("fa_rigid_command: non-finite target")
+        if st != Status.CONVERGED:
+            raise Unreachable("fa_rigid_command: target outside the workspace")
+        return q
 
     def step(self, q_meas, strains) -> Step:
         qm, qp = _arr(q_meas, self.n)

@@ -89,13 +89,14 @@ class PointResult:
         }
 
 
-def point_to_point(setup: Setup, target, payload=None, predictive=False, **kw) -> PointResult:
-    """Rigid-body command first, then the compensation loop from there (thesis V.3)."""
+def point_to_point(setup: Setup, target, payload=None, predictive=False, controller=None, **kw) -> PointResult:
+    """Rigid-body command first, then the compensation loop from there (thesis V.3).
+    `controller`: another controller with the same interface (e.g. the C one via cbinding)."""
     payload = setup.arm.payload if payload is None else payload
     target = np.array(target, dtype=float)
     if target.shape == (2,):
         target = np.append(target, 0.0)
-    ctrl = setup.controller(predictive, **kw)
+    ctrl = controller or setup.controller(predictive, **kw)
     q_rigid = ctrl.rigid_command(target)
     rigid = setup.plant.solve(q_rigid, payload)
     res = ctrl.run(target, setup.sense(payload), q_rigid)
@@ -116,13 +117,14 @@ class PathResult:
     status: list
 
 
-def path(setup: Setup, start, end, duration, steps, payload=None, predictive=False) -> PathResult:
+def path(setup: Setup, start, end, duration, steps, payload=None, predictive=False,
+         controller=None) -> PathResult:
     """Straight line at uniform speed, compensated at every path point (Fig. 16). The loop at
     point k starts from the configuration reached at point k-1: the current deflections stand in
     for those at the next point."""
     payload = setup.arm.payload if payload is None else payload
     t, targets = trajectory.straight_line(start, end, duration, steps)
-    ctrl = setup.controller(predictive)
+    ctrl = controller or setup.controller(predictive)
     q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
     rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid))
     flexible = setup.plant.solve(q_rigid, payload).pose

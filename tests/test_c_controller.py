@@ -39,8 +39,7 @@ def _c(lib, setup, **kw):
 def test_same_commands_and_iterations(lib, setup, target, payload):
     py, c = setup.controller(), _c(lib, setup)
     q0 = py.rigid_command(target)
-    st, qc = (c.reset(target), c.rigid_command())[1]
-    assert st == Status.CONVERGED
+    qc = c.rigid_command(target)
     np.testing.assert_allclose(qc, q0, rtol=0, atol=SAME)
     sense = setup.sense(payload)
     a, b = py.run(target, sense, q0), c.run(target, sense, q0)
@@ -51,6 +50,15 @@ def test_same_commands_and_iterations(lib, setup, target, payload):
         np.testing.assert_allclose(sb.q_cmd, sa.q_cmd, rtol=0, atol=SAME)
         assert sb.error == pytest.approx(sa.error, rel=1e-9, abs=1e-12)
         np.testing.assert_allclose(sb.D, sa.D, rtol=0, atol=SAME)
+
+
+def test_path_mode_same_in_c(lib, setup):
+    from flexarm.sim.experiment import path
+    a = path(setup, (20, 10, 0), (40, 20, 0), 20.0, 20, 10.0)
+    b = path(setup, (20, 10, 0), (40, 20, 0), 20.0, 20, 10.0, controller=_c(lib, setup))
+    np.testing.assert_array_equal(a.iterations, b.iterations)
+    np.testing.assert_allclose(b.compensated, a.compensated, rtol=0, atol=SAME)
+    assert all(s == Status.CONVERGED for s in b.status)
 
 
 def test_statuses_match(lib, setup):
@@ -67,8 +75,9 @@ def test_statuses_match(lib, setup):
     s[2, 1] = np.nan
     assert c.step(q, s).status == Status.NONFINITE
     # unreachable from the start
-    c.reset((60, 10, 0))
-    assert c.rigid_command()[0] == Status.UNREACHABLE
+    from flexarm.runtime.kinematics import Unreachable
+    with pytest.raises(Unreachable):
+        c.rigid_command((60, 10, 0))
 
 
 def test_non_convergence_is_bounded(lib):
