@@ -143,23 +143,34 @@ class _Node:
 _COLLECTION_TAGS = {yaml.MappingNode: "tag:yaml.org,2002:map", yaml.SequenceNode: "tag:yaml.org,2002:seq"}
 
 
-def _plain(node: yaml.Node):
+def _plain(node: yaml.Node, budget=None, ancestors=()):
     line = node.start_mark.line + 1
     allowed = _COLLECTION_TAGS.get(type(node))
     if allowed is not None and node.tag != allowed:
         raise _Err(line, "", f"YAML tag {node.tag!r} is not allowed")
+    # The composer resolves an alias to the anchored node itself, so aliases can refer to an
+    # ancestor (a cycle) or expand a few lines exponentially ("billion laughs"): bound both.
+    budget = [tol.MAX_YAML_NODES] if budget is None else budget
+    budget[0] -= 1
+    if budget[0] < 0:
+        raise _Err(line, "", f"more than {tol.MAX_YAML_NODES} YAML values (aliases expanding?)")
+    if id(node) in ancestors:
+        raise _Err(line, "", "a YAML alias refers to the value that contains it")
+    if len(ancestors) > tol.MAX_YAML_DEPTH:
+        raise _Err(line, "", f"nested deeper than {tol.MAX_YAML_DEPTH} levels")
+    inner = (*ancestors, id(node))
     if isinstance(node, yaml.MappingNode):
         out = {}
         for k, v in node.value:
-            key = _plain(k)
+            key = _plain(k, budget, inner)
             if not isinstance(key.value, str):
                 raise _Err(key.line, "", f"mapping key {key.value!r} is not a name")
             if key.value in out:
                 raise _Err(key.line, key.value, "given twice")
-            out[key.value] = _plain(v)
+            out[key.value] = _plain(v, budget, inner)
         return _Node(out, line)
     if isinstance(node, yaml.SequenceNode):
-        return _Node([_plain(v) for v in node.value], line)
+        return _Node([_plain(v, budget, inner) for v in node.value], line)
     # Scalars are resolved with the safe loader's rules only (no tags, no objects).
     return _Node(_scalar(node), line)
 
@@ -201,6 +212,8 @@ def loads_arm(raw: bytes | str, path="<arm file>") -> Arm:
         raise ArmFileError(path, None, "", "not UTF-8 text") from None
     try:
         docs = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    except RecursionError:
+        raise ArmFileError(path, None, "", "YAML nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark else None
@@ -326,18 +339,18 @@ def _check_sign(s: Segment, line, where, positive: bool):
         with np.errstate(all="ignore"):
             vals = np.broadcast_to(np.asarray(f(xs), dtype=complex), xs.shape)
     except (TypeError, ValueError, ZeroDivisionError, OverflowError) as exc:
-        raise _Err(line, where, f"cannot evaluate {s.text!r}: {exc}") from None
+        raise _Err(line, where, f"cannot evaluate {E.shorten(s.text)!r}: {exc}") from None
     bad_imag = np.abs(vals.imag) > 1e-12 * np.maximum(1.0, np.abs(vals.real))
     re_ = vals.real
     if np.any(~np.isfinite(re_)) or np.any(bad_imag):
         i = int(np.argmax(~np.isfinite(re_) | bad_imag))
-        raise _Err(line, where, f"{s.text!r} is not a finite real number at l={xs[i]:g}")
+        raise _Err(line, where, f"{E.shorten(s.text)!r} is not a finite real number at l={xs[i]:g}")
     if positive and np.any(re_ <= 0):
         i = int(np.argmin(re_))
-        raise _Err(line, where, f"must be positive everywhere on the link; {s.text!r} = {re_[i]:g} at l={xs[i]:g}")
+        raise _Err(line, where, f"must be positive everywhere on the link; {E.shorten(s.text)!r} = {re_[i]:g} at l={xs[i]:g}")
     if not positive and np.any(re_ < 0):
         i = int(np.argmin(re_))
-        raise _Err(line, where, f"must not be negative; {s.text!r} = {re_[i]:g} at l={xs[i]:g}")
+        raise _Err(line, where, f"must not be negative; {E.shorten(s.text)!r} = {re_[i]:g} at l={xs[i]:g}")
 
 
 def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tuple[Gauge, ...]:

@@ -10,6 +10,7 @@ sqrt exp log sin cos tan (one positional argument each).
 from __future__ import annotations
 
 import ast
+import math
 
 import sympy as sp
 
@@ -35,8 +36,15 @@ def number(text_or_value) -> sp.Expr:
     if isinstance(text_or_value, int):
         return sp.Integer(text_or_value)
     if isinstance(text_or_value, float):
+        if not math.isfinite(text_or_value):
+            raise ExpressionError(f"number {text_or_value!r} is not finite (too large for a float?)")
         return sp.Rational(repr(text_or_value))
     return sp.Rational(str(text_or_value))
+
+
+def shorten(text: str, n: int = 60) -> str:
+    """An expression as quoted in a one-line message."""
+    return text if len(text) <= n else text[:n - 3] + "..."
 
 
 def parse(text: str) -> sp.Expr:
@@ -48,7 +56,7 @@ def parse(text: str) -> sp.Expr:
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
-        raise ExpressionError(f"syntax error in expression {text!r}: {exc.msg}") from None
+        raise ExpressionError(f"syntax error in expression {shorten(text)!r}: {exc.msg}") from None
     return _build(tree.body, 0)
 
 

@@ -6,6 +6,8 @@ PROFILE_SAMPLES = 257          # points per segment at which EI and G are checke
 MAX_INT_EXPONENT = 64          # largest integer power accepted in a profile expression
 MAX_EXPRESSION_CHARS = 2000
 MAX_EXPRESSION_DEPTH = 60
+MAX_YAML_DEPTH = 20            # arm files nest four levels; deeper is a mistake (or an attack on the reader)
+MAX_YAML_NODES = 100000        # values in one arm file, counting what aliases expand to
 
 # Beam model
 SYMBOLIC_TIMEOUT_S = 8.0       # per link: past this, Castigliano integrals fall back to quadrature

@@ -101,6 +101,12 @@ BAD = [
     ("field-twice", "name: bad\nname: worse\nlinks:\n  - {length: 20.0, EI: 3.0e4}\n", "name", "twice"),
     ("python-tag", "name: bad\nlinks:\n  - length: !!python/object/apply:os.system ['touch x']\n    EI: 3.0e4\n",
      "", "tag"),
+    ("number-too-large", arm_text("    EI: \"1e400*l + 1\"\n"), "links[0].EI", "not finite"),
+    ("yaml-alias-cycle", "name: bad\nlinks: &x [*x]\n", "", "refers to the value that contains it"),
+    ("yaml-billion-laughs", "name: bad\n" + "".join(
+        f"k{i}: &a{i} [" + ", ".join([f"*a{i - 1}" if i else "x"] * 9) + "]\n" for i in range(8))
+     + "links:\n  - {length: 20.0, EI: 3.0e4}\n", "", "YAML values"),
+    ("yaml-too-deep", "name: bad\nlinks: " + "[" * 3000 + "]" * 3000 + "\n", "", "nested too deeply"),
     ("unknown-effect", "name: bad\nlinks:\n  - {length: 20.0, EI: 3.0e4}\neffects:\n  - {effect: magic, value: 1}\n",
      "effects[0].effect", "unknown effect"),
 ]
@@ -149,6 +155,11 @@ def test_code_in_an_expression_is_never_run(tmp_path):
         out = run_cli(["zconstants", f"a{i}.yaml"], tmp_path)
         assert out.returncode == 2 and "links[0].EI" in out.stderr, out.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_aliases_that_repeat_a_link_are_fine():
+    arm = loads_arm("name: a\nlinks:\n  - &rod {length: 20.0, EI: 3.0e4}\n  - *rod\n")
+    assert arm.lengths == (20.0, 20.0)
 
 
 def test_cli_missing_file(tmp_path):
