@@ -101,9 +101,9 @@ def kinematics_module(name: str, lengths, header: str, params: dict | None = Non
     _progress(f"{name}: {n} links, IK {method}: FK, "
               + ("IK elimination and atan2 forms" if method == "closed-form" else "Jacobian")
               + ", common subexpressions", t0)
-    lowered = _lowered(n)
-    constants = {L: float(v) for L, v in zip(s.L, lengths)}
-    constants.update(K.tolerance_constants("double"))
+    numbers = {L: float(v) for L, v in zip(s.L, lengths)}
+    lowered = tuple(ir.substitute(f, numbers) for f in _lowered(n))
+    constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
                      header=header, params=params or default_params(lengths))
 

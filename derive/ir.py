@@ -78,6 +78,15 @@ def lower(fn: Function) -> Function:
     return Function(fn.name, fn.inputs, tuple(outputs), tuple(body), fn.branch)
 
 
+def substitute(fn: Function, values: dict) -> Function:
+    """Put numbers in for symbols (an arm's lengths); SymPy folds the constant products."""
+    vals = {k: sp.Float(float(v), 53) for k, v in values.items()}
+    body = tuple(Guard(st.condition.xreplace(vals), st.status) if isinstance(st, Guard)
+                 else Assign(st.target, st.expr.xreplace(vals)) for st in fn.body)
+    outputs = tuple((g, tuple(e.xreplace(vals) for e in exprs)) for g, exprs in fn.outputs)
+    return Function(fn.name, fn.inputs, outputs, body, fn.branch)
+
+
 def _propagate_copies(body):
     """Drop `a = b` for symbols a, b (cse leaves the named targets as aliases of temporaries)."""
     alias, out = {}, []

@@ -98,9 +98,11 @@ def _cases(kin, rng, m=N, margin=0.0):
     D = rng.uniform(-0.05, 0.05, (m, n)) * L
     T = rng.uniform(-0.1, 0.1, (m, n))
     if margin and n >= 2:
-        # keep link 2's angle to link 1's deflected tip (q2 - dth1) off the straight and folded
-        # poses by more than the deflections' own shift of them (~ D/L)
-        q[:, 1] = T[:, 0] + rng.uniform(margin, np.pi - margin, m) * rng.choice([-1, 1], m)
+        # Keep the elbow `margin` away from the workspace boundary (straight or folded, shifted
+        # by the deflections: beta = q2 - dth1 = alpha or alpha + pi), where the IK's condition
+        # number 1/sin(beta - alpha) amplifies rounding differences between the targets.
+        alpha = np.arctan2(L[0] * D[:, 1] - L[1] * D[:, 0], L[0] * L[1] + D[:, 0] * D[:, 1])
+        q[:, 1] = T[:, 0] + alpha + rng.uniform(margin, np.pi - margin, m) * rng.choice([-1, 1], m)
     return q, D, T
 
 
@@ -125,12 +127,13 @@ def test_constants_header_and_defaults(built, tmp_path):
 
 
 def test_double_c_numpy_casadi_agree(built):
+    """To 1e-12 relative (to max(1, |value|)); IK 0.05 rad off the workspace boundary."""
     rng = np.random.default_rng(1)
     for name, (kin, cas, c) in built.items():
         fk_ca = cas.load("fk")
         closed = kin.IK_METHOD == "closed-form"
         ik_ca = cas.load("ik") if closed else None
-        q, D, T = _cases(kin, rng, m=400 if not closed else N)
+        q, D, T = _cases(kin, rng, m=400 if not closed else N, margin=0.05 if closed else 0.0)
         x, y, phi = kin.fk(q, D, T)
         worst = {"fk C": 0.0, "fk casadi": 0.0, "ik C": 0.0, "ik casadi": 0.0}
         for i in range(len(q)):
