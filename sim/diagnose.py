@@ -157,8 +157,10 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
              "unit": unit(c.effect, arm.units), "stderr": float(step.fit.stderr[k]),
              "delta_bic": float(step.fit.bic - step.prev.bic), "delta_ebic": float(step.fit.crit - step.prev.crit),
              "channel": ev["channel"], "coordinate": ev["coordinate"], "where": ev["where"],
-             "variable": ev["variable"], "aliases": [a.label for a, _ in step.aliases],
-             "alias_reasons": [why for _, why in step.aliases],
+             "variable": ev["variable"],
+             # A rival chosen later as an effect of its own is no longer an alternative.
+             "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
+             "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
              "evidence": ev["text"], "strength": strength(step.fit.crit - step.prev.crit)}
         findings.append(f)
     # Values of earlier findings move when later ones join: report the final joint fit.
@@ -191,12 +193,16 @@ def _summary(search, findings, remaining, before, after, held, noise, located) -
     arm = search.model.arm
     L = arm.units.get("length", "")
     parts = []
-    if not findings:
+    if remaining:
+        z, coord, var, r = remaining[0]
+        parts.append(f"No effect of the library explains the whole mismatch: after the best fit the {coord} "
+                     f"residual still follows {var} (r = {r:.2f})."
+                     + (" The effects below explain only part of it and may stand in for the missing physics."
+                        if findings else ""))
+    elif not findings:
         parts.append("The model explains this recording within its noise: no left-out effect improves "
-                     "the fit by more than the extended BIC asks for."
-                     if not remaining else
-                     "No effect of the library explains the mismatch.")
-    else:
+                     "the fit by more than the extended BIC asks for.")
+    if findings:
         descr = []
         for f in findings:
             s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
@@ -204,7 +210,7 @@ def _summary(search, findings, remaining, before, after, held, noise, located) -
             if f["aliases"]:
                 s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
             descr.append(s)
-        lead = "The model leaves out " + "; and ".join(descr) + "."
+        lead = ("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(descr) + "."
         parts.append(lead)
         f0 = findings[0]
         parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
@@ -223,10 +229,7 @@ def _summary(search, findings, remaining, before, after, held, noise, located) -
     npar = len(search.final.cands)
     if findings and model.rec.n < 5 * (npar + 1):
         parts.append(f"Only {model.rec.n} poses for {npar} parameter(s): treat the sizes as indications.")
-    if remaining:
-        z, coord, var, r = remaining[0]
-        parts.append(f"A significant mismatch remains: the {coord} residual still follows {var} (r = {r:.2f}).")
-    elif findings:
+    if findings and not remaining:
         parts.append("What is left is noise.")
     return " ".join(parts)
 
