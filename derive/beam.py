@@ -145,9 +145,11 @@ def derive_symbolic(EI_segs, G_segs, gauges=None, K=None, simplify=True) -> Symb
     (symbols give the closed forms of eqs. 2.17-2.22). `gauges`: ((H1, U1), (H2, U2)) or None.
     """
     U = energy(EI_segs, G_segs, K)
-    D = _doit(sp.diff(U, Ft))
-    dth = _doit(sp.diff(U, M0))
-    tors = _doit(sp.diff(U, T))
+    # W(l) carries no load: integrate it once, then differentiate under the l-integrals
+    U_w = U.replace(lambda x: isinstance(x, sp.Integral) and x.variables == (t,), _integrate_t)
+    D = _doit(_castigliano(U_w, Ft))
+    dth = _doit(_castigliano(U_w, M0))
+    tors = _doit(_castigliano(U_w, T))
     C = sp.Matrix([[sp.diff(D, v) for v in LOADS], [sp.diff(dth, v) for v in LOADS]])
     S = Z = None
     if gauges is not None:
@@ -159,6 +161,17 @@ def derive_symbolic(EI_segs, G_segs, gauges=None, K=None, simplify=True) -> Symb
         S = sp.Matrix(rows)
         Z = z_from(C, S, simplify=simplify)
     return SymbolicLink(U, D, dth, tors, C, S, Z)
+
+
+def _castigliano(U, load):
+    """dU/d(load) for U a sum of integrals over fixed limits: differentiate under the sign
+    (what sp.diff does, without its costly Leibniz-rule checks on nested integrals)."""
+    terms = []
+    for term in sp.Add.make_args(U):
+        if not isinstance(term, sp.Integral) or any(lim.has(load) for lim in term.limits[0][1:]):
+            raise ValueError(f"energy term {term} is not an integral over fixed limits")
+        terms.append(sp.Integral(sp.diff(term.function, load), *term.limits))
+    return sp.Add(*terms)
 
 
 def z_from(C, S, simplify=True):
@@ -229,17 +242,11 @@ def _integrate_t(integral):
 
 def _integrate_l(integral):
     f, (var, a, b) = integral.function, integral.limits[0]
-    f = sp.expand(f, deep=False)
-    total, rest = sp.Integer(0), f
-    for v in (Ft, M0, c, T):
-        coef = sp.diff(f, v)
-        if coef != 0:
-            total += v * _definite(coef, var, a, b)
-            rest -= v * coef
-    rest = sp.expand(rest)
-    if rest != 0:
-        total += _definite(rest, var, a, b)
-    return total
+    groups = {}
+    for term in sp.Add.make_args(sp.expand(f)):
+        rest, load = term.as_independent(Ft, M0, c, T, as_Add=False)
+        groups[load] = groups.get(load, sp.Integer(0)) + rest
+    return sp.Add(*(load * _definite(coef, var, a, b) for load, coef in groups.items()))
 
 
 def _definite(f, var, a, b):
@@ -260,6 +267,13 @@ def _definite(f, var, a, b):
 
 @functools.lru_cache(maxsize=4096)
 def _antiderivative_between(g, var, a, b):
+    # Partial fractions of a tapered or polynomial profile leave powers of linear factors,
+    # (p*l + q)**n: their antiderivative is immediate, and SymPy's general integrator slow.
+    base, n = g.as_base_exp()
+    if n.is_Integer and base.is_polynomial(var) and sp.degree(base, var) == 1:
+        slope = sp.diff(base, var)
+        F = sp.log(base) / slope if n == -1 else base ** (n + 1) / ((n + 1) * slope)
+        return F.subs(var, b) - F.subs(var, a)
     r = sp.integrate(g, (var, a, b), conds="none")
     if r.has(sp.Integral):
         raise _NoClosedForm(g)
