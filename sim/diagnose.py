@@ -19,6 +19,7 @@ import yaml
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
+from flexarm.sim import evidence as EV
 from flexarm.sim import search as SR
 from flexarm.sim import selection as S
 from flexarm.sim.effects import RecordingModel, unit
@@ -78,7 +79,7 @@ def diagnose(arm, rec) -> Result:
     search = SR.run(model)
     flagged = np.zeros(rec.n, dtype=bool)
     for _ in range(2):
-        z = SR.row_z(search.final)
+        z = EV.row_z(search.final)
         bad = z > tol.OUTLIER_Z
         if not bad.any():
             break
@@ -150,7 +151,7 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
     findings, evid = [], []
     for step in search.steps:
         c = step.cand
-        ev = SR.evidence(search, step)
+        ev = EV.evidence(search, step)
         evid.append(ev)
         k = step.fit.cands.index(c)
         f = {"effect": c.effect, **c.place(), "value": float(step.fit.values[k]),
@@ -168,12 +169,12 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
     for f, c in zip(findings, fin.cands):
         k = fin.cands.index(c)
         f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
-    remaining = SR.remaining_structure(search)
+    remaining = EV.remaining_structure(search)
     explained = not remaining
     rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
     held = _rms(search.cv_final["blocks"])
     noise = _noise(fin)
-    located = SR.locate(search)
+    located = EV.locate(search)
     summary = _summary(search, findings, remaining, rms_before, rms_after, held, noise, located)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
                   flagged_lines, notes, evid, remaining)

@@ -130,10 +130,11 @@ def _one_side(rng, plant, joint, count, payloads):
 
 
 def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided: bool = False,
-              arm_set=None) -> Case:
+              arm_set=None, size_scale: float = 1.0) -> Case:
     """Recording `index` of a run with `seed`, with the named effects concealed (none: null).
 
-    `one_sided`: a backlash among the effects gets poses whose torque keeps one sign."""
+    `one_sided`: a backlash among the effects gets poses whose torque keeps one sign.
+    `size_scale` shrinks (or grows) every effect's size range, to find the detection limit."""
     effects = (effects,) if isinstance(effects, str) else tuple(e for e in (effects or ()) if e)
     rng = np.random.default_rng([seed, index])
     arm_set = arm_set or arms()
@@ -162,7 +163,7 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     truths = []
     for effect, where in zip(effects, places):
         lo, hi, signed = SIZES[effect]
-        size = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+        size = size_scale * math.exp(rng.uniform(math.log(lo), math.log(hi)))
         if signed and rng.random() < 0.5:
             size = -size
         if effect == "joint_compliance":

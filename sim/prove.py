@@ -51,12 +51,13 @@ def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased:
     return out
 
 
-def run_case(seed: int, index: int, kind: str, effects, corrupt: int) -> dict:
+def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale: float = 1.0) -> dict:
     from flexarm.sim.diagnose import diagnose
     from flexarm.sim.recording import parse_recording
     arms = _arm_set()
     t0 = time.perf_counter()
-    case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms)
+    case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms,
+                       size_scale=size_scale)
     arm = arms[case.arm_name]
     rec = parse_recording(case.csv, arm, path=f"case-{index}.csv")
     res = diagnose(arm, rec)
@@ -106,7 +107,7 @@ def _label(e):
     return Candidate(e.effect, e.joint, e.link, e.gauge).label
 
 
-def _run_all(seed, cases, jobs, progress):
+def _run_all(seed, cases, jobs, progress, size_scale=1.0):
     results = []
     bar = None
     if progress:
@@ -117,12 +118,12 @@ def _run_all(seed, cases, jobs, progress):
             bar = None
     if jobs <= 1:
         for c in cases:
-            results.append(run_case(seed, *c))
+            results.append(run_case(seed, *c, size_scale))
             if bar:
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run_case, seed, *c) for c in cases]
+            futs = [ex.submit(run_case, seed, *c, size_scale) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:
@@ -215,6 +216,8 @@ def add_arguments(p):
     p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
     p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
     p.add_argument("--seed", type=int, default=1993, help="seed of the whole run (default 1993)")
+    p.add_argument("--scale", type=float, default=1.0,
+                   help="multiply every concealed effect's size range (below 1: towards the detection limit)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     p.add_argument("--json", metavar="FILE", help="also write every case and the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -229,10 +232,13 @@ def run(args) -> int:
         raise InputError("--jobs: must be at least 1")
     cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
     t0 = time.perf_counter()
-    results = _run_all(args.seed, cases, args.jobs, not args.quiet)
+    if not args.scale > 0:
+        raise InputError("--scale: must be positive")
+    results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
     summary = summarise(results)
     print(table(summary))
-    print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)")
+    print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
+          + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"summary": summary, "cases": results}, fh, indent=1, default=_jsonable)
