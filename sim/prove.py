@@ -157,7 +157,10 @@ def summarise(results) -> dict:
     fd = sum(bool(r["findings"]) for r in null)
     wrong_corrupt = sum(1 for r in corrupted if r["findings"] and
                         (not r["effect"] or (r["findings"][0][0], r["findings"][0][1]) != (r["effect"], r["place"])))
+    wrong = sum(1 for r in concealed if r["findings"] and not r["right_first"] and not r["as_alias"])
+    missed = sum(1 for r in concealed if not r["findings"])
     tot = {"concealed": n, "right_first": right, "recovery": right / n if n else None,
+           "wrong_first": wrong, "nothing_found": missed,
            "size_within": within, "size_rate": within / right if right else None,
            "null": len(null), "false_discoveries": fd, "null_unexplained": sum(not r["explained"] for r in null),
            "concealed_unexplained": sum(not r["explained"] for r in concealed), "fdr": fd / len(null) if null else None,
@@ -190,6 +193,7 @@ def table(summary) -> str:
     lines.append("")
     lines.append(f"recovery (right effect at the right place first): {tot['right_first']}/{tot['concealed']}"
                  f" = {f(tot['recovery'], '.1%')}   (acceptance >= {ACCEPT_RECOVERY:.0%})")
+    lines.append(f"  of the others: nothing found in {tot['nothing_found']}, another effect first in {tot['wrong_first']}")
     lines.append(f"size within {ACCEPT_SIZE:.0%} of the truth, of those recovered: {tot['size_within']}/{tot['right_first']}"
                  f" = {f(tot['size_rate'], '.1%')}")
     lines.append(f"false discoveries on null recordings: {tot['false_discoveries']}/{tot['null']}"

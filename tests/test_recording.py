@@ -170,3 +170,27 @@ def test_cli_bad_recording_exit_2_no_json(tmp_path):
     assert out.returncode == 2
     assert out.stdout == ""
     assert "bad.csv:3" in out.stderr and "column eps1_1" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_any_text_is_read_or_refused_cleanly(arm2):
+    """Whatever the bytes, the reader returns a recording or raises InputError: never a traceback."""
+    from hypothesis import given, settings, strategies as st
+    field = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6),
+                      st.integers(-10**6, 10**6).map(str), st.just(""))
+    header = st.lists(st.sampled_from(["q1", "q2", "q3", "x", "y", "phi", "payload", "sample", "eps1_1",
+                                       "eps1_2", "eps2_1", "eps2_2", "q1_cmd", "junk", ""]), max_size=12)
+    rows = st.lists(st.lists(field, max_size=12), max_size=9)
+
+    @settings(max_examples=150, deadline=None)
+    @given(header, rows, st.binary(max_size=40))
+    def check(h, rs, noise):
+        text = "\n".join([",".join(h)] + [",".join(r) for r in rs])
+        for raw in (text, text.encode() + noise):
+            try:
+                rec = parse_recording(raw, arm2, path="fuzz.csv")
+            except InputError as exc:
+                assert str(exc).startswith("fuzz.csv")
+            else:
+                assert rec.n >= 6 and np.all(np.isfinite(rec.q))
+
+    check()
