@@ -434,3 +434,29 @@ def uniform_symbolic() -> SymbolicLink:
     """The model of a uniform link in the geometry symbols, derived (not typed in)."""
     L, H1, H2, U1, U2, EI, G = uniform_symbols()
     return derive_symbolic([(0, L, EI)], [(0, L, G)], ((H1, U1), (H2, U2)))
+
+
+def general_symbolic() -> SymbolicLink:
+    """The model of a link with arbitrary EI(l), G(l) (eqs. 2.7-2.16): the Castigliano integrals
+    stay unevaluated, each load's coefficient in an integral of its own."""
+    L, H1, H2, U1, U2, _, _ = uniform_symbols()
+    EI, G = sp.Function("EI"), sp.Function("G")
+    U = energy([(0, L, EI(l))], [(0, L, G(l))])
+
+    def split(expr):
+        out = sp.Integer(0)
+        for term in sp.Add.make_args(expr):
+            f, lim = term.function, term.limits
+            for part in sp.Add.make_args(sp.expand(f)):
+                rest, load = part.as_independent(Ft, M0, c, T, as_Add=False)
+                out += load * sp.Integral(rest, *lim)
+        return out
+
+    D, dth, tors = (split(_castigliano(U, v)) for v in (Ft, M0, T))
+    C = sp.Matrix([[sp.diff(D, v) for v in LOADS], [sp.diff(dth, v) for v in LOADS]])
+    rows = []
+    for H, Ug in ((H1, U1), (H2, U2)):
+        M_H = -Ft * H - M0 - c * sp.Integral(G(t) * (H - t), (t, 0, H))
+        rows.append([sp.diff(-M_H * Ug / EI(H), v) for v in LOADS])
+    S = sp.Matrix(rows)
+    return SymbolicLink(U, D, dth, tors, C, S, z_from(C, S, simplify=False))

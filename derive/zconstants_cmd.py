@@ -31,6 +31,8 @@ def run(args) -> int:
     if args.symbolic:
         u = beam.uniform_symbolic()
         out["uniform_closed_forms"] = {f"Z{i + 1}": str(sp.factor(z)) for i, z in enumerate(u.Z)}
+        g = beam.general_symbolic()
+        out["general_forms"] = {f"Z{i + 1}": str(sp.simplify(z)) for i, z in enumerate(g.Z)}
     if args.json:
         json.dump(out, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -51,5 +53,8 @@ def run(args) -> int:
     if args.symbolic:
         print("uniform link (derived from the energy, in L, H_j, U_j, EI, G):")
         for k, v in out["uniform_closed_forms"].items():
+            print(f"  {k} = {v}")
+        print("any EI(l), G(l) (eqs. 2.15-2.16, integrals from the free end):")
+        for k, v in out["general_forms"].items():
             print(f"  {k} = {v}")
     return 0

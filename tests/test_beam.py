@@ -330,3 +330,40 @@ links:
     link = json.loads(out.stdout)["links"][0]
     assert link["method"] == "numeric" and link["notes"]
     assert len(link["Z"]) == 6 and all(math.isfinite(z) for z in link["Z"])
+
+
+# --------------------------------------------------------------------------- general profile
+
+def _canonical(expr):
+    """Integrals split over sums with constants pulled out, so equal integrals are equal atoms."""
+    def split(integral):
+        (var, *_), = integral.limits
+        out = sp.Integer(0)
+        for term in sp.Add.make_args(sp.expand(integral.function)):
+            k, g = term.as_independent(var, as_Add=False)
+            out += k * sp.Integral(g, *integral.limits)
+        return out
+    prev = None
+    while prev != expr:
+        prev, expr = expr, expr.replace(lambda x: isinstance(x, sp.Integral), split)
+    return expr
+
+
+def test_general_profile_gives_eqs_2_15_2_16():
+    """Eqs. (2.15)-(2.16) for arbitrary EI(l), G(l), typed from the thesis (the OCR's Z1..Z6
+    with one U per gauge), against the forms derived from the energy."""
+    L, H1, H2, U1, U2, _, _ = beam.uniform_symbols()
+    EI, G = sp.Function("EI"), sp.Function("G")
+    l, t = beam.l, beam.t
+    I = [sp.Integral(l**k / EI(l), (l, 0, L)) for k in range(3)]
+    W = lambda H: sp.Integral(G(t) * (H - t), (t, 0, H))
+    JW = [sp.Integral(l**k * sp.Integral(G(t) * (l - t), (t, 0, l)) / EI(l), (l, 0, L)) for k in range(2)]
+    typed = [EI(H1) / (U1 * (H1 - H2)) * (I[2] - H2 * I[1]),
+             EI(H2) / (U2 * (H1 - H2)) * (H1 * I[1] - I[2]),
+             (W(H1) * (-I[2] + H2 * I[1]) + W(H2) * (I[2] - H1 * I[1])) / (H1 - H2) + JW[1],
+             EI(H1) / (U1 * (H1 - H2)) * (I[1] - H2 * I[0]),
+             EI(H2) / (U2 * (H1 - H2)) * (-I[1] + H1 * I[0]),
+             (W(H1) * (-I[1] + H2 * I[0]) + W(H2) * (I[1] - H1 * I[0])) / (H1 - H2) + JW[0]]
+    derived = beam.general_symbolic().Z
+    for k, (a, b) in enumerate(zip(derived, typed), 1):
+        assert sp.simplify(_canonical(a) - _canonical(b)) == 0, f"Z{k}"
