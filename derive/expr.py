@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import math
+import warnings
 
 import sympy as sp
 
@@ -54,7 +55,10 @@ def parse(text: str) -> sp.Expr:
     if len(text) > tol.MAX_EXPRESSION_CHARS:
         raise ExpressionError(f"expression longer than {tol.MAX_EXPRESSION_CHARS} characters")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        with warnings.catch_warnings():
+            # e.g. "1if": Python warns on stderr before failing; the error message says it all
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error in expression {shorten(text)!r}: {exc.msg}") from None
     return _build(tree.body, 0)

@@ -83,6 +83,8 @@ BAD = [
      "links[0].EI[1].until", "not at the link's length"),
     ("segments-run-past", arm_text("    EI: [{until: 10.0, value: 3e4}, {until: 22.0, value: 4e4}]\n"),
      "links[0].EI[1].until", "past the link's length"),
+    ("segments-with-a-gap", arm_text("    EI: [{until: 10.0, value: 3e4}, {from: 12.0, until: 20.0, value: 5e4}]\n"),
+     "links[0].EI[1].from", "unknown field"),
     ("segments-missing-until", arm_text("    EI: [{value: 3e4}]\n"), "links[0].EI[0].until", "missing"),
     ("segments-empty", arm_text("    EI: []\n"), "links[0].EI", "empty"),
     ("weight-segments-short", arm_text("    EI: 3e4\n    weight_per_length: [{until: 12.0, value: 0.1}]\n"),
@@ -221,6 +223,14 @@ def test_zconstants_json_shape(tmp_path):
         assert link["compliance"]["dth"]["Ft"] == pytest.approx(L**2 / (2 * EI), rel=1e-12)
 
 
+def test_zconstants_text_and_symbolic(tmp_path):
+    out = run_cli(["zconstants", str(ROOT / "arms" / "alu_bar.yaml"), "--symbolic"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "method symbolic" in out.stdout and "133.333, 666.667, 0, 40, 40, 0" in out.stdout
+    assert "Z1 = -L**2*(3*H_2 - 2*L)/(6*U_1*(H_1 - H_2))" in out.stdout
+    assert "Integral(l**2/EI(l), (l, 0, L))" in out.stdout       # the general form, eq. (2.15)
+
+
 def test_id_only_arm_json(tmp_path):
     out = run_cli(["zconstants", str(ROOT / "arms" / "feng2.yaml"), "--json"], tmp_path)
     doc = json.loads(out.stdout)
@@ -244,3 +254,39 @@ def test_segments_are_evaluated_piecewise():
     assert p(np.array([10.0]))[0] == pytest.approx(4e5 * 1.1)
     assert p(np.array([30.0]))[0] == pytest.approx(4e5 * 1.3)
     assert len(p.segments) == 2 and p.segments[-1].end == 30.0
+
+
+# --------------------------------------------------------------------------- fuzzing the parsers
+
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import sympy as sp
+
+from flexarm.derive import expr as E
+
+_TOKENS = ["l", "pi", "1", "2.5", "1e3", "0", "+", "-", "*", "/", "**", "(", ")", "sqrt", "exp", "log",
+           "sin", "cos", "tan", "abs", "x", ".", ",", "[", "]", "'", "_", "__import__", "lambda", ":", "=",
+           "%", "//", "@", "if", "else", "1j", " ", "9" * 30]
+_ALLOWED_FUNCS = (sp.exp, sp.log, sp.sin, sp.cos, sp.tan)
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.sampled_from(_TOKENS), max_size=25).map("".join))
+def test_expression_parser_only_builds_whitelisted_trees(text):
+    """Any text: an ExpressionError, or an expression in l of the whitelist. Nothing else escapes."""
+    try:
+        e = E.parse(text)
+    except E.ExpressionError:
+        return
+    assert e.free_symbols <= {E.l}
+    for f in e.atoms(sp.Function):
+        assert isinstance(f, _ALLOWED_FUNCS), f
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.text(alphabet="abcdefghlnoty_:-[]{},.0123456789 \n&*!'\"", max_size=120))
+def test_arm_reader_raises_only_arm_file_errors(text):
+    try:
+        loads_arm("name: f\nlinks:\n  - length: 20.0\n    EI: 3e4\n" + text)
+    except ArmFileError:
+        pass
