@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 FLEXARM := $(VENV)/bin/flexarm
 STAMP  := $(VENV)/.installed
 ARM    ?= arms/feng3.yaml
-THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml
+THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml arms/feng2_sim.yaml
 
 .PHONY: setup demo test derive derive-all check-drift bench prove embedded clean
 

@@ -14,8 +14,10 @@ import sys
 
 import numpy as np
 
+from flexarm.data import THESIS_TABLES
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-TABLES = ROOT.parent / "shared" / "thesis" / "tables"
+TABLES = THESIS_TABLES
 FIG16_PATH = ((20.0, 10.0, 0.0), (40.0, 20.0, 0.0))    # our choice: the thesis does not give it
 FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD = 20.0, 40, 10.0
 

@@ -9,12 +9,13 @@ import pytest
 
 from flexarm import tolerances as tol
 from flexarm.cli import main
+from flexarm.data import thesis_table
 from flexarm.derive.armfile import load_arm
 from flexarm.sim.experiment import Setup, point_to_point
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FENG3 = str(ROOT / "arms/feng3.yaml")
-TWO_LINK = ROOT.parent / "shared/thesis/tables/table17_20_experiment_two_link.csv"
+TWO_LINK = thesis_table("table17_20_experiment_two_link.csv")
 
 
 def test_json_for_one_target(capsys):

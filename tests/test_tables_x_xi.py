@@ -1,15 +1,15 @@
 """Thesis Tables X and XI: the rigid command on the flexible plant, and the Fig. 13 loop."""
 import csv
 import math
-import pathlib
 
 import pytest
 
 from flexarm import tolerances as tol
+from flexarm.data import thesis_table
 from flexarm.derive.armfile import load_arm
 from flexarm.sim.experiment import Setup, point_to_point
 
-TABLE = pathlib.Path(__file__).resolve().parents[2] / "shared/thesis/tables/table10_11_simulation_point_to_point.csv"
+TABLE = thesis_table("table10_11_simulation_point_to_point.csv")
 ROWS = list(csv.DictReader(TABLE.open()))
 PRINTED_IN, PRINTED_DEG = 0.01, 0.01          # the acceptance: the tables' printed precision
 
