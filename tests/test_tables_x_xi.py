@@ -1,6 +1,7 @@
 """Thesis Tables X and XI: the rigid command on the flexible plant, and the Fig. 13 loop."""
 import csv
 import math
+import pathlib
 
 import pytest
 
