@@ -234,10 +234,8 @@ def _doit(e):
 
 def _integrate_t(integral):
     """The inner W integral: int g(t) (l - t) dt, expanded so that l stays outside."""
-    (f, (var, a, b)), = [(integral.function, integral.limits[0])]
-    f = sp.expand(f)
-    out = sum((_definite(term, var, a, b) for term in sp.Add.make_args(f)), sp.Integer(0))
-    return out
+    f, (var, a, b) = integral.function, integral.limits[0]
+    return sp.Add(*(_definite(term, var, a, b) for term in sp.Add.make_args(sp.expand(f))))
 
 
 def _integrate_l(integral):
