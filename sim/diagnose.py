@@ -84,8 +84,8 @@ def diagnose(arm, rec) -> Result:
         if not bad.any():
             break
         if bad.sum() > tol.OUTLIER_MAX_SHARE * rec.n:
-            notes.append(f"{int(bad.sum())} rows lie beyond {tol.OUTLIER_Z:g} robust sigmas: too many to be "
-                         f"gross errors; none was left out")
+            notes.append(f"{int(bad.sum())} of {rec.n} rows lie beyond {tol.OUTLIER_Z:g} robust sigmas, more than "
+                         f"{tol.OUTLIER_MAX_SHARE:.0%} of the rows: taken as heavy-tailed noise, none was left out")
             break
         keep = np.flatnonzero(~flagged)[~bad]
         flagged[np.flatnonzero(~flagged)[bad]] = True
