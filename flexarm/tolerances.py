@@ -47,6 +47,9 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 # Quasi-static plant (flexarm.runtime.statics, flexarm.sim.plant)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
+PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
+PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
+PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate
 
 # Diagnosis (flexarm.sim.diagnose): model selection and identifiability
 RECORDING_MIN_ROWS = 6         # fewer poses cannot both fit an effect and hold poses out
@@ -56,10 +59,13 @@ IDENT_REL_SINGULAR = 1e-6      # singular values of the scaled Jacobian below th
 IDENT_CONDITION_MAX = 1e4      # a set of effects whose scaled Jacobian is worse conditioned than this is not identifiable
 EBIC_GAMMA = 1.0               # extended BIC (Chen & Chen 2008): penalty 2*gamma*log(C(K, k)) for picking k of K candidates
 OUTLIER_Z = 6.0                # a row whose residual exceeds this many robust sigmas is flagged and left out of the fit
+OUTLIER_MAX_SHARE = 0.1       # more flagged rows than this share means heavy-tailed noise, not a few gross errors
 SCREEN_KEEP = 5                # candidates kept after linearised screening for full nonlinear fits
 MAX_EFFECTS = 3                # at most this many effects are combined to explain one recording
 HELD_OUT_FOLDS = 4             # cross-validation folds behind held_out_rms_after
 STRUCTURE_Z = 4.0              # residual-vs-variable correlation (Fisher z * sqrt(n-3)) above this is "structure left"
-PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
-PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
-PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate
+FIT_FD_STEP = 1e-3             # finite-difference step of effect parameters in scaled units (1e-4 deg for an offset)
+FIT_MAX_STEPS = 25             # chord Gauss-Newton steps of one fit
+FIT_STEP_TOL = 1e-7            # largest step (scaled units) at which a fit has converged
+DEAD_COLUMN_REL = 1e-6         # an effect whose weighted Jacobian column is below this share of the median column has no signature on the data
+STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out rerun of the whole search
