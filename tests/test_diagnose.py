@@ -197,3 +197,24 @@ def test_thesis_experiment_is_diagnosed_honestly():
     assert any("rigid" in n for n in res.notes)
     assert "Caution" in res.summary and "8 poses" in res.summary
     assert res.rms_after["pose"] < res.rms_before["pose"]
+
+
+def _without_strains(name):
+    arm = load_arm(EXAMPLES / f"example_{name}.arm.yaml")
+    lines = (EXAMPLES / f"example_{name}.recording.csv").read_text().splitlines()
+    keep = [i for i, c in enumerate(lines[0].split(",")) if not c.startswith("eps")]
+    text = "\n".join(",".join(l.split(",")[i] for i in keep) for l in lines)
+    return arm, parse_recording(text, arm, path=f"{name}-pose-only.csv")
+
+
+def test_pose_only_examples_check_the_weight_model():
+    """Without gauges the deflections come from the plant's weight model: the independent
+    simulator's null recording must then still be noise, and its joint spring still found."""
+    arm, rec = _without_strains("null")
+    res = diagnose(arm, rec)
+    assert res.findings == [] and res.rms_before["pose"] < 1.3 * 0.005
+    arm, rec = _without_strains("joint_compliance")
+    res = diagnose(arm, rec)
+    f = res.findings[0]
+    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
+    assert f["value"] == pytest.approx(JC_TRUE, rel=0.02)
