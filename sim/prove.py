@@ -234,6 +234,12 @@ def run(args) -> int:
             raise InputError(f"--{name}: must not be negative")
     if args.jobs < 1:
         raise InputError("--jobs: must be at least 1")
+    out = None
+    if args.json:
+        try:
+            out = open(args.json, "w")     # before the run: a bad path should not cost minutes
+        except OSError as exc:
+            raise InputError(f"{args.json}: cannot write: {exc.strerror}") from None
     cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
     t0 = time.perf_counter()
     if not args.scale > 0:
@@ -243,9 +249,9 @@ def run(args) -> int:
     print(table(summary))
     print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
           + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"summary": summary, "cases": results}, fh, indent=1, default=_jsonable)
+    if out is not None:
+        with out:
+            json.dump({"summary": summary, "cases": results}, out, indent=1, default=_jsonable)
     return 0 if summary["total"]["accepted"] else 1
 
 
