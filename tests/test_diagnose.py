@@ -12,14 +12,15 @@ import numpy as np
 import pytest
 
 from flexarm import tolerances as tol
+from flexarm.data import SPEC_EXAMPLES, thesis_table
 from flexarm.derive.armfile import load_arm
 from flexarm.sim import selection as S
 from flexarm.sim.diagnose import diagnose, plot, write_improved
 from flexarm.sim.recording import load_recording, parse_recording
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-EXAMPLES = ROOT.parent / "shared" / "spec" / "examples"
-TABLE = ROOT.parent / "shared" / "thesis" / "tables" / "table17_20_experiment_two_link.csv"
+EXAMPLES = SPEC_EXAMPLES
+TABLE = thesis_table("table17_20_experiment_two_link.csv")
 JC_TRUE = 4.296e-4       # examples/README.md: joint 1 yields 4.296e-4 deg per lbf*in
 
 

@@ -8,12 +8,13 @@ import sys
 import numpy as np
 import pytest
 
+from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.errors import InputError
 from flexarm.sim.recording import load_recording, parse_recording
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-EXAMPLES = ROOT.parent / "shared" / "spec" / "examples"
+EXAMPLES = SPEC_EXAMPLES
 NULL_ARM = EXAMPLES / "example_null.arm.yaml"
 NULL_REC = EXAMPLES / "example_null.recording.csv"
 
