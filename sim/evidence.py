@@ -84,7 +84,7 @@ def evidence(search: Search, step: Step) -> dict:
         vname = f"link {c.link or 1} angle"
     v = variables[vname]
     b, before = apparent(fitter, step.prev, c, step.fit.sigma)
-    _, after = apparent(fitter, step.fit, c, step.fit.sigma)
+    _, after = apparent(fitter, search.final, c, step.fit.sigma)      # after: the whole final model
     u = unit(b.effect, search.model.arm.units)
     what = {"joint_offset": f"apparent joint {b.joint} angle error",
             "link_length": f"apparent link {b.link} length error",
