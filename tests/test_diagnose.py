@@ -219,3 +219,87 @@ def test_pose_only_examples_check_the_weight_model():
     f = res.findings[0]
     assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
     assert f["value"] == pytest.approx(JC_TRUE, rel=0.02)
+
+
+# --------------------------------------------------------------------------- effects by equivalent physics
+# Recordings of an effect made WITHOUT the plant's code for that effect, through a physically
+# equivalent situation: a missing tip weight is a heavier payload, a tilted gravity is the whole
+# arm rotated, a backlash is a per-pose offset by the torque's sign, a gauge gain is a rescaled
+# column. The diagnosis must name the effect and its size.
+
+def _recording(arm, q_deg, pay, pose, eps, seed):
+    from flexarm.sim.generate import _csv
+    rng = np.random.default_rng(seed)
+    N = len(q_deg)
+    x = pose[:, 0] + rng.normal(0, 0.005, N)
+    y = pose[:, 1] + rng.normal(0, 0.005, N)
+    phi = np.degrees(pose[:, 2]) + rng.normal(0, 0.02, N)
+    e = (eps + rng.normal(0, 2e-6, eps.shape)) * 1e6
+    return parse_recording(_csv(np.round(q_deg, 2), e, pay, x, y, phi), arm, path="equivalent.csv")
+
+
+@pytest.fixture(scope="module")
+def feng3_poses():
+    from flexarm.sim.plant import Plant
+    arm = load_arm(ROOT / "arms" / "feng3.yaml")
+    rng = np.random.default_rng(5)
+    q = rng.uniform([-20, -150, -90], [110, -15, 90], size=(80, 3))
+    pay = rng.choice([0.0, 5.0, 10.0, 15.0], size=80)
+    return arm, Plant(arm), q, pay
+
+
+def _first(res):
+    f = res.findings[0]
+    return f["effect"], f.get("joint") or f.get("link"), f["value"]
+
+
+def test_tip_weight_as_a_heavier_payload(feng3_poses):
+    arm, plant, q, pay = feng3_poses
+    st = plant.solve(np.radians(q), pay + 1.5)            # 1.5 lbf more at the end-effector
+    res = diagnose(arm, _recording(arm, q, pay, st.pose, st.strains, 1))
+    eff, where, v = _first(res)
+    assert (eff, where) == ("tip_weight", 3) and v == pytest.approx(1.5, rel=0.05)
+
+
+def test_gravity_tilt_as_a_rotated_arm(feng3_poses):
+    arm, plant, q, pay = feng3_poses
+    a = 1.2                                                # deg, gravity turned counter-clockwise
+    qr = q.copy()
+    qr[:, 0] -= a                                          # the arm seen from the tilted gravity
+    st = plant.solve(np.radians(qr), pay)
+    c, s = math.cos(math.radians(a)), math.sin(math.radians(a))
+    pose = np.stack([c * st.pose[:, 0] - s * st.pose[:, 1], s * st.pose[:, 0] + c * st.pose[:, 1],
+                     st.pose[:, 2] + math.radians(a)], axis=1)
+    res = diagnose(arm, _recording(arm, q, pay, pose, st.strains, 2))
+    eff, _, v = _first(res)
+    # Only the strains see a tilt (the pose path takes its deflections from them), so its size is
+    # the least certain of the library: judged by its own standard error.
+    assert eff == "gravity_tilt" and abs(v - a) < 4 * res.findings[0]["stderr"]
+    assert v == pytest.approx(a, rel=0.15)
+
+
+def test_backlash_as_offsets_by_torque_sign(feng3_poses):
+    from flexarm.derive.armfile import Effect
+    arm, plant, q, pay = feng3_poses
+    play, j = 0.3, 3
+    tau = plant.solve(np.radians(q), pay).tau[:, j - 1]
+    assert min(np.mean(tau > 0), np.mean(tau < 0)) > 0.2
+    cw = plant.with_effects([Effect("joint_offset", -play / 2, joint=j)]).solve(np.radians(q), pay)
+    ccw = plant.with_effects([Effect("joint_offset", play / 2, joint=j)]).solve(np.radians(q), pay)
+    pos = (tau > 0)[:, None]
+    pose = np.where(pos, cw.pose, ccw.pose)
+    eps = np.where(pos[..., None], cw.strains, ccw.strains)
+    res = diagnose(arm, _recording(arm, q, pay, pose, eps, 3))
+    eff, where, v = _first(res)
+    assert (eff, where) == ("joint_backlash", j) and v == pytest.approx(play, rel=0.05)
+
+
+def test_gauge_gain_as_a_rescaled_column(feng3_poses):
+    arm, plant, q, pay = feng3_poses
+    st = plant.solve(np.radians(q), pay)
+    eps = st.strains.copy()
+    eps[:, 1, 0] *= 1.06                                   # gauge 1 of link 2 reads 6 % high
+    res = diagnose(arm, _recording(arm, q, pay, st.pose, eps, 4))
+    f = res.findings[0]
+    assert (f["effect"], f["link"], f["gauge"]) == ("gauge_gain", 2, 1)
+    assert f["value"] == pytest.approx(0.06, rel=0.1)
