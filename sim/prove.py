@@ -78,7 +78,9 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
         out["right_first"] = first == truths[0]
         out["as_alias"] = bool(found) and not out["right_first"] and _label(truth) in res.findings[0]["aliases"]
         if out["right_first"]:
-            out["size_error"] = abs(res.findings[0]["value"] - truth.value) / abs(truth.value)
+            f0 = res.findings[0]
+            out["size_error"] = abs(f0["value"] - truth.value) / abs(truth.value)
+            out["z"] = (f0["value"] - truth.value) / f0["stderr"] if f0["stderr"] > 0 else None
     elif kind == "pair":
         errs = []
         for e, key in zip(case.truths, truths):
@@ -149,6 +151,8 @@ def summarise(results) -> dict:
         per[e] = {"cases": len(rs), "right_first": len(right), "as_alias": sum(r["as_alias"] for r in rs),
                   "size_within": sum(s <= ACCEPT_SIZE for s in sizes),
                   "median_size_error": float(np.median(sizes)) if sizes else None,
+                  # |value - truth| / stderr: about 0.67 at the median if the stderr is honest
+                  "median_abs_z": _median_abs([r.get("z") for r in right]),
                   "pose_rms_before": _mean(rs, "rms_before", "pose"), "pose_rms_after": _mean(rs, "rms_after", "pose"),
                   "strain_rms_before": _mean(rs, "rms_before", "strain"), "strain_rms_after": _mean(rs, "rms_after", "strain")}
     n = len(concealed)
@@ -175,6 +179,11 @@ def summarise(results) -> dict:
     return {"per_effect": per, "total": tot}
 
 
+def _median_abs(zs):
+    zs = [abs(z) for z in zs if z is not None and math.isfinite(z)]
+    return float(np.median(zs)) if zs else None
+
+
 def _mean(rs, key, ch):
     v = [r[key][ch] for r in rs if ch in r[key]]
     return float(np.mean(v)) if v else None
@@ -183,11 +192,11 @@ def _mean(rs, key, ch):
 def table(summary) -> str:
     per, tot = summary["per_effect"], summary["total"]
     f = (lambda v, spec=".3g": "-" if v is None else format(v, spec))
-    lines = [f"{'effect':<18}{'cases':>6}{'right 1st':>10}{'alias':>6}{'size<=30%':>10}{'med err':>8}"
+    lines = [f"{'effect':<18}{'cases':>6}{'right 1st':>10}{'alias':>6}{'size<=30%':>10}{'med err':>8}{'med|z|':>7}"
              f"{'pose RMS before -> after':>27}{'strain RMS before -> after (ue)':>33}"]
     for e, p in per.items():
         lines.append(f"{e:<18}{p['cases']:>6}{p['right_first']:>10}{p['as_alias']:>6}{p['size_within']:>10}"
-                     f"{f(p['median_size_error'], '.1%'):>8}"
+                     f"{f(p['median_size_error'], '.1%'):>8}{f(p['median_abs_z'], '.2f'):>7}"
                      f"{f(p['pose_rms_before']):>15} -> {f(p['pose_rms_after']):<8}"
                      f"{f(p['strain_rms_before']):>21} -> {f(p['strain_rms_after']):<8}")
     lines.append("")
@@ -208,6 +217,7 @@ def table(summary) -> str:
     if tot["aliased"]:
         lines.append(f"backlash with the torque of one sign only (looks like an offset): the pair named as "
                      f"aliases in {tot['aliased_named']}/{tot['aliased']}")
+    lines.append("med|z|: median of |value - truth| / stderr (0.67 if the standard errors are honest)")
     lines.append(f"mean diagnosis time per case: {f(tot['seconds_per_case'])} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
