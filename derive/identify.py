@@ -189,8 +189,10 @@ def fit(ld: Loadings, offset: bool = False) -> Fit:
             w = v[involved] / scale[involved]
             w = w / w[np.argmax(np.abs(w))]
             for j in range(2):
-                ties.append("cannot be told apart: " + ", ".join(
-                    f"{label[cols[i]][j]} by {wi:+.6g}*t" for i, wi in zip(involved, w)) + " for any t")
+                names = [label[cols[i]][j] for i in involved]
+                moves = ", ".join(f"{n} by {wi:+.6g}*t" for n, wi in zip(names, w))
+                ties.append(f"{' and '.join(names)} are tied: changing {moves} fits the loadings "
+                            "equally well, for any t")
 
     notes = []
     same_c = np.ptp(ld.c) <= tol.CALIB_SAME_C
