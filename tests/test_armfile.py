@@ -178,6 +178,15 @@ def test_committed_arms_read(path):
         assert k.EI is not None or k.Z is not None
 
 
+SPEC_EXAMPLES = sorted((ROOT.parent / "shared" / "spec" / "examples").glob("*.arm.yaml"))
+
+
+@pytest.mark.parametrize("path", SPEC_EXAMPLES, ids=[p.stem for p in SPEC_EXAMPLES])
+def test_spec_example_arms_read(path):
+    arm = load_arm(path)
+    assert arm.links and all(k.EI is not None or k.Z is not None for k in arm.links)
+
+
 def test_feng3_matches_table_ix():
     """Table IX (tables/table09_simulation_arm.csv): lengths 30, 20, 5 in; rods of radius 0.5 in,
     E = 1e7 psi; payload 10 lbf; aluminium's weight density 0.0975 lbf/in^3 (thesis README)."""
