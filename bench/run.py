@@ -35,6 +35,7 @@ sys.path.insert(0, str(HERE))
 
 from mathcalls import floor_arguments, floor_c, math_calls  # noqa: E402
 
+from flexarm.data import SPEC_EXAMPLES  # noqa: E402
 from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
 
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
@@ -213,7 +214,7 @@ def time_derive(names) -> dict:
     return out
 
 
-RECORDING_DIRS = (REPO / "sim" / "data", REPO / "tests" / "data", REPO.parent / "shared" / "spec" / "examples")
+RECORDING_DIRS = (REPO / "sim" / "data", REPO / "tests" / "data", SPEC_EXAMPLES)
 
 
 def recordings(dirs=RECORDING_DIRS) -> list[tuple[Path, Path]]:
