@@ -14,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from flexarm import data
 from flexarm.derive.armfile import ArmFileError, load_arm, loads_arm
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -178,7 +179,7 @@ def test_committed_arms_read(path):
         assert k.EI is not None or k.Z is not None
 
 
-SPEC_EXAMPLES = sorted((ROOT.parent / "shared" / "spec" / "examples").glob("*.arm.yaml"))
+SPEC_EXAMPLES = sorted(data.SPEC_EXAMPLES.glob("*.arm.yaml"))
 
 
 @pytest.mark.parametrize("path", SPEC_EXAMPLES, ids=[p.stem for p in SPEC_EXAMPLES])
@@ -208,10 +209,8 @@ def test_feng2_and_composite_carry_the_thesis_z():
                                           (185.68, 584.90, 0.0, 11.85, 31.96, 0.0)]
     assert all(k.EI is None for k in feng2.links)
     comp = load_arm(ROOT / "arms" / "composite_beam.yaml")
-    table06 = (ROOT.parent / "shared" / "thesis" / "tables" / "table06_composite_z.csv")
-    if table06.exists():
-        row = table06.read_text().splitlines()[1].split(",")[1:]
-        assert comp.links[0].Z == tuple(float(v) for v in row)
+    row = data.thesis_table("table06_composite_z.csv").read_text().splitlines()[1].split(",")[1:]
+    assert comp.links[0].Z == tuple(float(v) for v in row)
 
 
 def test_zconstants_json_shape(tmp_path):

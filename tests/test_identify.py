@@ -19,10 +19,11 @@ import numpy as np
 import pytest
 
 from flexarm.derive import beam, identify
+from flexarm.data import THESIS_TABLES
 from flexarm.derive.armfile import loads_arm
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-TABLES = ROOT.parent / "shared" / "thesis" / "tables"
+TABLES = THESIS_TABLES                   # copies of ../shared/thesis/tables, shipped with flexarm
 FLEXARM = [sys.executable, "-m", "flexarm.cli"]
 HEADER = list(identify.REQUIRED)
 
@@ -37,12 +38,8 @@ def thesis_z(name, source):
     return [float(v) for k, v in next(r for r in table(name) if r["source"] == source).items() if k != "source"]
 
 
-needs_tables = pytest.mark.skipif(not TABLES.exists(), reason="thesis tables not present")
-
-
 # --------------------------------------------------------------------------- the thesis
 
-@needs_tables
 def test_table_ii_gives_table_iii_experimental():
     ld = identify.read_loadings(TABLES / "table02_aluminum_identification.csv")
     f = identify.fit(ld)
@@ -60,7 +57,6 @@ def test_table_ii_gives_table_iii_experimental():
     assert any("offset" in n and "one orientation" in n for n in f.notes)
 
 
-@needs_tables
 def test_table_v_gives_table_vi():
     f = identify.fit(identify.read_loadings(TABLES / "table05_composite_identification.csv"))
     ref = thesis_z("table06_composite_z.csv", "identified")
@@ -72,7 +68,6 @@ def test_table_v_gives_table_vi():
     assert abs(f.Z[2]) < 1e-12 and abs(f.Z[5]) < 1e-12
 
 
-@needs_tables
 def test_cli_json_shape():
     out = subprocess.run([*FLEXARM, "identify", str(TABLES / "table02_aluminum_identification.csv"), "--json"],
                          capture_output=True, text=True, timeout=300)
