@@ -73,6 +73,10 @@ class Profile:
     def is_constant(self) -> bool:
         return len(self.segments) == 1 and not self.segments[0].expr.has(E.l)
 
+    def __getstate__(self):
+        # the cached lambdified functions cannot be pickled; they are rebuilt on first call
+        return {k: v for k, v in self.__dict__.items() if k != "_numpy_functions"}
+
     @functools.cached_property
     def _numpy_functions(self):
         # lambdify costs milliseconds: once per profile, not once per call (quadrature calls often)

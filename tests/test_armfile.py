@@ -298,3 +298,13 @@ def test_arm_reader_raises_only_arm_file_errors(text):
         loads_arm("name: f\nlinks:\n  - length: 20.0\n    EI: 3e4\n" + text)
     except ArmFileError:
         pass
+
+
+def test_arm_pickles_after_evaluation():
+    """Arms cross process boundaries (sim.prove's pool): the lambdify cache must not stop that."""
+    import pickle
+    arm = load_arm(ROOT / "arms" / "feng3.yaml")
+    before = arm.links[0].EI(np.array([1.0, 2.0]))
+    back = pickle.loads(pickle.dumps(arm))
+    np.testing.assert_array_equal(back.links[0].EI(np.array([1.0, 2.0])), before)
+    assert back == arm
