@@ -12,6 +12,20 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+class Wrap(sp.Function):
+    """The angle congruent to the argument modulo 2*pi in (-pi, pi], as every backend computes it.
+
+    "2*pi" is the backend precision's 2*pi (TWO_PI = 2*PI, PI the double or float nearest pi), so
+    the result is an exact value: r = a - m*TWO_PI for the one integer m that puts r in
+    (-PI, PI]. fmod(a, TWO_PI) is exact, and the one correction r -/+ TWO_PI for |r| in
+    [PI, TWO_PI) is exact too (Sterbenz), so C double, C float, numpy and CasADi all get that
+    value without a rounding of their own, and for |a| <= PI (the usual case) it is `a`.
+    Cheaper than atan2(sin a, cos a) (three library calls) and, unlike C's remainder(), whose
+    range is [-PI, PI], one-sided like atan2.
+    """
+    nargs = 1
+
+
 # Status codes shared by every backend (C enum, Python exceptions, CasADi status output).
 STATUS = {"OK": 0, "UNREACHABLE": 1, "NONFINITE": 2, "BAD_BRANCH": 3, "NO_CONVERGENCE": 4}
 

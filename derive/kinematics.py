@@ -8,8 +8,8 @@ The inverse kinematics is *derived* here from those FK expressions, not typed in
 - the orientation equation is solved for the last joint (3 links), which leaves a wrist point;
 - the wrist position equations are linear in (cos q1, sin q1): solving them and imposing
   cos^2 + sin^2 = 1 (a polynomial reduction) leaves one equation a*cos(b) + b*sin(b) = k in the
-  relative elbow angle, solved by atan2 with the reachability discriminant a^2+b^2-k^2 checked
-  before its square root;
+  relative elbow angle, solved as a phasor product (one atan2; its cos and sin need no library
+  call) with the reachability discriminant a^2+b^2-k^2 checked before its square root;
 - q1 then follows from the linear solve as one atan2.
 Arms of 4-6 links are redundant for a planar pose: they get a numeric IK, least change from a
 seed (`ik_method`; the backends build it on `jacobian_plan`).
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from flexarm import tolerances as tol
-from flexarm.derive.ir import Assign, Function, Guard
+from flexarm.derive.ir import Assign, Function, Guard, Wrap
 
 MAX_LINKS = 6
 CLOSED_FORM_LINKS = (1, 2, 3)
@@ -140,14 +140,17 @@ def root_angles(n: int) -> tuple:
 # ------------------------------------------------------------------------------ closed-form IK
 
 def _trig_linear_solution(a, b, k, branch):
-    """Solution of a*cos(t) + b*sin(t) = k: t = atan2(b, a) + branch*atan2(sqrt(a^2+b^2-k^2), k).
+    """Solution of a*cos(t) + b*sin(t) = k as a phasor: t = arg(re + i*im) with
+    re + i*im = (a + i*b) * (k + i*branch*sqrt(a^2+b^2-k^2)).
 
-    a*cos t + b*sin t = r*cos(t - alpha) with r = |(a, b)|, alpha = atan2(b, a); the angle whose
-    cosine is k/r is atan2(sqrt(r^2 - k^2), k), exact to rounding even where k/r is near +-1 (no
-    acos). The discriminant is returned separately for the reachability guard.
+    a*cos t + b*sin t = r*cos(t - alpha) with r = |(a, b)|, alpha = arg(a + i*b); the angle
+    whose cosine is k/r is arg(k + i*sqrt(r^2 - k^2)) (no acos, exact to rounding where k/r is
+    near +-1), and adding angles is multiplying phasors. So cos t and sin t are re and im over
+    |re + i*im| = r*sqrt(k^2 + root^2): no atan2 + atan2 for t and no cos/sin of it afterwards.
+    The discriminant is returned separately for the reachability guard.
     """
     disc = a**2 + b**2 - k**2
-    return disc, (lambda root: sp.atan2(b, a) + branch * sp.atan2(root, k))
+    return disc, (lambda root: (a * k - branch * b * root, b * k + branch * a * root))
 
 
 def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
@@ -209,17 +212,34 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     assert poly.total_degree() <= 1, poly
     a, b = poly.coeff_monomial(C), poly.coeff_monomial(S)
     k = rr - poly.coeff_monomial(1)
+    # a + i b = 2 conj(v1) v2 for the links' tip vectors v_i = (L_i, -D_i): r^2 > 0 always.
+    L, D = s.L, s.D
+    assert sp.expand(a**2 + b**2 - 4 * (L[0]**2 + D[0]**2) * (L[1]**2 + D[1]**2)) == 0
     As, Bs, Ks = sp.symbols("ka kb kk", real=True)
     body += [Assign(As, a), Assign(Bs, b), Assign(Ks, k)]
     disc, solution = _trig_linear_solution(As, Bs, Ks, s.branch)
     dsym, droot = sp.Symbol("disc", real=True), sp.Symbol("droot", real=True)
-    body.append(Assign(dsym, disc))
+    r2 = sp.Symbol("rab2", real=True)           # a^2 + b^2, named so later segments reuse it
+    body.append(Assign(r2, As**2 + Bs**2))
+    body.append(Assign(dsym, disc.subs(As**2 + Bs**2, r2)))
+    assert body[-1].expr.has(r2)
     # Rounding puts boundary targets (elbow straight) a hair outside: accept a relative sliver.
-    body.append(Guard(dsym + REACH_REL * (As**2 + Bs**2), "UNREACHABLE"))
+    body.append(Guard(dsym + REACH_REL * r2, "UNREACHABLE"))
     body.append(Assign(droot, sp.sqrt(sp.Max(dsym, 0))))
+    re_, im_, norm2 = sp.symbols("pre pim pnorm2", real=True)
+    re_e, im_e = solution(droot)
+    body += [Assign(re_, re_e), Assign(im_, im_e)]
+    # |re + i im| = r*sqrt(k^2 + droot^2) is r^2 where disc >= 0 and r*|k| in the accepted
+    # sliver (droot = 0, k^2 = r^2 - disc); the mean (r^2 + k^2 + droot^2)/2 is both, to
+    # (disc/r^2)^2/8 <= REACH_REL^2/8, far below rounding: the unit phasor without a sqrt.
+    # norm2 (twice that mean) >= r^2 > 0, asserted above.
+    body.append(Assign(norm2, r2 + Ks**2 + droot**2))
     bsym = sp.Symbol("beta_v", real=True)
-    body.append(Assign(bsym, solution(droot)))
-    body += [Assign(C, sp.cos(bsym)), Assign(S, sp.sin(bsym))]
+    body.append(Assign(bsym, sp.atan2(im_, re_)))
+    # q1's atan2 takes (cnum, snum) up to a positive factor: scale both by norm2/2, no division.
+    unit = {C: 2 * re_ / norm2, S: 2 * im_ / norm2}
+    scaled = adj.applyfunc(lambda e: sp.expand(e.subs(unit) * norm2 / 2))
+    cnum, snum = scaled * sp.Matrix([Xs, Ys])
     q1v, q2v = sp.symbols("q1v q2v", real=True)
     body.append(Assign(q1v, sp.atan2(snum, cnum)))
     body.append(Assign(q2v, _wrap(q2_of_beta.subs(beta, bsym))))
@@ -229,7 +249,7 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
 
 def _wrap(angle):
     """Joint angles come back in (-pi, pi]; FK is 2*pi-periodic in each, the controller is not."""
-    return sp.atan2(sp.sin(angle), sp.cos(angle))
+    return Wrap(angle)
 
 
 def _check_branch_convention(s, a, b):

@@ -5,8 +5,11 @@ Compiled here with the house flags plus -Wdouble-promotion (what the Cortex-M4F 
 from __future__ import annotations
 
 import ctypes
+import math
+import re
 import shutil
 import subprocess
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -223,3 +226,101 @@ def test_c_roundtrip_double(built):
                 st, qc = c.call_ik(pose, D[i], T[i], branch)
                 assert st == 0
                 assert pose_error(kin, qc, D[i], T[i], *pose) <= 1e-9
+
+
+def _wrap_reference(a: float, pi: float) -> float:
+    """ir.Wrap by exact rational arithmetic: a - m*2pi in (-pi, pi], for the one integer m."""
+    A, P = Fraction(a), Fraction(pi)
+    m = math.ceil((A - P) / (2 * P))
+    r = A - m * 2 * P
+    assert -P < r <= P
+    return r
+
+
+def _wrap_inputs(pi, dtype):
+    rng = np.random.default_rng(9)
+    pi = dtype(pi)
+    edges = [dtype(0), -dtype(0), pi, -pi, 2 * pi, -2 * pi, 3 * pi, -3 * pi,
+             np.nextafter(pi, dtype(4)), np.nextafter(-pi, dtype(-4)),
+             np.nextafter(pi, dtype(0)), np.nextafter(-pi, dtype(0)),
+             np.finfo(dtype).tiny / 4, np.finfo(dtype).max, -np.finfo(dtype).max]
+    k = rng.integers(-10**6, 10**6, 300).astype(dtype)
+    vals = np.concatenate([np.array(edges, dtype), k * pi, k * 2 * pi,
+                           rng.uniform(-20, 20, 500).astype(dtype),
+                           (rng.normal(size=200) * 10.0 ** rng.integers(-30, 30, 200)).astype(dtype)])
+    return vals[np.isfinite(vals)]
+
+
+def test_wrap_is_exact_and_identical_in_every_target(tmp_path):
+    """C double, C float, numpy and CasADi wrap to the exact value congruent mod the precision's
+    2*pi in (-pi, pi] (so -pi gives pi), compared with rational arithmetic, bit for bit."""
+    import casadi as ca
+    import sympy as sp
+    from flexarm.derive import ir
+    from flexarm.derive.backends.casadi.printer import SXPrinter
+
+    src = tmp_path / "wrap.c"
+    src.write_text('#include "feng3.c"\n'
+                   "double wrap_d(double a) { return feng3_wrap(a); }\n"
+                   "float wrap_f(float a) { return feng3_wrap_f(a); }\n")
+    lib = tmp_path / "libwrap.so"
+    subprocess.run([GCC, *FLAGS, "-fPIC", "-shared", "-I", str(REPO / "generated" / "feng3"),
+                    str(src), "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
+    c = ctypes.CDLL(str(lib))
+    c.wrap_d.restype, c.wrap_d.argtypes = ctypes.c_double, [ctypes.c_double]
+    c.wrap_f.restype, c.wrap_f.argtypes = ctypes.c_float, [ctypes.c_float]
+    kin = import_file(REPO / "generated" / "feng3" / "kinematics.py", "feng3_wrap_kin")
+    a = sp.Symbol("a", real=True)
+    sx = ca.SX.sym("a")
+    cas = ca.Function("w", [sx], [SXPrinter({a: sx})(ir.Wrap(a))])
+
+    for v in _wrap_inputs(math.pi, np.float64):
+        want = _wrap_reference(float(v), math.pi)
+        got = {"C": c.wrap_d(float(v)), "numpy": float(kin._wrap(v)), "casadi": float(cas(float(v)))}
+        assert all(Fraction(g) == want for g in got.values()), (v, float(want), got)
+    pi_f = float(np.float32(math.pi))
+    for v in _wrap_inputs(pi_f, np.float32):
+        want = _wrap_reference(float(v), pi_f)
+        assert Fraction(c.wrap_f(float(v))) == want, (v, float(want))
+    with np.errstate(invalid="ignore"):
+        for bad in (math.inf, -math.inf, math.nan):
+            assert math.isnan(c.wrap_d(bad)) and math.isnan(float(kin._wrap(bad)))
+
+
+def test_ik_outputs_in_range_for_far_wound_angles(built):
+    """Targets and deflections given as angles many turns out: every target's IK lands in
+    (-pi, pi] and still agrees with numpy (the wrap's fmod path); to 1e-10, as angles of ~3000
+    rad carry ~5e-13 of rounding into the sums before the wrap."""
+    rng = np.random.default_rng(10)
+    kin, cas, c = built["feng3"]
+    q, D, T = _cases(kin, rng, m=300, margin=0.05)
+    x, y, phi = kin.fk(q, D, T)
+    turns = 2 * np.pi * rng.integers(-500, 500, len(q))
+    T = T.copy()
+    T[:, 0] += turns                                  # q2 = wrap(T1 + beta): many turns out
+    phi = phi + turns                                 # q3 gets phi + T1 + ...: more turns
+    ik_ca = cas.load("ik")
+    for branch in (1, -1):
+        qp = kin.ik(x, y, phi, D, T, branch)
+        assert np.all((qp > -np.pi) & (qp <= np.pi))
+        for i in range(len(q)):
+            st, qc = c.call_ik([x[i], y[i], phi[i]], D[i], T[i], branch)
+            assert st == 0 and np.all((qc > -np.pi) & (qc <= np.pi))
+            assert _close(wrap(qc - qp[i]) + qp[i], qp[i], 0) <= 1e-10
+            res = ik_ca([x[i], y[i], phi[i]], D[i], T[i], branch)
+            assert _close(wrap(np.array(res[0]).ravel() - qp[i]) + qp[i], qp[i], 0) <= 1e-10
+
+
+def test_closed_form_ik_library_calls():
+    """What the emitted closed-form IK calls from libm: sin and cos of the orientation (3 links),
+    one sqrt, two atan2 (elbow phasor, q1); wraps and the clamp call nothing in the usual case."""
+    for name in COMMITTED:
+        src = (REPO / "generated" / name / f"{name}.c").read_text()
+        body = src[src.index(f"int {name}_ik("):]
+        body = body[:body.index("\n}\n")]
+        calls = {}
+        for fn in re.findall(r"\b(sin|cos|atan2|sqrt|fmax|fmin|fmod|remainder|tan|acos|asin|hypot)\s*\(", body):
+            calls[fn] = calls.get(fn, 0) + 1
+        n = 3 if name == "feng3" else 2
+        want = {"atan2": 2, "sqrt": 1, **({"sin": 1, "cos": 1} if n == 3 else {})}
+        assert calls == want, (name, calls)

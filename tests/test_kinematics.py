@@ -12,6 +12,7 @@ import pytest
 import sympy as sp
 
 from flexarm import conventions
+from flexarm import tolerances as tol
 from flexarm.derive import kinematics as K
 from tests._kinematics_helpers import (COMMITTED, committed_kinematics, generate, ik_args,
                                        import_file, pose_error, rigid_ik, wrap)
@@ -76,12 +77,30 @@ def test_trig_linear_solution_lemma():
     rng = np.random.default_rng(5)
     a, b, k, br = sp.symbols("a b k br", real=True)
     disc, sol = K._trig_linear_solution(a, b, k, br)
-    f = sp.lambdify((a, b, k, br), [disc, sol(sp.sqrt(disc))], "numpy")
+    re, im = sol(sp.sqrt(disc))
+    f = sp.lambdify((a, b, k, br), [disc, sp.atan2(im, re), re, im], "numpy")
     A, B = rng.normal(size=1000), rng.normal(size=1000)
     Kk = np.hypot(A, B) * rng.uniform(-1, 1, 1000)
     for branch in (1, -1):
-        d, t = f(A, B, Kk, branch)
+        d, t, c, s = f(A, B, Kk, branch)
         np.testing.assert_allclose(A * np.cos(t) + B * np.sin(t), Kk, atol=1e-12)
+        # the IK's unit phasor: (re, im) over (a^2+b^2+k^2+disc)/2 is (cos t, sin t)
+        norm = (A**2 + B**2 + Kk**2 + d) / 2
+        np.testing.assert_allclose(np.stack([c, s]) / norm, np.stack([np.cos(t), np.sin(t)]), atol=1e-12)
+
+
+def test_unit_phasor_in_the_accepted_sliver():
+    """Just outside reach (disc < 0, accepted up to IK_REACH_REL*(a^2+b^2), root clamped to 0)
+    the mean (a^2+b^2+k^2)/2 still normalises (re, im) to a unit vector to rounding."""
+    rng = np.random.default_rng(6)
+    a, b, k, br = sp.symbols("a b k br", real=True)
+    _, sol = K._trig_linear_solution(a, b, k, br)
+    f = sp.lambdify((a, b, k, br), sol(0), "numpy")
+    A, B = rng.normal(size=1000), rng.normal(size=1000)
+    r2 = A**2 + B**2
+    Kk = np.sqrt(r2 * (1 + tol.IK_REACH_REL * rng.uniform(0, 1, 1000))) * rng.choice([-1, 1], 1000)
+    c, s = f(A, B, Kk, 1)
+    np.testing.assert_allclose(np.hypot(c, s) / ((r2 + Kk**2) / 2), 1, atol=1e-14)
 
 
 def test_ik_method_per_link_count():

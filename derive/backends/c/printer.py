@@ -1,19 +1,24 @@
 """SymPy -> C99 expressions, in double or in float (the float variant must stay in float on a
-Cortex-M4F: f-suffixed literals and sinf/cosf/atan2f/sqrtf, nothing promoted to double)."""
+Cortex-M4F: f-suffixed literals and sinf/cosf/atan2f/sqrtf, nothing promoted to double).
+Angle wraps print as a call of the template's `<arm>_wrap[_f]`, clamps as comparisons: neither
+costs a library call in the usual case."""
 from __future__ import annotations
 
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
+from flexarm.derive import ir
+
 
 class KinematicsCPrinter(C99CodePrinter):
-    def __init__(self, constants: dict, precision: str = "double", int_symbols=()):
+    def __init__(self, constants: dict, precision: str = "double", int_symbols=(), wrap="wrap"):
         ctype = {"double": float64, "float": float32}[precision]
         super().__init__({"type_aliases": {real: ctype}})
         self._constants = constants
         self._float = precision == "float"
         self._ints = set(int_symbols)     # int parameters (branch), cast to the variant's type
+        self._wrap = wrap                 # name of the (-pi, pi] wrap helper the template defines
 
     @property
     def ctype(self) -> str:
@@ -52,6 +57,19 @@ class KinematicsCPrinter(C99CodePrinter):
         if exp == -1:
             return f"{self.literal(1.0)}/{self.parenthesize(base, sp.printing.precedence.PRECEDENCE['Mul'])}"
         return super()._print_Pow(expr)
+
+    def _print_Function(self, expr):
+        if isinstance(expr, ir.Wrap):
+            return f"{self._wrap}({self._print(expr.args[0])})"
+        return super()._print_Function(expr)
+
+    def _print_Max(self, expr):
+        # max(t, 0) as a comparison, not fmax (a library call); NaN gives the number, as fmax.
+        if len(expr.args) == 2 and all(a.is_Atom for a in expr.args):
+            x, c = sorted(expr.args, key=lambda a: bool(a.is_Number))
+            xs, cs = self._print(x), self._print(c)
+            return f"({xs} > {cs} ? {xs} : {cs})"
+        return super()._print_Max(expr)
 
     def _sqrt(self):
         return "sqrtf" if self._float else "sqrt"

@@ -1,8 +1,11 @@
 """Render the C99 sources from the IR: one template pass per precision."""
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
+
+import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.derive import ir
@@ -40,6 +43,13 @@ def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str) -> dict:
             "finite": finite, "inputs": fn.inputs}
 
 
+def _has_wrap(fn: ir.Function) -> bool:
+    """Whether the function needs the wrap helper (an unused static one fails -Werror)."""
+    exprs = [st.condition if isinstance(st, ir.Guard) else st.expr for st in fn.body]
+    exprs += [e for _, es in fn.outputs for e in es]
+    return any(e.has(ir.Wrap) for e in exprs)
+
+
 def _format(v) -> str:
     if isinstance(v, (list, tuple)):
         return "{" + ", ".join(_format(x) for x in v) + "}"
@@ -57,12 +67,16 @@ def render(mod: ir.Module) -> dict[str, str]:
         constants = dict(mod.constants)
         constants.update(K.tolerance_constants(precision))
         branches = [f.branch for f in mod.functions if f.branch is not None]
-        pr = KinematicsCPrinter(constants, precision, int_symbols=branches)
+        wrap = f"{ident}_wrap{SUFFIX[precision]}"
+        pr = KinematicsCPrinter(constants, precision, int_symbols=branches, wrap=wrap)
         fns = {f.name: _function(f, pr, prefix) for f in mod.functions}
         f = "f" if precision == "float" else ""
+        # PI: the variant's nearest pi; TWO_PI = 2*PI exactly (see ir.Wrap).
+        pi = float(np.float32(math.pi)) if f else math.pi
         variants.append({"ctype": pr.ctype, "suffix": SUFFIX[precision], "fns": fns,
                          "zero": pr.literal(0.0), "fabs": "fabs" + f, "sin": "sin" + f,
-                         "cos": "cos" + f, "atan2": "atan2" + f,
+                         "cos": "cos" + f, "atan2": "atan2" + f, "fmod": "fmod" + f,
+                         "wrap": wrap, "pi": pr.literal(pi), "two_pi": pr.literal(2 * pi),
                          "numeric_tol": pr.literal(tol.IK_NUMERIC_TOL_FLOAT if f else tol.IK_NUMERIC_TOL),
                          "numeric_step_tol": pr.literal(tol.IK_NUMERIC_STEP_TOL_FLOAT if f else tol.IK_NUMERIC_STEP_TOL),
                          "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER})
@@ -70,6 +84,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "header": comment_lines(mod.header, " *"),
         "name": mod.name, "ident": ident, "prefix": prefix, "n": mod.n,
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
+        "uses_wrap": mod.ik_method == "numeric" or any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
         "params": {k: _format(v) for k, v in mod.params.items()},
     }

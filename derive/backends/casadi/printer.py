@@ -1,8 +1,12 @@
 """SymPy -> CasADi SX: the CasADi backend's 'printer' builds graphs instead of text."""
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import sympy as sp
+
+from flexarm.derive import ir
 
 _UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.Abs: ca.fabs, sp.tan: ca.tan, sp.exp: ca.exp,
           sp.log: ca.log}
@@ -40,6 +44,11 @@ class SXPrinter:
             if e.exp.is_Integer:
                 return ca.constpow(base, int(e.exp))
             return ca.power(base, exp)
+        if isinstance(e, ir.Wrap):
+            # as ir.Wrap: exact fmod and one exact correction; SX if_else takes no short cut
+            r = ca.fmod(args[0], 2 * math.pi)
+            return ca.if_else(r > math.pi, r - 2 * math.pi,
+                              ca.if_else(r <= -math.pi, r + 2 * math.pi, r))
         if isinstance(e, sp.atan2):
             return ca.atan2(*args)
         if isinstance(e, sp.Max):

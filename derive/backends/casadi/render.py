@@ -74,6 +74,7 @@ def _numeric_ik(mod: ir.Module, fk: ca.Function) -> ca.Function:
     pose, D, T = ca.SX.sym("pose", 3), ca.SX.sym("D", n), ca.SX.sym("T", n)
     p = fk(q, D, T)
     dphi = p[2] - pose[2]
+    # atan2(sin, cos), not ir.Wrap: IPOPT wants the residual smooth (fmod has jumps)
     g = ca.vertcat(p[0] - pose[0], p[1] - pose[1], ca.atan2(ca.sin(dphi), ca.cos(dphi)))
     nlp = {"x": q, "p": ca.vertcat(seed, pose, D, T), "f": ca.sumsqr(q - seed), "g": g}
     solver = ca.nlpsol("ik_nlp", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,

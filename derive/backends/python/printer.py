@@ -4,6 +4,8 @@ from __future__ import annotations
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
+from flexarm.derive import ir
+
 
 class KinematicsPrinter(NumPyPrinter):
     """NumPy printer that prints the arm's constants (link lengths) as exact float literals."""
@@ -24,6 +26,11 @@ class KinematicsPrinter(NumPyPrinter):
         for a in args[1:]:
             out = f"numpy.maximum({out}, {a})"
         return out
+
+    def _print_Function(self, expr):
+        if isinstance(expr, ir.Wrap):
+            return f"_wrap({self._print(expr.args[0])})"   # defined by the module template
+        return super()._print_Function(expr)
 
     def _print_Float(self, expr):
         return repr(float(expr))

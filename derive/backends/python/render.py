@@ -1,6 +1,7 @@
 """Render the numpy module from the IR."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from flexarm import tolerances as tol
@@ -48,7 +49,7 @@ def render(mod: ir.Module) -> dict[str, str]:
     ctx = {
         "header": comment_lines(mod.header, "#"),
         "name": mod.name, "n": mod.n, "ik_method": mod.ik_method,
-        "lengths": [repr(float(v)) for v in mod.params["length"]],
+        "lengths": [repr(float(v)) for v in mod.params["length"]], "pi": repr(math.pi),
         "status": ir.STATUS,
         "numeric_tol": repr(tol.IK_NUMERIC_TOL),
         "numeric_step_tol": repr(tol.IK_NUMERIC_STEP_TOL), "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER,
