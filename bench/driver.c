@@ -29,6 +29,7 @@ double bench_floor_fk_chained(const double *args, long m, long reps);
 double bench_floor_ik_chained(const double *args, long m, long reps);
 double bench_floor_fk_independent(const double *args, long m, long reps);
 double bench_floor_ik_independent(const double *args, long m, long reps);
+double bench_floor_ik_thesis(const double *args, long m, long reps);
 
 volatile double bench_sink;
 
@@ -124,16 +125,16 @@ double bench_casadi_ik(const double *pose, const double *D, const double *T, con
     return t0 / ((double)reps * (double)m);
 }
 
-static double (*const FLOORS[4])(const double *, long, long) = {
+static double (*const FLOORS[5])(const double *, long, long) = {
     bench_floor_fk_chained, bench_floor_ik_chained, bench_floor_fk_independent,
-    bench_floor_ik_independent,
+    bench_floor_ik_independent, bench_floor_ik_thesis,
 };
 
-/* which: 0 fk chained, 1 ik chained, 2 fk independent, 3 ik independent. */
+/* which: 0 fk chained, 1 ik chained, 2 fk independent, 3 ik independent, 4 the thesis' IK. */
 double bench_floor(int which, const double *args, long m, long reps)
 {
     double t0 = now_ns();
-    bench_sink = FLOORS[which & 3](args, m, reps);
+    bench_sink = FLOORS[which >= 0 && which <= 4 ? which : 0](args, m, reps);
     return (now_ns() - t0) / ((double)reps * (double)m);
 }
 

@@ -167,3 +167,23 @@ double {symbol}(const double *args, long m, long reps)
     return acc;
 }}
 """
+
+
+def thesis_calls(n_links: int) -> Calls | None:
+    """The calls of the thesis' closed-form IK, eqs. (4.15)-(4.17), with their data flow: what a
+    direct transcription of the thesis would call (None where the thesis gives no closed form).
+
+    3 links: sincos(phi - dth3) for the wrist (K1, K4); sqrt(K5^2 + K6^2 - K7^2), which needs
+    the wrist; theta2 = 2 atan2(K6 +- sqrt, K5 + K7); sincos(theta2 + dth1) for K2, K3;
+    theta1 = atan2(K1, -K4) - atan2(K2, K3). 2 links: the same without the wrist sincos.
+    """
+    if n_links not in (2, 3):
+        return None
+    w = 1 if n_links == 3 else 0
+    nodes = [Node("sincos", "phi - dth3", frozenset())] if w else []
+    nodes += [Node("sqrt", "K5^2 + K6^2 - K7^2", frozenset({0}) if w else frozenset()),
+              Node("atan2", "K6 +- sqrt, K5 + K7", frozenset({w})),
+              Node("sincos", "theta2 + dth1", frozenset({w + 1})),
+              Node("atan2", "K1, -K4", frozenset({0}) if w else frozenset()),
+              Node("atan2", "K2, K3", frozenset({w + 2}))]
+    return Calls(f"thesis IK, {n_links} links", tuple(nodes))

@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from mathcalls import floor_arguments, floor_c, math_calls  # noqa: E402
+from mathcalls import floor_arguments, floor_c, math_calls, thesis_calls  # noqa: E402
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
 from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
@@ -47,8 +47,15 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     source = arm.source.read_text()
     calls = {f: math_calls(source, f"{arm.name}_{f}") for f in ("fk", "ik")}
     floor = out / f"{arm.name}_floor.c"
-    floor.write_text("\n".join(floor_c(calls[f], f"bench_floor_{f}_{kind}", kind == "chained")
-                                for f in ("fk", "ik") for kind in ("chained", "independent")))
+    thesis = thesis_calls(arm.n)
+    if thesis is not None:
+        calls["ik_thesis"] = thesis
+    floors = [floor_c(calls[f], f"bench_floor_{f}_{kind}", kind == "chained")
+              for f in ("fk", "ik") for kind in ("chained", "independent")]
+    # The thesis' own closed form (eqs. 4.15-4.17) as a second reference: the floor of the
+    # formulas one would transcribe, against which the derived formulas' savings show.
+    floors.append(floor_c(thesis or calls["ik"], "bench_floor_ik_thesis", True))
+    floor.write_text("\n".join(floors))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
     if not casadi_c.exists():
         raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")
@@ -132,7 +139,7 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
     br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
     br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
-    floors = {f: floor_rows(calls[f], c) for f in ("fk", "ik")}
+    floors = {f: floor_rows(calls[f], c) for f in calls}
     M, R = ctypes.c_long(m), ctypes.c_long(reps)
     ctl_br = ctl["branch"].ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
@@ -145,6 +152,8 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
         ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
         ("ik", "floor"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
+        **({("ik", "floor_thesis"): lambda: dll.bench_floor(4, _p(floors["ik_thesis"]), M, R)}
+           if "ik_thesis" in floors else {}),
         ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
                                                        _p(ctl["strains"]), ctl_br, M, R),
     }, repeats)
@@ -259,6 +268,10 @@ def print_table(name: str, r: dict):
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
     print("  floor: those calls in the generated code's data flow; floor||: the same calls independent")
+    ik = r["c"]["ik"]
+    if "floor_thesis" in ik:
+        print(f"  floor of the thesis' closed form (eqs. 4.15-4.17: {r['calls']['ik_thesis']}): "
+              f"{ik['floor_thesis']:.1f} ns; gen/that floor {ik['ratio_to_floor_thesis']:.2f}")
     print(f"  generated vs CasADi IK agree to {r['ik_agreement']:.2g} rad")
 
 
@@ -296,6 +309,8 @@ def main(argv=None) -> int:
             t["ratio_to_casadi"] = t["generated_c"] / t["casadi_c"]
             t["ratio_to_floor"] = t["generated_c"] / t["floor"]
             t["ratio_to_floor_independent"] = t["generated_c"] / t["floor_independent"]
+            if "floor_thesis" in t:
+                t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]
         results["arms"][arm.name] = r
         print_table(arm.name, r)
     if not args.no_derive:
