@@ -40,14 +40,22 @@ static double now_ns(void)
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
-/* q, D, T: m rows of ARM_N; pose: m rows of 3; branch: m entries of +-1. */
-double bench_fk(const double *q, const double *D, const double *T, long m, long reps)
+typedef int (*fk_fn)(const double *, const double *, const double *, double *);
+typedef int (*ik_fn)(const double *, const double *, const double *, int, double *);
+/* The floors of bench/mathcalls.py with the generated functions' own signatures. */
+int bench_floor_fk_call(const double q[], const double D[], const double T[], double pose[3]);
+int bench_floor_ik_call(const double pose[3], const double D[], const double T[], int branch,
+                        double q[]);
+
+/* q, D, T: m rows of ARM_N; pose: m rows of 3; branch: m entries of +-1. One loop for the
+ * generated function and for its call floor, so both are reached the same way. */
+static double time_fk(fk_fn f, const double *q, const double *D, const double *T, long m, long reps)
 {
     double pose[3], acc = 0.0, t0 = now_ns();
     long r, i;
     for (r = 0; r < reps; ++r) {
         for (i = 0; i < m; ++i) {
-            acc += FK(q + i * ARM_N, D + i * ARM_N, T + i * ARM_N, pose);
+            acc += f(q + i * ARM_N, D + i * ARM_N, T + i * ARM_N, pose);
             acc += pose[0] + pose[1] + pose[2];
         }
     }
@@ -56,15 +64,15 @@ double bench_fk(const double *q, const double *D, const double *T, long m, long 
     return t0 / ((double)reps * (double)m);
 }
 
-double bench_ik(const double *pose, const double *D, const double *T, const int *branch, long m,
-                long reps)
+static double time_ik(ik_fn f, const double *pose, const double *D, const double *T,
+                      const int *branch, long m, long reps)
 {
     double q[ARM_N], acc = 0.0, t0 = now_ns();
     long r, i;
     int j;
     for (r = 0; r < reps; ++r) {
         for (i = 0; i < m; ++i) {
-            acc += IK(pose + 3 * i, D + i * ARM_N, T + i * ARM_N, branch[i], q);
+            acc += f(pose + 3 * i, D + i * ARM_N, T + i * ARM_N, branch[i], q);
             for (j = 0; j < ARM_N; ++j) {
                 acc += q[j];
             }
@@ -73,6 +81,25 @@ double bench_ik(const double *pose, const double *D, const double *T, const int 
     t0 = now_ns() - t0;
     bench_sink = acc;
     return t0 / ((double)reps * (double)m);
+}
+
+double bench_fk(const double *q, const double *D, const double *T, long m, long reps)
+{
+    return time_fk(FK, q, D, T, m, reps);
+}
+
+double bench_ik(const double *pose, const double *D, const double *T, const int *branch, long m,
+                long reps)
+{
+    return time_ik(IK, pose, D, T, branch, m, reps);
+}
+
+/* which: 0 fk, 1 ik. */
+double bench_floor_call(int which, const double *in, const double *D, const double *T,
+                        const int *branch, long m, long reps)
+{
+    return which == 0 ? time_fk(bench_floor_fk_call, in, D, T, m, reps)
+                      : time_ik(bench_floor_ik_call, in, D, T, branch, m, reps);
 }
 
 double bench_casadi_fk(const double *q, const double *D, const double *T, long m, long reps)

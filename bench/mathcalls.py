@@ -187,3 +187,62 @@ def thesis_calls(n_links: int) -> Calls | None:
               Node("atan2", "K1, -K4", frozenset({0}) if w else frozenset()),
               Node("atan2", "K2, K3", frozenset({w + 2}))]
     return Calls(f"thesis IK, {n_links} links", tuple(nodes))
+
+
+def floor_call_c(calls: Calls, symbol: str, kind: str, n_links: int) -> str:
+    """C of a function with the generated function's own signature (`kind` 'fk' or 'ik'), in a
+    translation unit of its own, that makes only those calls in the same data flow (chained, as
+    `floor_c`) on its inputs and writes their results to its outputs.
+
+    The inline floors above run in the timing loop itself; the generated function and CasADi's
+    are reached through a call, read arrays and write arrays. This floor is reached the same way,
+    so the ratio to it compares the bodies alone: the least a callable function with these calls
+    and this data flow can take. sin/cos take angle inputs (joint angles, the tool angle, the
+    deflection angles), the other calls the remaining inputs, as in the generated code.
+    """
+    if kind == "ik":
+        pose = ["pose[0]", "pose[1]"] + (["pose[2]"] if n_links >= 3 else [])
+        angles = pose[2:] + [f"T[{i}]" for i in range(n_links)]
+        others = pose[:2] + [f"D[{i}]" for i in range(n_links)]
+        out, n_out = "q", n_links
+        signature = (f"int {symbol}(const double pose[3], const double D[], const double T[], "
+                     f"int branch, double q[])")
+        unused = ["branch"]
+    else:
+        angles = [f"q[{i}]" for i in range(n_links)] + [f"T[{i}]" for i in range(n_links)]
+        others = [f"D[{i}]" for i in range(n_links)]
+        out, n_out = "pose", 3
+        signature = f"int {symbol}(const double q[], const double D[], const double T[], double pose[3])"
+        unused = ["D", "T"]
+    lines, results, ka, ko = [], [], 0, 0
+    for j, nd in enumerate(calls.nodes):
+        dep = "".join(f" + r{d}" for d in sorted(nd.deps))
+        if nd.fn in ("sincos", "sin", "cos"):
+            arg, ka = angles[ka % len(angles)], ka + 1
+        else:
+            arg, ko = others[ko % len(others)], ko + 1
+        if nd.fn == "sincos":
+            lines.append(f"const double x{j} = {arg}{dep};")
+            lines.append(f"const double r{j} = sin(x{j}), c{j} = cos(x{j});")
+            results += [f"r{j}", f"c{j}"]
+        elif nd.fn == "sqrt":
+            lines.append(f"const double r{j} = sqrt(fabs({arg}{dep}));")
+            results.append(f"r{j}")
+        elif ARITY.get(nd.fn, 1) == 2:
+            arg2, ko = others[ko % len(others)], ko + 1
+            lines.append(f"const double r{j} = {nd.fn}({arg}{dep}, {arg2});")
+            results.append(f"r{j}")
+        else:
+            lines.append(f"const double r{j} = {nd.fn}({arg}{dep});")
+            results.append(f"r{j}")
+    for i in range(n_out):
+        lines.append(f"{out}[{i}] = {' + '.join(results[i::n_out] or ['0.0'])};")
+    body = "\n    ".join([f"(void){u};" for u in unused] + lines)
+    return f"""#include <math.h>
+/* Floor of {calls.function} as a function of its own signature: {calls.text()}. */
+{signature}
+{{
+    {body}
+    return 0;
+}}
+"""

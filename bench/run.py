@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from mathcalls import floor_arguments, floor_c, math_calls, thesis_calls  # noqa: E402
+from mathcalls import floor_arguments, floor_c, floor_call_c, math_calls, thesis_calls  # noqa: E402
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
 from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
@@ -55,6 +55,8 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     # The thesis' own closed form (eqs. 4.15-4.17) as a second reference: the floor of the
     # formulas one would transcribe, against which the derived formulas' savings show.
     floors.append(floor_c(thesis or calls["ik"], "bench_floor_ik_thesis", True))
+    # The same calls inside a function of the generated one's signature, called like it.
+    floors += [floor_call_c(calls[f], f"bench_floor_{f}_call", f, arm.n) for f in ("fk", "ik")]
     floor.write_text("\n".join(floors))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
     if not casadi_c.exists():
@@ -66,7 +68,8 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     if proc.returncode:
         raise SystemExit(f"bench: building {lib.name} failed:\n{proc.stderr}")
     dll = ctypes.CDLL(str(lib))
-    for name in ("bench_fk", "bench_casadi_fk", "bench_ik", "bench_casadi_ik", "bench_floor", "bench_ctl"):
+    for name in ("bench_fk", "bench_casadi_fk", "bench_ik", "bench_casadi_ik", "bench_floor",
+                 "bench_floor_call", "bench_ctl"):
         getattr(dll, name).restype = ctypes.c_double
     dll.bench_check_ik.restype = ctypes.c_int
     dll.bench_ctl_statuses.restype = ctypes.c_int
@@ -148,10 +151,12 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
         ("fk", "casadi_c"): lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R),
         ("fk", "floor"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
         ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
+        ("fk", "floor_call"): lambda: dll.bench_floor_call(0, _p(q), _p(D), _p(T), br_p, M, R),
         ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
         ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
         ("ik", "floor"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
+        ("ik", "floor_call"): lambda: dll.bench_floor_call(1, _p(pose), _p(D), _p(T), br_p, M, R),
         **({("ik", "floor_thesis"): lambda: dll.bench_floor(4, _p(floors["ik_thesis"]), M, R)}
            if "ik_thesis" in floors else {}),
         ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
@@ -256,18 +261,20 @@ def time_diagnose(limit: int) -> dict:
 
 def print_table(name: str, r: dict):
     print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
-    print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor':>7s} {'floor||':>8s} "
-          f"{'gen/CasADi':>10s} {'gen/floor':>9s} {'gen/floor||':>11s}")
+    print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor()':>8s} {'floor':>7s} "
+          f"{'floor||':>8s} {'gen/CasADi':>10s} {'gen/floor()':>11s} {'gen/floor':>9s} {'gen/floor||':>11s}")
     for fn in ("fk", "ik"):
         t = r["c"][fn]
         print(f"  {fn:16s} {t['generated_c']:7.1f} {t['casadi_c']:9.1f} {r['numpy'][fn]:7.1f} "
-              f"{t['floor']:7.1f} {t['floor_independent']:8.1f} {t['ratio_to_casadi']:10.2f} "
+              f"{t['floor_call']:8.1f} {t['floor']:7.1f} {t['floor_independent']:8.1f} "
+              f"{t['ratio_to_casadi']:10.2f} {t['ratio_to_floor_call']:11.2f} "
               f"{t['ratio_to_floor']:9.2f} {t['ratio_to_floor_independent']:11.2f}")
     print(f"  {'controller step':16s} {r['c']['controller_step']:7.1f}   "
           "(reset to a new target, strains -> deflections -> FK -> error -> IK -> command)")
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
-    print("  floor: those calls in the generated code's data flow; floor||: the same calls independent")
+    print("  floor(): those calls in the generated code's data flow, in a function of its signature called"
+          " as it is;\n  floor: the same calls inline in the timing loop; floor||: inline and independent")
     ik = r["c"]["ik"]
     if "floor_thesis" in ik:
         print(f"  floor of the thesis' closed form (eqs. 4.15-4.17: {r['calls']['ik_thesis']}): "
@@ -308,6 +315,7 @@ def main(argv=None) -> int:
             t = r["c"][fn]
             t["ratio_to_casadi"] = t["generated_c"] / t["casadi_c"]
             t["ratio_to_floor"] = t["generated_c"] / t["floor"]
+            t["ratio_to_floor_call"] = t["generated_c"] / t["floor_call"]
             t["ratio_to_floor_independent"] = t["generated_c"] / t["floor_independent"]
             if "floor_thesis" in t:
                 t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]

@@ -102,7 +102,7 @@ def kinematics_module(name: str, lengths, header: str, params: dict | None = Non
               + ("IK elimination and atan2 forms" if method == "closed-form" else "Jacobian")
               + ", common subexpressions", t0)
     numbers = {L: float(v) for L, v in zip(s.L, lengths)}
-    lowered = tuple(ir.substitute(f, numbers) for f in _lowered(n))
+    lowered = tuple(ir.schedule(ir.substitute(f, numbers)) for f in _lowered(n))
     constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
                      header=header, params=params or default_params(lengths))

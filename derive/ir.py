@@ -8,6 +8,7 @@ Backends never see un-cse'd math and never decide math; they only print it.
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -162,3 +163,120 @@ def _cse_segment(stmts, guard_exprs, names, guard_status=None):
     if guard_exprs:
         out.append(Guard(reduced[-1], guard_status))
     return out
+
+
+# ------------------------------------------------------------------------- latency scheduling
+
+# Latencies in units of one floating-point add or multiply, for ordering only: what matters is
+# that a library call costs much more than a flop, so terms waiting for one are added last.
+LATENCY = {"call": 20, "sqrt": 5, "div": 4, "flop": 1, "select": 1}
+
+
+def schedule(fn: Function) -> Function:
+    """Re-associate every sum and product so that it waits as little as it can for late terms.
+
+    cse leaves flat n-ary sums such as `a + b + c + t*d` that a backend evaluates left to right,
+    in SymPy's canonical term order; when `t` is a library call's result, all n-1 additions then
+    sit between that call and the next one. Here each Add and Mul becomes a tree of two-operand
+    operations built greedily (the two operands ready first are combined first, as in Huffman
+    coding), the inner nodes named temporaries so that SymPy cannot flatten them back. The value
+    is the same sum in another order (roundings differ in the last bits); every backend prints
+    this one order. Ready times count `LATENCY` units from the inputs.
+    """
+    return _Scheduler(fn).run()
+
+
+class _Scheduler:
+    def __init__(self, fn: Function):
+        self.fn = fn
+        self.names = sp.numbered_symbols("u", real=True)
+        self.ready = {s: 0 for _, syms in fn.inputs for s in syms}
+        if fn.branch is not None:
+            self.ready[fn.branch] = 0
+        self.body: list = []
+        self.named: dict = {}
+
+    def run(self) -> Function:
+        fn = self.fn
+        for st in fn.body:
+            if isinstance(st, Guard):
+                e, _ = self.tree(st.condition)
+                self.body.append(Guard(e, st.status))
+            else:
+                e, r = self.tree(st.expr)
+                self.body.append(Assign(st.target, e))
+                self.ready[st.target] = r
+        keep = [e for _, exprs in fn.outputs for e in exprs]
+        body = _prune(self.body, [s for e in keep for s in e.free_symbols])
+        return Function(fn.name, fn.inputs, fn.outputs, tuple(body), fn.branch)
+
+    def temp(self, e, r):
+        if e in self.named:                    # the same node built twice: one temporary
+            return self.named[e]
+        sym = next(self.names)
+        self.body.append(Assign(sym, e))
+        self.ready[sym] = r
+        self.named[e] = sym
+        return sym
+
+    def operand(self, e, r):
+        """A sum or product as the argument of a call or power gets a name (no re-flattening)."""
+        return self.temp(e, r) if e.is_Add or e.is_Mul else e
+
+    def tree(self, e):
+        """(rebuilt expression, ready time); inner nodes are emitted as temporaries."""
+        if e.is_Atom:
+            return e, self.ready.get(e, 0)
+        if e.is_Add:
+            return self.combine(sp.Add, [self.tree(a) for a in e.args])
+        if e.is_Mul:
+            if any(a.is_Pow and a.exp.is_negative for a in e.args):
+                # a quotient: keep its shape for the printer (a/b), name its parts
+                args = [self.tree(a) for a in e.args]
+                return (e.func(*(self.operand(a, r) for a, r in args)),
+                        max(r for _, r in args) + LATENCY["div"])
+            coeff, factors = e.as_coeff_mul()
+            parts = [self.tree(a) for a in factors]
+            if coeff != 1:
+                # The coefficient goes on the earliest factor: its multiply is off the late path.
+                k = min(range(len(parts)), key=lambda i: parts[i][1])
+                a, r = parts[k]
+                a = self.operand(a, r) if not a.is_Atom else a
+                parts[k] = (coeff * a, r + LATENCY["flop"])
+            return self.combine(sp.Mul, parts)
+        args = [self.tree(a) for a in e.args]
+        late = max((r for _, r in args), default=0)
+        rebuilt = e.func(*(self.operand(a, r) for a, r in args))
+        if e.is_Pow:
+            if e.exp == sp.S.Half:
+                return rebuilt, late + LATENCY["sqrt"]
+            if e.exp.is_Integer and e.exp > 0:
+                return rebuilt, late + LATENCY["flop"] * (int(e.exp) - 1)
+            return rebuilt, late + LATENCY["div"]
+        if isinstance(e, (sp.Max, sp.Min, Wrap)):
+            return rebuilt, late + LATENCY["select"]
+        return rebuilt, late + LATENCY["call"]
+
+    def combine(self, op, parts):
+        """Huffman-style: repeatedly combine the two operands that are ready first."""
+        heap = [(r, i, e) for i, (e, r) in enumerate(parts)]
+        heapq.heapify(heap)
+        count = len(heap)
+        while len(heap) > 1:
+            ra, _, a = heapq.heappop(heap)
+            rb, _, b = heapq.heappop(heap)
+            node = op(self.leaf(op, a, ra), self.leaf(op, b, rb))
+            r = max(ra, rb) + LATENCY["flop"]
+            if heap:
+                node = self.temp(node, r)
+            heapq.heappush(heap, (r, count, node))
+            count += 1
+        r, _, e = heap[0]
+        return e, r
+
+    def leaf(self, op, a, r):
+        # SymPy would flatten a sum into a sum and a product into a product, and distribute a
+        # number over a sum: such operands get a name.
+        if a.is_Add or (op is sp.Mul and a.is_Mul):
+            return self.temp(a, r)
+        return a

@@ -197,7 +197,7 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     body.append(Assign(Ys, Y))
     cnum, snum = cnum.subs({X: Xs, Y: Ys}), snum.subs({X: Xs, Y: Ys})
     rr = sp.Symbol("rr", real=True)
-    body.append(Assign(rr, Xs**2 + Ys**2))
+    body.append(Assign(rr, _squared_norm(X, Y, Xs, Ys)))
 
     if m == 1:
         # One link reaches a circle only: accept the target if its radius matches.
@@ -224,10 +224,15 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     body.append(Assign(dsym, disc.subs(As**2 + Bs**2, r2)))
     assert body[-1].expr.has(r2)
     # Rounding puts boundary targets (elbow straight) a hair outside: accept a relative sliver.
+    # branch*a and branch*b ahead of the guard (cse inlines within a segment only): the root then reaches
+    # the phasor through one multiply-add, not a multiply by the branch first.
+    bka, bkb = sp.symbols("bka bkb", real=True)
+    body += [Assign(bka, s.branch * As), Assign(bkb, s.branch * Bs)]
     body.append(Guard(dsym + REACH_REL * r2, "UNREACHABLE"))
     body.append(Assign(droot, sp.sqrt(sp.Max(dsym, 0))))
     re_, im_, norm2 = sp.symbols("pre pim pnorm2", real=True)
-    re_e, im_e = solution(droot)
+    re_e, im_e = (e.subs({s.branch * As: bka, s.branch * Bs: bkb}) for e in solution(droot))
+    assert not (re_e.has(s.branch) or im_e.has(s.branch)), (re_e, im_e)
     body += [Assign(re_, re_e), Assign(im_, im_e)]
     # |re + i im| = r*sqrt(k^2 + droot^2) is r^2 where disc >= 0 and r*|k| in the accepted
     # sliver (droot = 0, k^2 = r^2 - disc); the mean (r^2 + k^2 + droot^2)/2 is both, to
@@ -242,9 +247,35 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     cnum, snum = scaled * sp.Matrix([Xs, Ys])
     q1v, q2v = sp.symbols("q1v q2v", real=True)
     body.append(Assign(q1v, sp.atan2(snum, cnum)))
-    body.append(Assign(q2v, _wrap(q2_of_beta.subs(beta, bsym))))
+    q2_raw = q2_of_beta.subs(beta, bsym)
+    body.append(Assign(q2v, _wrap(q2_raw)))
     _check_branch_convention(s, a, b)
-    return q1v, q2v
+    return q1v, q2v, q2_raw
+
+
+def _squared_norm(X, Y, Xs, Ys):
+    """|(X, Y)|^2 for the wrist point, as a polynomial of degree 1 in the cosine and sine of the
+    tool angle (modulo cos^2 + sin^2 = 1) where X, Y depend on it (3 links).
+
+    Mathematically Xs^2 + Ys^2; in this form the wrist angle's sincos reaches the discriminant
+    (and so the square root) through one multiply and add each instead of a multiply-add, a
+    square and a sum: the critical path from one library call to the next is shorter.
+    """
+    trig = (X**2 + Y**2).atoms(sp.sin, sp.cos)
+    angles = {f.args[0] for f in trig}
+    if not angles:
+        return Xs**2 + Ys**2
+    assert len(angles) == 1, angles
+    w = angles.pop()
+    cw, sw = sp.symbols("cw sw", real=True)
+    e = sp.expand((X**2 + Y**2).subs({sp.cos(w): cw, sp.sin(w): sw}))
+    _, rem = sp.reduced(e, [cw**2 + sw**2 - 1], cw, sw, order="lex")
+    poly = sp.Poly(rem, cw, sw)
+    assert poly.total_degree() <= 1, poly
+    out = (poly.coeff_monomial(1) + poly.coeff_monomial(cw) * sp.cos(w)
+           + poly.coeff_monomial(sw) * sp.sin(w))
+    assert sp.reduced(sp.expand(e - rem), [cw**2 + sw**2 - 1], cw, sw, order="lex")[1] == 0
+    return out
 
 
 def _wrap(angle):
@@ -266,7 +297,7 @@ def closed_form_ik_plan(n: int) -> Function:
     body: list = []
     if n <= 2:
         X, Y = s.x, s.y
-        qs = list(_position_plan(s, X, Y, body))
+        qs = list(_position_plan(s, X, Y, body)[:2])
     else:
         # Orientation fixes the last joint; what it leaves is a two-link wrist problem.
         q3 = sp.solve(sp.Eq(phi, s.phi), s.q[2])[0]
@@ -277,9 +308,10 @@ def closed_form_ik_plan(n: int) -> Function:
         H2 = chain(s, 2)
         assert sp.expand(sp.expand_trig(wx - moved_x - H2.px)) == 0
         assert sp.expand(sp.expand_trig(wy - moved_y - H2.py)) == 0
-        q1v, q2v = _position_plan(s, X, Y, body)
+        q1v, q2v, q2_raw = _position_plan(s, X, Y, body)
         q3v = sp.Symbol("q3v", real=True)
-        body.append(Assign(q3v, _wrap(q3.subs({s.q[0]: q1v, s.q[1]: q2v}))))
+        # q2 before its wrap (the same modulo 2*pi): q3 need not wait for that wrap.
+        body.append(Assign(q3v, _wrap(q3.subs({s.q[0]: q1v, s.q[1]: q2_raw}))))
         qs = [q1v, q2v, q3v]
     target = (s.x, s.y) if n <= 2 else (s.x, s.y, s.phi)
     inputs = (("pose", target), ("D", s.D), ("T", s.T))
