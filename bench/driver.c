@@ -40,22 +40,18 @@ static double now_ns(void)
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
-typedef int (*fk_fn)(const double *, const double *, const double *, double *);
-typedef int (*ik_fn)(const double *, const double *, const double *, int, double *);
-/* The floors of bench/mathcalls.py with the generated functions' own signatures. */
-int bench_floor_fk_call(const double q[], const double D[], const double T[], double pose[3]);
-int bench_floor_ik_call(const double pose[3], const double D[], const double T[], int branch,
-                        double q[]);
+/* The floors of bench/mathcalls.py as functions: one row of arguments in, results out. */
+int bench_floor_fk_call(const double *a, double *out);
+int bench_floor_ik_call(const double *a, double *out);
 
-/* q, D, T: m rows of ARM_N; pose: m rows of 3; branch: m entries of +-1. One loop for the
- * generated function and for its call floor, so both are reached the same way. */
-static double time_fk(fk_fn f, const double *q, const double *D, const double *T, long m, long reps)
+/* q, D, T: m rows of ARM_N; pose: m rows of 3; branch: m entries of +-1. */
+double bench_fk(const double *q, const double *D, const double *T, long m, long reps)
 {
     double pose[3], acc = 0.0, t0 = now_ns();
     long r, i;
     for (r = 0; r < reps; ++r) {
         for (i = 0; i < m; ++i) {
-            acc += f(q + i * ARM_N, D + i * ARM_N, T + i * ARM_N, pose);
+            acc += FK(q + i * ARM_N, D + i * ARM_N, T + i * ARM_N, pose);
             acc += pose[0] + pose[1] + pose[2];
         }
     }
@@ -64,15 +60,15 @@ static double time_fk(fk_fn f, const double *q, const double *D, const double *T
     return t0 / ((double)reps * (double)m);
 }
 
-static double time_ik(ik_fn f, const double *pose, const double *D, const double *T,
-                      const int *branch, long m, long reps)
+double bench_ik(const double *pose, const double *D, const double *T, const int *branch, long m,
+                long reps)
 {
     double q[ARM_N], acc = 0.0, t0 = now_ns();
     long r, i;
     int j;
     for (r = 0; r < reps; ++r) {
         for (i = 0; i < m; ++i) {
-            acc += f(pose + 3 * i, D + i * ARM_N, T + i * ARM_N, branch[i], q);
+            acc += IK(pose + 3 * i, D + i * ARM_N, T + i * ARM_N, branch[i], q);
             for (j = 0; j < ARM_N; ++j) {
                 acc += q[j];
             }
@@ -83,23 +79,26 @@ static double time_ik(ik_fn f, const double *pose, const double *D, const double
     return t0 / ((double)reps * (double)m);
 }
 
-double bench_fk(const double *q, const double *D, const double *T, long m, long reps)
+/* The call floors, timed as bench_fk / bench_ik: which 0 fk (3 outputs), 1 ik (ARM_N outputs);
+ * rows: m rows of `width` arguments. */
+double bench_floor_call(int which, const double *rows, long width, long m, long reps)
 {
-    return time_fk(FK, q, D, T, m, reps);
-}
-
-double bench_ik(const double *pose, const double *D, const double *T, const int *branch, long m,
-                long reps)
-{
-    return time_ik(IK, pose, D, T, branch, m, reps);
-}
-
-/* which: 0 fk, 1 ik. */
-double bench_floor_call(int which, const double *in, const double *D, const double *T,
-                        const int *branch, long m, long reps)
-{
-    return which == 0 ? time_fk(bench_floor_fk_call, in, D, T, m, reps)
-                      : time_ik(bench_floor_ik_call, in, D, T, branch, m, reps);
+    double out[3 > ARM_N ? 3 : ARM_N], acc = 0.0, t0 = now_ns();
+    int (*f)(const double *, double *) = which == 0 ? bench_floor_fk_call : bench_floor_ik_call;
+    const int n_out = which == 0 ? 3 : ARM_N;
+    long r, i;
+    int j;
+    for (r = 0; r < reps; ++r) {
+        for (i = 0; i < m; ++i) {
+            acc += f(rows + i * width, out);
+            for (j = 0; j < n_out; ++j) {
+                acc += out[j];
+            }
+        }
+    }
+    t0 = now_ns() - t0;
+    bench_sink = acc;
+    return t0 / ((double)reps * (double)m);
 }
 
 double bench_casadi_fk(const double *q, const double *D, const double *T, long m, long reps)

@@ -189,60 +189,153 @@ def thesis_calls(n_links: int) -> Calls | None:
     return Calls(f"thesis IK, {n_links} links", tuple(nodes))
 
 
-def floor_call_c(calls: Calls, symbol: str, kind: str, n_links: int) -> str:
-    """C of a function with the generated function's own signature (`kind` 'fk' or 'ik'), in a
-    translation unit of its own, that makes only those calls in the same data flow (chained, as
-    `floor_c`) on its inputs and writes their results to its outputs.
+def floor_call_c(calls: Calls, symbol: str, n_out: int) -> str:
+    """C of `int symbol(const double *a, double *out)`, in a translation unit of its own: the
+    calls of `floor_c` (chained) for one row of arguments, results written to out[0..n_out).
 
-    The inline floors above run in the timing loop itself; the generated function and CasADi's
-    are reached through a call, read arrays and write arrays. This floor is reached the same way,
-    so the ratio to it compares the bodies alone: the least a callable function with these calls
-    and this data flow can take. sin/cos take angle inputs (joint angles, the tool angle, the
-    deflection angles), the other calls the remaining inputs, as in the generated code.
+    The inline floors run in the timing loop itself; the generated function and CasADi's are
+    reached through a call that reads and writes arrays. This floor is reached the same way, by
+    the same timing loop, so the ratio to it compares function bodies.
     """
-    if kind == "ik":
-        pose = ["pose[0]", "pose[1]"] + (["pose[2]"] if n_links >= 3 else [])
-        angles = pose[2:] + [f"T[{i}]" for i in range(n_links)]
-        others = pose[:2] + [f"D[{i}]" for i in range(n_links)]
-        out, n_out = "q", n_links
-        signature = (f"int {symbol}(const double pose[3], const double D[], const double T[], "
-                     f"int branch, double q[])")
-        unused = ["branch"]
-    else:
-        angles = [f"q[{i}]" for i in range(n_links)] + [f"T[{i}]" for i in range(n_links)]
-        others = [f"D[{i}]" for i in range(n_links)]
-        out, n_out = "pose", 3
-        signature = f"int {symbol}(const double q[], const double D[], const double T[], double pose[3])"
-        unused = ["D", "T"]
-    lines, results, ka, ko = [], [], 0, 0
+    lines, results, k = [], [], 0
     for j, nd in enumerate(calls.nodes):
         dep = "".join(f" + r{d}" for d in sorted(nd.deps))
-        if nd.fn in ("sincos", "sin", "cos"):
-            arg, ka = angles[ka % len(angles)], ka + 1
-        else:
-            arg, ko = others[ko % len(others)], ko + 1
         if nd.fn == "sincos":
-            lines.append(f"const double x{j} = {arg}{dep};")
+            lines.append(f"const double x{j} = a[{k}]{dep};")
             lines.append(f"const double r{j} = sin(x{j}), c{j} = cos(x{j});")
             results += [f"r{j}", f"c{j}"]
         elif nd.fn == "sqrt":
-            lines.append(f"const double r{j} = sqrt(fabs({arg}{dep}));")
+            lines.append(f"const double r{j} = sqrt(fabs(a[{k}]{dep}));")
             results.append(f"r{j}")
         elif ARITY.get(nd.fn, 1) == 2:
-            arg2, ko = others[ko % len(others)], ko + 1
-            lines.append(f"const double r{j} = {nd.fn}({arg}{dep}, {arg2});")
+            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep}, a[{k + 1}]);")
             results.append(f"r{j}")
         else:
-            lines.append(f"const double r{j} = {nd.fn}({arg}{dep});")
+            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep});")
             results.append(f"r{j}")
+        k += ARITY.get(nd.fn, 1)
     for i in range(n_out):
-        lines.append(f"{out}[{i}] = {' + '.join(results[i::n_out] or ['0.0'])};")
-    body = "\n    ".join([f"(void){u};" for u in unused] + lines)
+        lines.append(f"out[{i}] = {' + '.join(results[i::n_out] or ['0.0'])};")
+    body = "\n    ".join(lines)
     return f"""#include <math.h>
-/* Floor of {calls.function} as a function of its own signature: {calls.text()}. */
-{signature}
+/* Floor of {calls.function}, called as a function: {calls.text()}. */
+int {symbol}(const double *a, double *out)
 {{
     {body}
     return 0;
 }}
 """
+
+
+# ------------------------------------------------------------ the calls' real arguments
+
+REC = "fa_rec_"
+
+
+def recording_source(source: str, functions: list[str]) -> str:
+    """The generated C with every math-library call sent through a recorder (`recorder_c`) and
+    the named public functions renamed REC + name, to be compiled beside the original."""
+    out = _CALL.sub(lambda m: REC + m.group(0), source)
+    for name in functions:
+        out = re.sub(rf"\b{re.escape(name)}\b(?=\s*\()", REC + name, out)
+    decls = "".join(f"double {REC}{fn}({', '.join(['double'] * ARITY.get(fn, 1))});\n"
+                    f"float {REC}{fn}f({', '.join(['float'] * ARITY.get(fn, 1))});\n"
+                    for fn in MATH)
+    return decls + out
+
+
+def recorder_c(arm: str, n_links: int, closed_form: bool) -> str:
+    """C of the recorders and of `bench_record_fk` / `bench_record_ik`: run the recording copy
+    of the arm's double fk / ik over m cases and return every call made, in order, as
+    (function index into MATH, first argument, second argument) and the count per case."""
+    defs = []
+    for i, fn in enumerate(MATH):
+        ar = ARITY.get(fn, 1)
+        params = ", ".join(f"double a{j}" for j in range(ar))
+        second = "a1" if ar == 2 else "0.0"
+        args = ", ".join(f"a{j}" for j in range(ar))
+        defs.append(f"double {REC}{fn}({params}) {{ put({i}, a0, {second}); return {fn}({args}); }}")
+        fparams = ", ".join(f"float a{j}" for j in range(ar))
+        defs.append(f"float {REC}{fn}f({fparams}) {{ return {fn}f({args}); }}")
+    ik = f"""
+int {REC}{arm}_ik(const double *pose, const double *D, const double *T, int branch, double *q);
+long bench_record_ik(const double *pose, const double *D, const double *T, const int *branch,
+                     long m, int *fn, double *args, long cap, long *count)
+{{
+    double q[{n_links}];
+    long i, start;
+    rec_fn = fn; rec_args = args; rec_cap = cap; rec_n = 0;
+    for (i = 0; i < m; ++i) {{
+        start = rec_n;
+        (void){REC}{arm}_ik(pose + 3 * i, D + i * {n_links}, T + i * {n_links}, branch[i], q);
+        count[i] = rec_n - start;
+    }}
+    return rec_n;
+}}
+""" if closed_form else ""
+    return f"""#include <math.h>
+/* Recorders for bench/run.py: the arguments of every math-library call of the arm's code. */
+static int *rec_fn;
+static double *rec_args;
+static long rec_cap, rec_n;
+
+static void put(int fn, double a, double b)
+{{
+    if (rec_n < rec_cap) {{
+        rec_fn[rec_n] = fn;
+        rec_args[2 * rec_n] = a;
+        rec_args[2 * rec_n + 1] = b;
+    }}
+    ++rec_n;
+}}
+
+{chr(10).join(defs)}
+
+int {REC}{arm}_fk(const double *q, const double *D, const double *T, double *pose);
+long bench_record_fk(const double *q, const double *D, const double *T, long m, int *fn,
+                     double *args, long cap, long *count)
+{{
+    double pose[3];
+    long i, start;
+    rec_fn = fn; rec_args = args; rec_cap = cap; rec_n = 0;
+    for (i = 0; i < m; ++i) {{
+        start = rec_n;
+        (void){REC}{arm}_fk(q + i * {n_links}, D + i * {n_links}, T + i * {n_links}, pose);
+        count[i] = rec_n - start;
+    }}
+    return rec_n;
+}}
+{ik}"""
+
+
+def recorded_rows(calls: Calls, fn_ids, args, counts):
+    """Floor argument rows (as `floor_c` reads them) holding the generated code's own arguments,
+    one row per case: sin and cos of one argument are one sincos node, and where `floor_c` adds
+    the results of the calls a call depends on, those results are taken off the argument first,
+    so that the floor's call sees the generated code's argument (to rounding). None if a case's
+    calls do not match the call graph (then the caller falls back to prepared ranges)."""
+    import numpy as np
+    kinds = [MATH[i] for i in fn_ids]
+    rows, pos = [], 0
+    for cnt in counts:
+        seq = list(zip(kinds[pos:pos + cnt], args[pos:pos + cnt]))
+        pos += cnt
+        merged = []
+        for fn, (a, b) in seq:
+            if fn == "cos" and merged and merged[-1][0] == "sincos" and merged[-1][1] == a:
+                continue
+            merged.append(("sincos" if fn in ("sin", "cos") else fn, a, b))
+        if [m[0] for m in merged] != [nd.fn if nd.fn not in ("sin", "cos") else "sincos"
+                                       for nd in calls.nodes]:
+            return None
+        row, results = [], []
+        for nd, (fn, a, b) in zip(calls.nodes, merged):
+            a_floor = a - sum(results[d] for d in sorted(nd.deps))
+            row.append(a_floor)
+            if ARITY.get(nd.fn, 1) == 2:
+                row.append(b)
+            r = {"sincos": np.sin, "sin": np.sin, "cos": np.cos,
+                 "sqrt": lambda v: np.sqrt(abs(v))}.get(fn)
+            results.append(float(r(a)) if r else float(np.arctan2(a, b) if fn == "atan2" else 0.0))
+        rows.append(row)
+    return np.ascontiguousarray(np.array(rows, dtype=float))

@@ -33,7 +33,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from mathcalls import floor_arguments, floor_c, floor_call_c, math_calls, thesis_calls  # noqa: E402
+from mathcalls import (floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
+                       recorded_rows, recorder_c, recording_source, thesis_calls)
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
 from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
@@ -55,15 +56,22 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     # The thesis' own closed form (eqs. 4.15-4.17) as a second reference: the floor of the
     # formulas one would transcribe, against which the derived formulas' savings show.
     floors.append(floor_c(thesis or calls["ik"], "bench_floor_ik_thesis", True))
-    # The same calls inside a function of the generated one's signature, called like it.
-    floors += [floor_call_c(calls[f], f"bench_floor_{f}_call", f, arm.n) for f in ("fk", "ik")]
+    # The same calls as a function of their own, called like the generated one.
+    floors += [floor_call_c(calls[f], f"bench_floor_{f}_call", 3 if f == "fk" else arm.n)
+               for f in ("fk", "ik")]
     floor.write_text("\n".join(floors))
+    # A copy of the generated C whose math calls record their arguments (for the floors' rows).
+    names = [f"{arm.name}_{f}{v}" for f in ("fk", "ik") for v in ("", "_f")]
+    recording = out / f"{arm.name}_recording.c"
+    recording.write_text(recording_source(source, names))
+    recorder = out / f"{arm.name}_recorder.c"
+    recorder.write_text(recorder_c(arm.name, arm.n, True))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
     if not casadi_c.exists():
         raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")
     lib = out / f"lib{arm.name}_bench.so"
     cmd = [cc, *CFLAGS, *arm.defines(), str(HERE / "driver.c"), str(arm.source), str(casadi_c),
-           str(CONTROLLER), str(floor), "-o", str(lib), "-lm"]
+           str(CONTROLLER), str(floor), str(recording), str(recorder), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise SystemExit(f"bench: building {lib.name} failed:\n{proc.stderr}")
@@ -72,6 +80,7 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
                  "bench_floor_call", "bench_ctl"):
         getattr(dll, name).restype = ctypes.c_double
     dll.bench_check_ik.restype = ctypes.c_int
+    dll.bench_record_fk.restype = dll.bench_record_ik.restype = ctypes.c_long
     dll.bench_ctl_statuses.restype = ctypes.c_int
     return dll, calls
 
@@ -137,13 +146,45 @@ def interleaved(fns: dict, repeats: int) -> dict:
     return out
 
 
+def recorded_arguments(dll, f: str, calls, c: dict):
+    """The floor's argument rows from the generated code's own calls on the cases (the recording
+    copy of the C): library calls cost what their arguments make them cost (atan2's branches
+    differ by quadrant and ratio), so the floor calls with those. None if they do not match."""
+    m = len(c["q"])
+    cap = m * (len(calls.nodes) + 8)
+    fn = np.zeros(cap, dtype=np.int32)
+    args = np.zeros(2 * cap)
+    count = np.zeros(m, dtype=np.int64)
+    ip = ctypes.POINTER(ctypes.c_int)
+    lp = ctypes.POINTER(ctypes.c_long)
+    if f == "fk":
+        n = dll.bench_record_fk(_p(np.ascontiguousarray(c["q"])), _p(np.ascontiguousarray(c["D"])),
+                                _p(np.ascontiguousarray(c["T"])), m, fn.ctypes.data_as(ip), _p(args),
+                                cap, count.ctypes.data_as(lp))
+    else:
+        n = dll.bench_record_ik(_p(np.ascontiguousarray(c["pose"])), _p(np.ascontiguousarray(c["D"])),
+                                _p(np.ascontiguousarray(c["T"])),
+                                np.ascontiguousarray(c["branch"]).ctypes.data_as(ip), m,
+                                fn.ctypes.data_as(ip), _p(args), cap, count.ctypes.data_as(lp))
+    if n > cap:
+        return None
+    return recorded_rows(calls, fn[:n], args[:2 * n].reshape(-1, 2), count)
+
+
 def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     m = len(c["q"])
     q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
     br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
     br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
     floors = {f: floor_rows(calls[f], c) for f in calls}
+    source = {}
+    for f in ("fk", "ik"):
+        rows = recorded_arguments(dll, f, calls[f], c)
+        source[f] = "prepared ranges (the recorded calls did not match the call graph)"
+        if rows is not None:
+            floors[f], source[f] = rows, "the generated code's own, recorded on the cases"
     M, R = ctypes.c_long(m), ctypes.c_long(reps)
+    width = {f: ctypes.c_long(floors[f].shape[1]) for f in ("fk", "ik")}
     ctl_br = ctl["branch"].ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
     t = interleaved({
@@ -151,18 +192,18 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
         ("fk", "casadi_c"): lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R),
         ("fk", "floor"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
         ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
-        ("fk", "floor_call"): lambda: dll.bench_floor_call(0, _p(q), _p(D), _p(T), br_p, M, R),
+        ("fk", "floor_call"): lambda: dll.bench_floor_call(0, _p(floors["fk"]), width["fk"], M, R),
         ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
         ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
         ("ik", "floor"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
-        ("ik", "floor_call"): lambda: dll.bench_floor_call(1, _p(pose), _p(D), _p(T), br_p, M, R),
+        ("ik", "floor_call"): lambda: dll.bench_floor_call(1, _p(floors["ik"]), width["ik"], M, R),
         **({("ik", "floor_thesis"): lambda: dll.bench_floor(4, _p(floors["ik_thesis"]), M, R)}
            if "ik_thesis" in floors else {}),
         ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
                                                        _p(ctl["strains"]), ctl_br, M, R),
     }, repeats)
-    out = {"fk": {}, "ik": {}}
+    out = {"fk": {}, "ik": {}, "floor_arguments": source}
     for (fn, what), v in t.items():
         if what:
             out[fn][what] = v
@@ -273,8 +314,9 @@ def print_table(name: str, r: dict):
           "(reset to a new target, strains -> deflections -> FK -> error -> IK -> command)")
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
-    print("  floor(): those calls in the generated code's data flow, in a function of its signature called"
-          " as it is;\n  floor: the same calls inline in the timing loop; floor||: inline and independent")
+    print("  floor: those calls in the generated code's data flow, inline in the timing loop; floor(): the"
+          " same as\n  a function called like the generated one; floor||: inline, independent. Arguments:"
+          f" {r['c']['floor_arguments']['ik']}")
     ik = r["c"]["ik"]
     if "floor_thesis" in ik:
         print(f"  floor of the thesis' closed form (eqs. 4.15-4.17: {r['calls']['ik_thesis']}): "

@@ -237,6 +237,10 @@ class _Scheduler:
                         max(r for _, r in args) + LATENCY["div"])
             coeff, factors = e.as_coeff_mul()
             parts = [self.tree(a) for a in factors]
+            if coeff == -1 and len(parts) > 1:
+                # -(a*b): the sign stays outside, where a sum prints it as a subtraction
+                node, r = self.combine(sp.Mul, parts)
+                return -node, r
             if coeff != 1:
                 # The coefficient goes on the earliest factor: its multiply is off the late path.
                 k = min(range(len(parts)), key=lambda i: parts[i][1])

@@ -185,6 +185,30 @@ def test_floor_chain_follows_the_data_flow():
 
 
 @needs("gcc")
+def test_floor_arguments_are_the_generated_codes_own(tmp_path):
+    """The recording copy of feng3's C sees the calls the real one makes: per case sin and cos of
+    one angle, a sqrt, two atan2s; the last atan2 of the recorded arguments is the IK's q1, bit
+    for bit; the floor's rows give those arguments back through its chain of adds."""
+    import run as bench
+    arm = next(a for a in THESIS if a.name == "feng3")
+    dll, calls = bench.build_library(arm, tmp_path)
+    c = bench.cases(arm, 16)
+    rows = bench.recorded_arguments(dll, "ik", calls["ik"], c)
+    assert rows is not None and rows.shape == (16, 6)
+    import importlib
+    mod = importlib.import_module("flexarm.generated.feng3.kinematics")
+    q = mod.ik_batch(*c["pose"].T, c["D"], c["T"], c["branch"])[0]
+    r0 = np.sin(rows[:, 0])                            # the sincos node: the tool angle + T3
+    np.testing.assert_allclose(rows[:, 0], c["pose"][:, 2] + c["T"][:, 2], rtol=0, atol=1e-15)
+    r1 = np.sqrt(np.abs(rows[:, 1] + r0))
+    q1 = np.arctan2(rows[:, 4] + r0 + r1, rows[:, 5])  # the last atan2, as floor_c chains it
+    np.testing.assert_allclose(q1, q[:, 0], rtol=0, atol=1e-12)
+    fk = bench.recorded_arguments(dll, "fk", calls["fk"], c)
+    assert fk is not None and fk.shape == (16, 3)
+    np.testing.assert_allclose(fk[:, 0], c["q"][:, 0], rtol=0, atol=0)
+
+
+@needs("gcc")
 def test_bench_harness_runs_on_tiny_counts(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run([sys.executable, str(REPO / "bench" / "run.py"), "--quick", "--no-derive",
@@ -193,8 +217,9 @@ def test_bench_harness_runs_on_tiny_counts(tmp_path):
     assert proc.returncode == 0, proc.stderr
     r = json.loads(out.read_text())["arms"]["feng3"]
     for fn in ("fk", "ik"):
-        for k in ("generated_c", "casadi_c", "floor", "floor_independent"):
+        for k in ("generated_c", "casadi_c", "floor", "floor_independent", "floor_call"):
             assert r["c"][fn][k] > 0
+        assert r["c"]["floor_arguments"][fn].startswith("the generated code's own")
         assert r["numpy"][fn] > 0
     assert r["c"]["controller_step"] > 0
     assert r["controller_check"]["statuses"] == "all MOVE (IK solved)"

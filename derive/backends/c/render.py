@@ -21,7 +21,7 @@ def c_ident(name: str) -> str:
     return re.sub(r"[^a-zA-Z0-9_]", "_", name)
 
 
-def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str) -> dict:
+def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str, fail: str) -> dict:
     used = ir.used_symbols(fn)
     unpack, unused = [], []
     for group, syms in fn.inputs:
@@ -30,17 +30,31 @@ def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str) -> dict:
         if not hits:
             unused.append(group)
     body = []
+    groups = ", ".join(g for g, _ in fn.inputs)
     for st in fn.body:
         if isinstance(st, ir.Guard):
-            # `!(c >= 0)` also stops on NaN.
+            # `!(c >= 0)` also stops on NaN; a non-finite input is told apart only then (cold).
             body.append(f"if (!({pr.doprint(st.condition)} >= {pr.literal(0.0)})) "
-                        f"return {prefix}_{st.status};")
+                        f"return {fail}({prefix}_{st.status}, {groups});")
         else:
             body.append(f"const {pr.ctype} {st.target} = {pr.doprint(st.expr)};")
     outputs = [f"{group}[{i}] = {e};" for group, exprs in fn.outputs for i, e in enumerate(exprs)]
-    finite = " && ".join(f"isfinite({e})" for _, exprs in fn.outputs for e in exprs)
+    # Inputs and results in one test: v - v is 0 for a finite v and NaN for inf or NaN, and a
+    # NaN survives the sum (summed as a balanced tree: short dependency chains).
+    # (an input the body uses is tested by its local, which the compiler keeps anyway)
+    values = [str(sym) if sym in used else f"{g}[{i}]" for g, syms in fn.inputs
+              for i, sym in enumerate(syms)]
+    values += [str(e) for _, exprs in fn.outputs for e in exprs]
+    finite = f"{_balanced_sum([f'({v} - {v})' for v in values])} == {pr.literal(0.0)}"
     return {"unpack": unpack, "unused": unused, "body": body, "outputs": outputs,
             "finite": finite, "inputs": fn.inputs}
+
+
+def _balanced_sum(terms: list[str]) -> str:
+    if len(terms) == 1:
+        return terms[0]
+    h = len(terms) // 2
+    return f"({_balanced_sum(terms[:h])} + {_balanced_sum(terms[h:])})"
 
 
 def _has_wrap(fn: ir.Function) -> bool:
@@ -69,7 +83,8 @@ def render(mod: ir.Module) -> dict[str, str]:
         branches = [f.branch for f in mod.functions if f.branch is not None]
         wrap = f"{ident}_wrap{SUFFIX[precision]}"
         pr = KinematicsCPrinter(constants, precision, int_symbols=branches, wrap=wrap)
-        fns = {f.name: _function(f, pr, prefix) for f in mod.functions}
+        fail = f"{ident}_failed{SUFFIX[precision]}"
+        fns = {f.name: _function(f, pr, prefix, fail) for f in mod.functions}
         f = "f" if precision == "float" else ""
         # PI: the variant's nearest pi; TWO_PI = 2*PI exactly (see ir.Wrap).
         pi = float(np.float32(math.pi)) if f else math.pi
