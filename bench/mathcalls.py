@@ -129,27 +129,35 @@ def floor_arguments(calls: Calls) -> int:
     return sum(ARITY.get(nd.fn, 1) for nd in calls.nodes)
 
 
-def floor_c(calls: Calls, symbol: str, chained: bool) -> str:
-    """C of `double symbol(const double *args, long m, long reps)`: for each of m argument rows
-    (floor_arguments(calls) values each), the calls, reps times; returns the sum of results."""
-    width = max(floor_arguments(calls), 1)
-    lines, k = [], 0
+def call_lines(calls: Calls, chained: bool) -> tuple[list, list]:
+    """C statements making the calls on the argument row `a` (chained: each first argument plus
+    the results it depends on), and the names of their results (sin and cos for a sincos)."""
+    lines, results, k = [], [], 0
     for j, nd in enumerate(calls.nodes):
         dep = "".join(f" + r{d}" for d in sorted(nd.deps)) if chained else ""
         if nd.fn == "sincos":
             lines.append(f"const double x{j} = a[{k}]{dep};")
             lines.append(f"const double r{j} = sin(x{j}), c{j} = cos(x{j});")
-            lines.append(f"acc += r{j} + c{j};")
+            results.append((f"r{j}", f"c{j}"))
         elif nd.fn == "sqrt":
             lines.append(f"const double r{j} = sqrt(fabs(a[{k}]{dep}));")
-            lines.append(f"acc += r{j};")
+            results.append((f"r{j}",))
         elif ARITY.get(nd.fn, 1) == 2:
             lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep}, a[{k + 1}]);")
-            lines.append(f"acc += r{j};")
+            results.append((f"r{j}",))
         else:
             lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep});")
-            lines.append(f"acc += r{j};")
+            results.append((f"r{j}",))
         k += ARITY.get(nd.fn, 1)
+    return lines, results
+
+
+def floor_c(calls: Calls, symbol: str, chained: bool) -> str:
+    """C of `double symbol(const double *args, long m, long reps)`: for each of m argument rows
+    (floor_arguments(calls) values each), the calls, reps times; returns the sum of results."""
+    width = max(floor_arguments(calls), 1)
+    calls_made, results = call_lines(calls, chained)
+    lines = calls_made + [f"acc += {' + '.join(r)};" for r in results]
     body = "\n            ".join(lines)
     kind = "chained as in the generated code" if chained else "independent"
     return f"""#include <math.h>
@@ -197,23 +205,8 @@ def floor_call_c(calls: Calls, symbol: str, n_out: int) -> str:
     reached through a call that reads and writes arrays. This floor is reached the same way, by
     the same timing loop, so the ratio to it compares function bodies.
     """
-    lines, results, k = [], [], 0
-    for j, nd in enumerate(calls.nodes):
-        dep = "".join(f" + r{d}" for d in sorted(nd.deps))
-        if nd.fn == "sincos":
-            lines.append(f"const double x{j} = a[{k}]{dep};")
-            lines.append(f"const double r{j} = sin(x{j}), c{j} = cos(x{j});")
-            results += [f"r{j}", f"c{j}"]
-        elif nd.fn == "sqrt":
-            lines.append(f"const double r{j} = sqrt(fabs(a[{k}]{dep}));")
-            results.append(f"r{j}")
-        elif ARITY.get(nd.fn, 1) == 2:
-            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep}, a[{k + 1}]);")
-            results.append(f"r{j}")
-        else:
-            lines.append(f"const double r{j} = {nd.fn}(a[{k}]{dep});")
-            results.append(f"r{j}")
-        k += ARITY.get(nd.fn, 1)
+    lines, grouped = call_lines(calls, True)
+    results = [r for group in grouped for r in group]
     for i in range(n_out):
         lines.append(f"out[{i}] = {' + '.join(results[i::n_out] or ['0.0'])};")
     body = "\n    ".join(lines)
