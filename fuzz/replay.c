@@ -1,6 +1,6 @@
 /* Test-vector driver for one arm's generated C (and the C controller when built with it).
  *
- * Reads one case a line from stdin and prints the status and the outputs as hex floats (%a), so
+ * Reads one case a line from stdin and prints the status and the outputs as hex floats, so
  * that runs on different machines (host, ARM under qemu, sanitizer builds) can be compared
  * exactly by flexarm.runtime.embedded. Lines:
  *     fk  q[N] D[N] T[N]              ->  fk  status pose[3]
@@ -38,12 +38,32 @@ static int parse(char *s, double v[], int want)
     return *s == '\n' || *s == '\0';
 }
 
+/* A C99 hex float, exact for every double, written by hand: newlib's printf (the bare-metal
+ * Cortex-M4F build) has no %a. */
+static void print_hex(double v)
+{
+    int e;
+    unsigned long long f;
+    if (v != v) {
+        printf(" nan");
+    } else if (isinf(v)) {
+        printf(v > 0 ? " inf" : " -inf");
+    } else if (v == 0.0) {
+        printf(signbit(v) ? " -0x0p+0" : " 0x0p+0");
+    } else {
+        /* |v| = m 2^e with m in [0.5, 1): 2m - 1 holds the 52 fraction bits, exactly */
+        const double m = frexp(fabs(v), &e);
+        f = (unsigned long long)ldexp(2.0 * m - 1.0, 52);
+        printf(" %s0x1.%013llxp%+d", v < 0 ? "-" : "", f, e - 1);
+    }
+}
+
 static int print_result(const char *op, int status, int success, const double out[], int n)
 {
     int i, broken = 0;
     printf("%s %d", op, status);
     for (i = 0; i < n; ++i) {
-        printf(" %a", out[i]);
+        print_hex(out[i]);
         if (success && !isfinite(out[i])) {
             broken = 1;
         }

@@ -60,6 +60,7 @@ INSTALL_HINT = {
     "arm-none-eabi-nm": "gcc-arm-none-eabi (binutils-arm-none-eabi)",
     "arm-linux-gnueabihf-gcc": "gcc-arm-linux-gnueabihf libc6-dev-armhf-cross",
     "qemu-arm": "qemu-user",
+    "qemu-system-arm": "qemu-system-arm",
     "gcc": "gcc libc6-dev",
     "clang": "clang libclang-rt-dev",
 }
@@ -341,6 +342,39 @@ def armlinux_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) ->
     return report
 
 
+M4F_BOARD = ("-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none", "-serial", "none",
+             "-monitor", "none", "-semihosting-config", "enable=on,target=native")
+
+
+def m4f_qemu_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) -> dict:
+    """The test-vector driver built bare-metal for the Cortex-M4F (newlib, semihosting I/O) and
+    run on QEMU's MPS2 AN386 board, against the host build: the float code on the single
+    precision FPU it is written for, with newlib's libm instead of glibc's (double there is
+    software emulation)."""
+    cc, qemu, host_cc = tool("arm-none-eabi-gcc"), tool("qemu-system-arm"), tool("gcc")
+    main = FUZZ / "replay.c"
+    host = build(host_cc, arm, main, out / f"{arm.name}_replay_host", ("-O2", *STRICT))
+    cflags = (*M4F_ARCH, "-O2", *STRICT, "-ffunction-sections", "-fdata-sections")
+    start = out / f"{arm.name}_m4f_startup.o"
+    run([cc, *cflags, "-c", FUZZ / "m4f_startup.c", "-o", start])
+    target = build(cc, arm, main, out / f"{arm.name}_replay_m4f.elf", cflags,
+                   (start, "-T", FUZZ / "mps2_an386.ld", "-nostartfiles", "--specs=rdimon.specs",
+                    "-Wl,--gc-sections"))
+    report = {}
+    for label, cases, scaled in (("vectors", lines, False), ("hostile", hostile, True)):
+        text = "\n".join(cases) + "\n"
+        ref = parse_results(run([host], stdin=text).stdout)
+        got = parse_results(run([qemu, *M4F_BOARD, "-kernel", target], stdin=text).stdout)
+        bad = compare(ref, got, scaled)
+        if bad:
+            raise StepFailed(f"{arm.name} {label}: Cortex-M4F (qemu-system-arm) differs from host "
+                             f"in {len(bad)} place(s):\n  " + "\n  ".join(bad[:10]))
+        worst = _worst(ref, got)
+        report[label] = {"cases": len(cases), "max_abs_diff_double": worst[0],
+                         "max_rel_diff_float": worst[1], "statuses": _status_counts(ref)}
+    return report
+
+
 def _succeeded(op: str, status: int) -> bool:
     """Kinematics succeed with OK (0); the controller with CONVERGED (0) or MOVE (1)."""
     return status <= 1 if op.startswith("ctl") else status == 0
@@ -493,6 +527,12 @@ def main(argv=None) -> int:
             print(f"  {arm.name}: qemu-arm vs host over {v['cases']} cases: max |diff| double "
                   f"{v['max_abs_diff_double']:.3g} (limit {tol.EMBEDDED_DOUBLE_ABS:g}), max rel "
                   f"diff float {v['max_rel_diff_float']:.3g} (limit {tol.EMBEDDED_FLOAT_REL:g})")
+        bare = _attempt(outcome, arm, "cortex-m4f-qemu", m4f_qemu_step, arm, out, lines, hostile)
+        if bare:
+            v = bare["vectors"]
+            print(f"  {arm.name}: bare-metal Cortex-M4F (qemu-system-arm mps2-an386, newlib) vs host "
+                  f"over {v['cases']} cases: max |diff| double {v['max_abs_diff_double']:.3g}, max rel "
+                  f"diff float {v['max_rel_diff_float']:.3g}")
         _attempt(outcome, arm, "sanitizers", sanitizer_step, arm, out, lines, hostile)
         _attempt(outcome, arm, "fuzz", fuzz_step, arm, out, args.fuzz_runs, args.fuzz_seconds, lines)
     summary = {"arms": outcome.results, "skipped": outcome.skipped, "failed": outcome.failed}

@@ -50,6 +50,50 @@ def test_arm_linux_under_qemu_equals_host(arm, tmp_path):
     assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
 
 
+@needs("gcc", "arm-none-eabi-gcc", "qemu-system-arm")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_bare_metal_cortex_m4f_equals_host(arm, tmp_path):
+    """The same driver bare-metal on an emulated Cortex-M4F (newlib's libm, not glibc's): float
+    within the float tolerance, statuses equal, hostile inputs included."""
+    lines, hostile = E.vector_lines(arm, count=40), E.hostile_lines(arm)
+    report = E.m4f_qemu_step(arm, tmp_path, lines, hostile)    # raises on any difference
+    v = report["vectors"]
+    assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
+    assert 0 < v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL   # another libm: not bit-equal
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+
+
+def test_hex_floats_of_the_driver_are_exact(tmp_path):
+    """replay.c prints hex floats by hand (newlib has no %a): every kind of double comes back."""
+    import shutil as sh
+    if sh.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    src = tmp_path / "hex.c"
+    text = (REPO / "fuzz" / "replay.c").read_text()
+    body = text[text.index("static void print_hex"):text.index("static int print_result")]
+    src.write_text("#include <math.h>\n#include <stdio.h>\n#include <stdlib.h>\n" + body + """
+int main(int argc, char **argv)
+{
+    int i;
+    for (i = 1; i < argc; ++i) {
+        print_hex(strtod(argv[i], 0));
+    }
+    printf("\\n");
+    return 0;
+}
+""")
+    exe = tmp_path / "hex"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", str(src), "-o", str(exe), "-lm"],
+                   check=True)
+    values = [0.0, -0.0, 1.0, -1.5, math.pi, 1e-310, -5e-324, 2.2250738585072014e-308,
+              1.7976931348623157e308, 0.1, float("inf"), float("-inf")]
+    out = subprocess.run([str(exe), *[v.hex() for v in values]], capture_output=True, text=True,
+                         check=True).stdout.split()
+    back = [float.fromhex(t) for t in out]
+    assert [v.hex() for v in back] == [v.hex() for v in values]
+    assert [math.copysign(1, v) for v in back] == [math.copysign(1, v) for v in values]
+
+
 @needs("gcc")
 @pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
 def test_replay_driver_feeds_the_c_the_right_inputs(arm, tmp_path):
