@@ -326,20 +326,7 @@ def armlinux_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) ->
     host = build(host_cc, arm, main, out / f"{arm.name}_replay_host", ("-O2", *STRICT))
     # Static: qemu-arm then needs no ARM sysroot (-L) at run time.
     target = build(cross, arm, main, out / f"{arm.name}_replay_armhf", ("-O2", *STRICT), ("-static",))
-    report = {}
-    for label, cases, scaled in (("vectors", lines, False), ("hostile", hostile, True)):
-        text = "\n".join(cases) + "\n"
-        ref = parse_results(run([host], stdin=text).stdout)
-        got = parse_results(run([qemu, target], stdin=text).stdout)
-        bad = compare(ref, got, scaled)
-        if bad:
-            raise StepFailed(f"{arm.name} {label}: ARM Linux differs from host in {len(bad)} "
-                             "place(s):\n  " + "\n  ".join(bad[:10]))
-        worst = _worst(ref, got)
-        report[label] = {"cases": len(cases), "max_abs_diff_double": worst[0],
-                         "max_rel_diff_float": worst[1],
-                         "statuses": _status_counts(ref)}
-    return report
+    return compare_runs(arm, "ARM Linux", [host], [qemu, target], lines, hostile)
 
 
 M4F_BOARD = ("-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none", "-serial", "none",
@@ -360,15 +347,22 @@ def m4f_qemu_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) ->
     target = build(cc, arm, main, out / f"{arm.name}_replay_m4f.elf", cflags,
                    (start, "-T", FUZZ / "mps2_an386.ld", "-nostartfiles", "--specs=rdimon.specs",
                     "-Wl,--gc-sections"))
+    return compare_runs(arm, "Cortex-M4F (qemu-system-arm)", [host], [qemu, *M4F_BOARD, "-kernel", target],
+                        lines, hostile)
+
+
+def compare_runs(arm: ArmC, what: str, host_cmd, target_cmd, lines: list[str], hostile: list[str]) -> dict:
+    """Run the interior and the hostile cases through the host and the target driver; any
+    difference beyond the tolerances (compare) fails the step."""
     report = {}
     for label, cases, scaled in (("vectors", lines, False), ("hostile", hostile, True)):
         text = "\n".join(cases) + "\n"
-        ref = parse_results(run([host], stdin=text).stdout)
-        got = parse_results(run([qemu, *M4F_BOARD, "-kernel", target], stdin=text).stdout)
+        ref = parse_results(run(host_cmd, stdin=text).stdout)
+        got = parse_results(run(target_cmd, stdin=text).stdout)
         bad = compare(ref, got, scaled)
         if bad:
-            raise StepFailed(f"{arm.name} {label}: Cortex-M4F (qemu-system-arm) differs from host "
-                             f"in {len(bad)} place(s):\n  " + "\n  ".join(bad[:10]))
+            raise StepFailed(f"{arm.name} {label}: {what} differs from host in {len(bad)} "
+                             "place(s):\n  " + "\n  ".join(bad[:10]))
         worst = _worst(ref, got)
         report[label] = {"cases": len(cases), "max_abs_diff_double": worst[0],
                          "max_rel_diff_float": worst[1], "statuses": _status_counts(ref)}
@@ -521,18 +515,15 @@ def main(argv=None) -> int:
         m4f = _attempt(outcome, arm, "cortex-m4f", m4f_step, arm, out)
         if m4f:
             print_sizes(arm.name, m4f)
-        cmp_ = _attempt(outcome, arm, "arm-linux-qemu", armlinux_step, arm, out, lines, hostile)
-        if cmp_:
-            v = cmp_["vectors"]
-            print(f"  {arm.name}: qemu-arm vs host over {v['cases']} cases: max |diff| double "
-                  f"{v['max_abs_diff_double']:.3g} (limit {tol.EMBEDDED_DOUBLE_ABS:g}), max rel "
-                  f"diff float {v['max_rel_diff_float']:.3g} (limit {tol.EMBEDDED_FLOAT_REL:g})")
-        bare = _attempt(outcome, arm, "cortex-m4f-qemu", m4f_qemu_step, arm, out, lines, hostile)
-        if bare:
-            v = bare["vectors"]
-            print(f"  {arm.name}: bare-metal Cortex-M4F (qemu-system-arm mps2-an386, newlib) vs host "
-                  f"over {v['cases']} cases: max |diff| double {v['max_abs_diff_double']:.3g}, max rel "
-                  f"diff float {v['max_rel_diff_float']:.3g}")
+        for step, fn, what in (("arm-linux-qemu", armlinux_step, "qemu-arm"),
+                               ("cortex-m4f-qemu", m4f_qemu_step,
+                                "bare-metal Cortex-M4F (qemu-system-arm mps2-an386, newlib)")):
+            cmp_ = _attempt(outcome, arm, step, fn, arm, out, lines, hostile)
+            if cmp_:
+                v = cmp_["vectors"]
+                print(f"  {arm.name}: {what} vs host over {v['cases']} cases: max |diff| double "
+                      f"{v['max_abs_diff_double']:.3g} (limit {tol.EMBEDDED_DOUBLE_ABS:g}), max rel "
+                      f"diff float {v['max_rel_diff_float']:.3g} (limit {tol.EMBEDDED_FLOAT_REL:g})")
         _attempt(outcome, arm, "sanitizers", sanitizer_step, arm, out, lines, hostile)
         _attempt(outcome, arm, "fuzz", fuzz_step, arm, out, args.fuzz_runs, args.fuzz_seconds, lines)
     summary = {"arms": outcome.results, "skipped": outcome.skipped, "failed": outcome.failed}
