@@ -5,9 +5,12 @@
 For each arm with generated C, one shared library (bench/driver.c + the arm's C + CasADi's C of
 the same functions + the floor, all at -O2) is loaded into this process and timed with
 clock_gettime over many calls on varying inputs; the numpy module is timed in the same process,
-per point of one vectorised call. The floor is C making only the math-library calls the
-generated function makes (counted from its source by bench/mathcalls.py). Each figure is the
-best of several repeats. Also timed: `flexarm derive` per thesis arm (into a scratch folder),
+per point of one vectorised call. The floor is a C function making only the math-library calls
+the generated function makes (read from its source by bench/mathcalls.py), chained as they are
+in its data flow, with the arguments the generated code passes them on the same cases (recorded
+by a copy of the C whose calls go through recorders), and called the way the generated function
+is. `inline` is the same calls inside the timing loop (no call boundary), `floor||` those
+without their dependencies. Each figure is the best of several repeats. Also timed: `flexarm derive` per thesis arm (into a scratch folder),
 and `flexarm diagnose` per recording when the diagnosis and recordings exist.
 
 A measurement, not a test: nothing here asserts a speed.
@@ -190,14 +193,14 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     t = interleaved({
         ("fk", "generated_c"): lambda: dll.bench_fk(_p(q), _p(D), _p(T), M, R),
         ("fk", "casadi_c"): lambda: dll.bench_casadi_fk(_p(q), _p(D), _p(T), M, R),
-        ("fk", "floor"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
+        ("fk", "floor_inline"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
         ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
-        ("fk", "floor_call"): lambda: dll.bench_floor_call(0, _p(floors["fk"]), width["fk"], M, R),
+        ("fk", "floor"): lambda: dll.bench_floor_call(0, _p(floors["fk"]), width["fk"], M, R),
         ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
         ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
-        ("ik", "floor"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
+        ("ik", "floor_inline"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
-        ("ik", "floor_call"): lambda: dll.bench_floor_call(1, _p(floors["ik"]), width["ik"], M, R),
+        ("ik", "floor"): lambda: dll.bench_floor_call(1, _p(floors["ik"]), width["ik"], M, R),
         **({("ik", "floor_thesis"): lambda: dll.bench_floor(4, _p(floors["ik_thesis"]), M, R)}
            if "ik_thesis" in floors else {}),
         ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
@@ -302,20 +305,21 @@ def time_diagnose(limit: int) -> dict:
 
 def print_table(name: str, r: dict):
     print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
-    print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor()':>8s} {'floor':>7s} "
-          f"{'floor||':>8s} {'gen/CasADi':>10s} {'gen/floor()':>11s} {'gen/floor':>9s} {'gen/floor||':>11s}")
+    print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor':>7s} {'inline':>7s} "
+          f"{'floor||':>8s} {'gen/CasADi':>10s} {'gen/floor':>9s} {'gen/inline':>10s} {'gen/floor||':>11s}")
     for fn in ("fk", "ik"):
         t = r["c"][fn]
         print(f"  {fn:16s} {t['generated_c']:7.1f} {t['casadi_c']:9.1f} {r['numpy'][fn]:7.1f} "
-              f"{t['floor_call']:8.1f} {t['floor']:7.1f} {t['floor_independent']:8.1f} "
-              f"{t['ratio_to_casadi']:10.2f} {t['ratio_to_floor_call']:11.2f} "
-              f"{t['ratio_to_floor']:9.2f} {t['ratio_to_floor_independent']:11.2f}")
+              f"{t['floor']:7.1f} {t['floor_inline']:7.1f} {t['floor_independent']:8.1f} "
+              f"{t['ratio_to_casadi']:10.2f} {t['ratio_to_floor']:9.2f} "
+              f"{t['ratio_to_floor_inline']:10.2f} {t['ratio_to_floor_independent']:11.2f}")
     print(f"  {'controller step':16s} {r['c']['controller_step']:7.1f}   "
           "(reset to a new target, strains -> deflections -> FK -> error -> IK -> command)")
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
-    print("  floor: those calls in the generated code's data flow, inline in the timing loop; floor(): the"
-          " same as\n  a function called like the generated one; floor||: inline, independent. Arguments:"
+    print("  floor: a function making only those calls, in the generated code's data flow, called like the"
+          " generated one\n  (ns per call of each, one timing loop); inline: the same calls inside the"
+          " timing loop; floor||: inline and\n  independent. Arguments of the calls:"
           f" {r['c']['floor_arguments']['ik']}")
     ik = r["c"]["ik"]
     if "floor_thesis" in ik:
@@ -357,7 +361,7 @@ def main(argv=None) -> int:
             t = r["c"][fn]
             t["ratio_to_casadi"] = t["generated_c"] / t["casadi_c"]
             t["ratio_to_floor"] = t["generated_c"] / t["floor"]
-            t["ratio_to_floor_call"] = t["generated_c"] / t["floor_call"]
+            t["ratio_to_floor_inline"] = t["generated_c"] / t["floor_inline"]
             t["ratio_to_floor_independent"] = t["generated_c"] / t["floor_independent"]
             if "floor_thesis" in t:
                 t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]

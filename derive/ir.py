@@ -208,7 +208,8 @@ class _Scheduler:
                 self.ready[st.target] = r
         keep = [e for _, exprs in fn.outputs for e in exprs]
         body = _prune(self.body, [s for e in keep for s in e.free_symbols])
-        return Function(fn.name, fn.inputs, fn.outputs, tuple(body), fn.branch)
+        return Function(fn.name, fn.inputs, fn.outputs, tuple(_sibling_arguments_first(body)),
+                        fn.branch)
 
     def temp(self, e, r):
         if e in self.named:                    # the same node built twice: one temporary
@@ -284,3 +285,45 @@ class _Scheduler:
         if a.is_Add or (op is sp.Mul and a.is_Mul):
             return self.temp(a, r)
         return a
+
+
+def _is_call(e) -> bool:
+    """A math-library call the backends emit as a call: the trigonometric functions (sqrt is an
+    instruction, Wrap and Max are comparisons)."""
+    return any(isinstance(a, (sp.sin, sp.cos, sp.tan, sp.atan2, sp.asin, sp.acos, sp.atan))
+               for a in sp.preorder_traversal(e))
+
+
+def _sibling_arguments_first(body: list) -> list:
+    """Before a library call, the arithmetic of the next call's arguments when that call does not
+    wait for this one (two atan2 after one square root, say).
+
+    A CPU reads the instructions in program order, a library call's own (a hundred or more)
+    included: arithmetic written after a call enters the machine only after all of them, so a
+    second, independent call whose arguments are computed after the first waits for the first
+    call's instructions and then for its own arithmetic. Computed before the first call, that
+    arithmetic overlaps it. Statements only move up past one call, never past a guard.
+    """
+    body = list(body)
+    calls = [i for i, st in enumerate(body) if isinstance(st, Assign) and _is_call(st.expr)]
+    for a, b in zip(calls, calls[1:]):
+        first, second = body[a], body[b]
+        if any(isinstance(st, Guard) for st in body[a:b]):
+            continue
+        # what the first call's result flows into, between the two calls
+        tainted = {first.target}
+        for st in body[a + 1:b]:
+            if st.expr.free_symbols & tainted:
+                tainted.add(st.target)
+        if second.expr.free_symbols & tainted:
+            continue                                 # the second call waits for the first
+        need, moved = set(second.expr.free_symbols), []
+        for st in reversed(body[a + 1:b]):
+            if st.target in need:
+                need |= st.expr.free_symbols
+                moved.append(st)
+        moved.reverse()
+        rest = [st for st in body[a + 1:b] if st not in moved]
+        body[a:b] = moved + [first] + rest
+    return body
+

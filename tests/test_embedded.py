@@ -261,7 +261,7 @@ def test_bench_harness_runs_on_tiny_counts(tmp_path):
     assert proc.returncode == 0, proc.stderr
     r = json.loads(out.read_text())["arms"]["feng3"]
     for fn in ("fk", "ik"):
-        for k in ("generated_c", "casadi_c", "floor", "floor_independent", "floor_call"):
+        for k in ("generated_c", "casadi_c", "floor", "floor_inline", "floor_independent"):
             assert r["c"][fn][k] > 0
         assert r["c"]["floor_arguments"][fn].startswith("the generated code's own")
         assert r["numpy"][fn] > 0

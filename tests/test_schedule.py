@@ -80,3 +80,22 @@ def test_a_late_term_is_added_last():
     assert final.is_Add and len(final.args) == 2
     late = [a for a in final.args if a.has(sp.Symbol("t", real=True))]
     assert late == [3 * sp.Symbol("t", real=True)], final
+
+
+def test_statements_stay_in_dependency_order_and_siblings_go_first():
+    """After scheduling every statement only reads inputs and earlier targets; in a two-link IK
+    the second atan2's arguments are computed before the first atan2 is called (it does not
+    need its result)."""
+    for n in (1, 2, 3):
+        mod = codegen.kinematics_module("t", [20.0, 30.0, 5.0][:n], header="")
+        for fn in mod.functions:
+            known = {s for _, syms in fn.inputs for s in syms} | {fn.branch} | set(mod.constants)
+            for st in fn.body:
+                e = st.condition if isinstance(st, ir.Guard) else st.expr
+                assert e.free_symbols <= known, (fn.name, st)
+                if isinstance(st, ir.Assign):
+                    known.add(st.target)
+    ik = next(f for f in codegen.kinematics_module("t", [20.0, 30.0], header="").functions
+              if f.name == "ik")
+    at = [i for i, st in enumerate(ik.body) if isinstance(st, ir.Assign) and st.expr.has(sp.atan2)]
+    assert len(at) == 2 and at[1] == at[0] + 1, at     # nothing left between the two calls
