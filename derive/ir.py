@@ -181,7 +181,8 @@ def schedule(fn: Function) -> Function:
     operations built greedily (the two operands ready first are combined first, as in Huffman
     coding), the inner nodes named temporaries so that SymPy cannot flatten them back. The value
     is the same sum in another order (roundings differ in the last bits); every backend prints
-    this one order. Ready times count `LATENCY` units from the inputs.
+    this one order. Ready times count `LATENCY` units from the inputs. Then the statements are
+    reordered so that independent library calls overlap (`_sibling_arguments_first`).
     """
     return _Scheduler(fn).run()
 
