@@ -19,6 +19,8 @@
 #define ARM_IK_F GLUE_CAT(ARM_PREFIX, _ik_f)
 #define ARM_PARAMS GLUE_CAT(ARM_PREFIX, _params)
 #define ARM_PARAMS_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_DEFAULTS)
+#define ARM_PARAMS_F GLUE_CAT(ARM_PREFIX, _params_f)
+#define ARM_PARAMS_F_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_F_DEFAULTS)
 
 /* Values one controller step reports: q_cmd[n], D[n], T[n], pose[3], error. */
 #define CTL_OUT (3 * ARM_N + 4)

@@ -13,15 +13,12 @@ volatile int m4f_status;
 
 int main(void)
 {
-    static const ARM_PARAMS params = ARM_PARAMS_DEFAULTS;
+    /* the float constants: no conversion from double, so no software-double helper */
+    static const ARM_PARAMS_F params = ARM_PARAMS_F_DEFAULTS;
     fa_controller_f c;
-    float Z[6 * ARM_N], g[2], target[3], q[ARM_N], strains[2 * ARM_N], q_cmd[ARM_N], D[ARM_N],
-        T[ARM_N], pose[3];
+    float target[3], q[ARM_N], strains[2 * ARM_N], q_cmd[ARM_N], D[ARM_N], T[ARM_N], pose[3];
     int i, k;
     for (i = 0; i < ARM_N; ++i) {
-        for (k = 0; k < 6; ++k) {
-            Z[6 * i + k] = (float)params.Z[i][k];
-        }
         q[i] = m4f_in[3 + i];
         strains[2 * i] = m4f_in[3 + ARM_N + 2 * i];
         strains[2 * i + 1] = m4f_in[3 + ARM_N + 2 * i + 1];
@@ -30,9 +27,8 @@ int main(void)
     for (k = 0; k < 3; ++k) {
         target[k] = m4f_in[k];
     }
-    g[0] = (float)params.gravity[0];
-    g[1] = (float)params.gravity[1];
-    m4f_status = fa_control_init_f(&c, ARM_N, Z, g, ARM_FK_F, ARM_IK_F, 1, 1e-4f, 50);
+    m4f_status = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, 1,
+                                   1e-4f, 50);
     fa_control_reset_f(&c, target);
     m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
     m4f_status += ARM_FK_F(q_cmd, D, T, pose);

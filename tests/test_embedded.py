@@ -125,6 +125,38 @@ def test_cortex_m4f_build_is_strict_and_float_only(arm, tmp_path):
     for fn in (f"{arm.name}_fk_f", f"{arm.name}_ik_f", "fa_control_step_f", "fa_deflections_f"):
         assert sizes[fn]["-O2"] > 0 and sizes[fn]["-Os"] > 0, fn
     assert m4f["image"]["text"] > sum(sizes[f"{arm.name}_{f}_f"]["-O2"] for f in ("fk", "ik"))
+    assert m4f["image_soft_double"] == []     # float constants: no double helper even at init
+
+
+@needs("gcc")
+@pytest.mark.parametrize("arm", THESIS, ids=lambda a: a.name)
+def test_float_constants_are_the_nearest_floats_of_the_double_ones(arm, tmp_path):
+    """<arm>_PARAMS_F_DEFAULTS holds, field by field, what the compiler makes of (float) of the
+    double defaults: the float controller gets the same constants without converting them."""
+    fields = ["length", "Z", "compliance", "sensitivity", "gauge_at", "gauge_offset", "weight",
+              "tip_weight", "gravity"]
+    up = arm.name.upper()
+    checks = "\n".join(
+        f"    for (i = 0; i < (int)(sizeof d.{f} / sizeof(double)); ++i) "
+        f"bad += ((const float *)&f.{f})[i] != (float)((const double *)&d.{f})[i];" for f in fields)
+    src = tmp_path / "consts.c"
+    src.write_text(f"""#include <stdio.h>
+#include "{arm.name}_constants.h"
+int main(void)
+{{
+    const {arm.name}_params d = {up}_PARAMS_DEFAULTS;
+    const {arm.name}_params_f f = {up}_PARAMS_F_DEFAULTS;
+    int i, bad = 0;
+{checks}
+    bad += f.payload != (float)d.payload;
+    printf("%d\\n", bad);
+    return 0;
+}}
+""")
+    exe = tmp_path / "consts"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{arm.directory}", str(src),
+                    "-o", str(exe)], check=True)
+    assert subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.strip() == "0"
 
 
 @needs("arm-none-eabi-gcc")

@@ -64,11 +64,17 @@ def _has_wrap(fn: ir.Function) -> bool:
     return any(e.has(ir.Wrap) for e in exprs)
 
 
-def _format(v) -> str:
+def _format(v, precision: str = "double") -> str:
     if isinstance(v, (list, tuple)):
-        return "{" + ", ".join(_format(x) for x in v) + "}"
+        return "{" + ", ".join(_format(x, precision) for x in v) + "}"
     if isinstance(v, int):
         return str(v)
+    if precision == "float":
+        # the float nearest the value, in the fewest digits that give back that float
+        text = repr(np.float32(v)).replace("np.float32(", "").rstrip(")")
+        if not any(ch in text for ch in ".enai"):
+            text += ".0"
+        return text + "F"
     return KinematicsCPrinter({}, "double").literal(float(v))
 
 
@@ -102,6 +108,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "uses_wrap": mod.ik_method == "numeric" or any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
         "params": {k: _format(v) for k, v in mod.params.items()},
+        "params_f": {k: _format(v, "float") for k, v in mod.params.items()},
     }
     return {
         f"{mod.name}.h": env.get_template("arm.h.j2").render(ctx),
