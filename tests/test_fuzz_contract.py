@@ -111,3 +111,39 @@ def test_bounded_libfuzzer_run_is_clean(arm, tmp_path):
     except E.ToolMissing as e:
         pytest.skip(str(e))
     assert res["executions"] > 0
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("fn", ["fk", "ik"])
+@pytest.mark.parametrize("name", [a.name for a in THESIS])
+def test_every_non_finite_input_reads_nonfinite(libs, name, fn, precision):
+    """NaN, inf or -inf in any one input slot gives NONFINITE (2) and leaves the outputs alone,
+    on reachable cases and on zeros (sin 0 = 0: inf * 0). The C tests at the end only the inputs
+    that reach no guard and no result (derive/backends/c/render.py `_reaches`); this is the
+    check that the others do reach one."""
+    arm, dll = libs[name]
+    n = arm.n
+    c = E.sample_cases(arm, 6, seed=3)
+    bases = []
+    for i in range(6):
+        if fn == "fk":
+            bases.append(list(c["q"][i]) + list(c["D"][i]) + list(c["T"][i]))
+        else:
+            bases.append(list(c["pose"][i]) + list(c["D"][i]) + list(c["T"][i]))
+    zero_q = [0.0] * n + [0.0] * n + [0.0] * n
+    if fn == "fk":
+        bases.append(zero_q)
+    else:
+        x0 = sum(arm.lengths())
+        bases.append([x0, 0.0, 0.0] + [0.0] * (2 * n))        # straight arm along x
+    for base in bases:
+        for slot in range(len(base)):
+            if fn == "ik" and n < 3 and slot == 2:
+                continue                                       # phi: not an input of a 2-link IK
+            for bad in (math.nan, math.inf, -math.inf):
+                values = list(base)
+                values[slot] = bad
+                for br in ((1,) if fn == "fk" else (1, -1)):
+                    status, out = _call_kinematics(dll, arm, fn, precision, values, br)
+                    assert status == 2, (fn, precision, slot, bad, base, status)
+                    assert all(v == SENTINEL for v in out)

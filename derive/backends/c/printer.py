@@ -33,6 +33,10 @@ class KinematicsCPrinter(C99CodePrinter):
             return text + "F"
         return text
 
+    def max_literal(self) -> str:
+        """The largest finite value of the variant's type."""
+        return "FLT_MAX" if self._float else "DBL_MAX"
+
     def _print_Symbol(self, expr):
         if expr in self._constants:
             return self.literal(self._constants[expr])

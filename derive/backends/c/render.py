@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import sympy as sp
 
 from flexarm import tolerances as tol
 from flexarm.derive import ir
@@ -34,20 +35,58 @@ def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str, fail: str) -
     for st in fn.body:
         if isinstance(st, ir.Guard):
             # `!(c >= 0)` also stops on NaN; a non-finite input is told apart only then (cold).
-            body.append(f"if (!({pr.doprint(st.condition)} >= {pr.literal(0.0)})) "
+            # `c <= MAX` too: +inf (only from a non-finite input or an overflow) fails the
+            # guard, so an input that reaches c through `_reaches` needs no test of its own.
+            c = pr.doprint(st.condition)
+            body.append(f"if (!({c} >= {pr.literal(0.0)} && {c} <= {pr.max_literal()})) "
                         f"return {fail}({prefix}_{st.status}, {groups});")
         else:
             body.append(f"const {pr.ctype} {st.target} = {pr.doprint(st.expr)};")
     outputs = [f"{group}[{i}] = {e};" for group, exprs in fn.outputs for i, e in enumerate(exprs)]
-    # Inputs and results in one test: v - v is 0 for a finite v and NaN for inf or NaN, and a
-    # NaN survives the sum (summed as a balanced tree: short dependency chains).
-    # (an input the body uses is tested by its local, which the compiler keeps anyway)
+    # One test at the end, of the results and of the inputs that reach neither a guard nor a
+    # result through operations that keep a non-finite value non-finite (`_reaches`): v - v is
+    # 0 for a finite v and NaN for inf or NaN, and a NaN survives the sum (a balanced tree:
+    # short dependency chains). An input the body uses is tested by its local.
+    covered = _reaches(fn)
     values = [str(sym) if sym in used else f"{g}[{i}]" for g, syms in fn.inputs
-              for i, sym in enumerate(syms)]
+              for i, sym in enumerate(syms) if sym not in covered]
     values += [str(e) for _, exprs in fn.outputs for e in exprs]
     finite = f"{_balanced_sum([f'({v} - {v})' for v in values])} == {pr.literal(0.0)}"
     return {"unpack": unpack, "unused": unused, "body": body, "outputs": outputs,
             "finite": finite, "inputs": fn.inputs}
+
+
+# Operations whose result is inf or NaN whenever an operand is (IEEE 754, no fast-math): sums,
+# products (inf * 0 is NaN), sin/cos/tan (of inf: NaN), |x|, positive powers (sqrt included) and
+# the wrap (fmod of inf: NaN). Not: max against a number, comparisons, atan2 (of infinities:
+# finite), 1/x (of inf: 0).
+_KEEPS_NONFINITE = (sp.Add, sp.Mul, sp.sin, sp.cos, sp.tan, sp.Abs, ir.Wrap)
+
+
+def _reaches(fn: ir.Function) -> set:
+    """The inputs whose non-finite value makes a guard's condition or a result non-finite for
+    certain: such an input fails that guard (whose cold path then reports NONFINITE) or the test
+    of the results, and is not tested again."""
+    inputs = {s for _, syms in fn.inputs for s in syms}
+    reach: dict = {}
+
+    def of(e) -> frozenset:
+        if e.is_Symbol:
+            return reach.get(e, frozenset({e}) if e in inputs else frozenset())
+        if isinstance(e, _KEEPS_NONFINITE) or (e.is_Pow and e.exp.is_positive):
+            return frozenset().union(*(of(a) for a in e.args))
+        return frozenset()
+
+    out = set()
+    for st in fn.body:
+        if isinstance(st, ir.Guard):
+            out |= of(st.condition)
+        else:
+            reach[st.target] = of(st.expr)
+    for _, exprs in fn.outputs:
+        for e in exprs:
+            out |= of(e)
+    return out
 
 
 def _balanced_sum(terms: list[str]) -> str:
