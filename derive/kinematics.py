@@ -20,6 +20,7 @@ print their numeric values.
 from __future__ import annotations
 
 import functools
+import random
 from dataclasses import dataclass
 
 import sympy as sp
@@ -223,11 +224,11 @@ def _position_plan(s: ArmSymbols, X, Y, body: list) -> tuple:
     body.append(Assign(r2, As**2 + Bs**2))
     body.append(Assign(dsym, disc.subs(As**2 + Bs**2, r2)))
     assert body[-1].expr.has(r2)
-    # Rounding puts boundary targets (elbow straight) a hair outside: accept a relative sliver.
-    # branch*a and branch*b ahead of the guard (cse inlines within a segment only): the root then reaches
-    # the phasor through one multiply-add, not a multiply by the branch first.
+    # branch*a and branch*b ahead of the guard (cse inlines within a segment only): the root
+    # then reaches the phasor through one multiply-add, not a multiply by the branch first.
     bka, bkb = sp.symbols("bka bkb", real=True)
     body += [Assign(bka, s.branch * As), Assign(bkb, s.branch * Bs)]
+    # Rounding puts boundary targets (elbow straight) a hair outside: accept a relative sliver.
     body.append(Guard(dsym + REACH_REL * r2, "UNREACHABLE"))
     body.append(Assign(droot, sp.sqrt(sp.Max(dsym, 0))))
     re_, im_, norm2 = sp.symbols("pre pim pnorm2", real=True)
@@ -274,7 +275,14 @@ def _squared_norm(X, Y, Xs, Ys):
     assert poly.total_degree() <= 1, poly
     out = (poly.coeff_monomial(1) + poly.coeff_monomial(cw) * sp.cos(w)
            + poly.coeff_monomial(sw) * sp.sin(w))
-    assert sp.reduced(sp.expand(e - rem), [cw**2 + sw**2 - 1], cw, sw, order="lex")[1] == 0
+    # The same value as X^2 + Y^2 at rational points of the unit circle (cw, sw) = ((1 - t^2),
+    # 2t) / (1 + t^2), the other symbols rational too: exact, no rounding to blur a difference.
+    rng = random.Random(0)
+    for _ in range(3):
+        t = sp.Rational(rng.randint(-99, 99), rng.randint(1, 9))
+        pt = {v: sp.Rational(rng.randint(-99, 99), rng.randint(1, 9)) for v in e.free_symbols}
+        pt.update({cw: (1 - t**2) / (1 + t**2), sw: 2 * t / (1 + t**2)})
+        assert e.subs(pt) == rem.subs(pt)
     return out
 
 
