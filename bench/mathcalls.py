@@ -237,7 +237,7 @@ def recording_source(source: str, functions: list[str]) -> str:
     return decls + out
 
 
-def recorder_c(arm: str, n_links: int, closed_form: bool) -> str:
+def recorder_c(arm: str, n_links: int) -> str:
     """C of the recorders and of `bench_record_fk` / `bench_record_ik`: run the recording copy
     of the arm's double fk / ik over m cases and return every call made, in order, as
     (function index into MATH, first argument, second argument) and the count per case."""
@@ -265,7 +265,7 @@ long bench_record_ik(const double *pose, const double *D, const double *T, const
     }}
     return rec_n;
 }}
-""" if closed_form else ""
+"""
     return f"""#include <math.h>
 /* Recorders for bench/run.py: the arguments of every math-library call of the arm's code. */
 static int *rec_fn;

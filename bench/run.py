@@ -10,7 +10,8 @@ the generated function makes (read from its source by bench/mathcalls.py), chain
 in its data flow, with the arguments the generated code passes them on the same cases (recorded
 by a copy of the C whose calls go through recorders), and called the way the generated function
 is. `inline` is the same calls inside the timing loop (no call boundary), `floor||` those
-without their dependencies. Each figure is the best of several repeats. Also timed: `flexarm derive` per thesis arm (into a scratch folder),
+without their dependencies. Each figure is the best of several repeats. Also timed: `flexarm
+derive` per thesis arm (into a scratch folder),
 and `flexarm diagnose` per recording when the diagnosis and recordings exist.
 
 A measurement, not a test: nothing here asserts a speed.
@@ -68,7 +69,7 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     recording = out / f"{arm.name}_recording.c"
     recording.write_text(recording_source(source, names))
     recorder = out / f"{arm.name}_recorder.c"
-    recorder.write_text(recorder_c(arm.name, arm.n, True))
+    recorder.write_text(recorder_c(arm.name, arm.n))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
     if not casadi_c.exists():
         raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")

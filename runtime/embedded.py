@@ -23,6 +23,7 @@ flexarm.conventions give the test poses.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import json
 import math
@@ -320,10 +321,16 @@ def _relocations(obj: Path):
             yield section, parts[2].split("+")[0].split("-")[0]
 
 
+@functools.lru_cache(maxsize=None)
+def host_replay(arm: ArmC, out: Path) -> Path:
+    """The test-vector driver for the host, built once per run: the reference of every target."""
+    return build(tool("gcc"), arm, FUZZ / "replay.c", out / f"{arm.name}_replay_host", ("-O2", *STRICT))
+
+
 def armlinux_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) -> dict:
-    cross, qemu, host_cc = tool("arm-linux-gnueabihf-gcc"), tool("qemu-arm"), tool("gcc")
+    cross, qemu = tool("arm-linux-gnueabihf-gcc"), tool("qemu-arm")
     main = FUZZ / "replay.c"
-    host = build(host_cc, arm, main, out / f"{arm.name}_replay_host", ("-O2", *STRICT))
+    host = host_replay(arm, out)
     # Static: qemu-arm then needs no ARM sysroot (-L) at run time.
     target = build(cross, arm, main, out / f"{arm.name}_replay_armhf", ("-O2", *STRICT), ("-static",))
     return compare_runs(arm, "ARM Linux", [host], [qemu, target], lines, hostile)
@@ -338,9 +345,9 @@ def m4f_qemu_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) ->
     run on QEMU's MPS2 AN386 board, against the host build: the float code on the single
     precision FPU it is written for, with newlib's libm instead of glibc's (double there is
     software emulation)."""
-    cc, qemu, host_cc = tool("arm-none-eabi-gcc"), tool("qemu-system-arm"), tool("gcc")
+    cc, qemu = tool("arm-none-eabi-gcc"), tool("qemu-system-arm")
     main = FUZZ / "replay.c"
-    host = build(host_cc, arm, main, out / f"{arm.name}_replay_host", ("-O2", *STRICT))
+    host = host_replay(arm, out)
     cflags = (*M4F_ARCH, "-O2", *STRICT, "-ffunction-sections", "-fdata-sections")
     start = out / f"{arm.name}_m4f_startup.o"
     run([cc, *cflags, "-c", FUZZ / "m4f_startup.c", "-o", start])
