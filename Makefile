@@ -44,7 +44,7 @@ prove: $(STAMP)
 ## Cortex-M4F and ARM Linux cross builds (qemu vs host), sanitizers, a bounded fuzz run.
 EMBEDDED_FLAGS ?=
 embedded: $(STAMP)
-	$(PY) -m flexarm.runtime.embedded --out build/embedded $(EMBEDDED_FLAGS)
+	$(PY) embedded/build.py --out build/embedded $(EMBEDDED_FLAGS)
 
 clean:
 	rm -rf build

@@ -8,7 +8,7 @@
  * jobs is not counted, which wall-clock time would add to whichever figure it happened to hit. The
  * outputs are summed into a volatile sink so no call can be dropped as dead code; the callees
  * live in other translation units, so nothing is inlined into the loops either.
- * Defines: fuzz/arm_glue.h.
+ * Defines: embedded/arm_glue.h.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <limits.h>

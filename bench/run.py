@@ -36,12 +36,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(REPO))            # embedded/ (build tools, not installed)
 
 from mathcalls import (floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
                        recorded_rows, recorder_c, recording_source, thesis_calls)
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
-from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
+from embedded.build import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
 
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
 D_PTR = ctypes.POINTER(ctypes.c_double)

@@ -18,6 +18,7 @@ import yaml
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError, located
+from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
@@ -29,18 +30,6 @@ GAUGE_FIELDS = {"at", "offset"}
 SEGMENT_FIELDS = {"until", "value"}
 UNIT_FIELDS = {"length", "force", "angle"}
 
-# Effects an improved model may carry (../shared/spec/diagnosis.md vocabulary), and where each
-# one sits. The plant (flexarm.sim.plant) gives each its physics.
-EFFECTS = {
-    "joint_offset": {"joint"},
-    "joint_compliance": {"joint"},
-    "joint_backlash": {"joint"},
-    "link_length": {"link"},
-    "gauge_gain": {"link", "gauge"},
-    "shear": {"link"},
-    "tip_weight": {"link"},
-    "gravity_tilt": set(),
-}
 EFFECT_FIELDS = {"effect", "joint", "link", "gauge", "value", "unit", "stderr", "note"}
 
 
@@ -425,7 +414,7 @@ def _effect(node: _Node, where: str, n_links: int) -> Effect:
     if name not in EFFECTS:
         raise _Err(f["effect"].line, f"{where}.effect",
                    f"unknown effect {name!r} (known: " + ", ".join(sorted(EFFECTS)) + ")")
-    need = EFFECTS[name]
+    need = set(EFFECTS[name].where)
     for k in ("joint", "link", "gauge"):
         if k in need and k not in f:
             raise _Err(node.line, f"{where}.{k}", f"missing: {name} needs {k}")

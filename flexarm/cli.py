@@ -1,8 +1,9 @@
-"""The `flexarm` command. Each subcommand lives in the module that does the work; this file only
-routes, and turns bad input into a one-line message and exit status 2.
+"""The `flexarm` command: every subcommand is registered here, in `COMMANDS`, and nowhere else.
+This file routes, and turns bad input into a one-line message and exit status 2.
 
-A subcommand module provides `add_arguments(parser)` and `run(args) -> int`. Modules are
-imported only when their subcommand runs, so `flexarm simulate` never loads the code generators.
+A subcommand is a command module (`*_cmd.py` or `command.py` beside the code that does the work)
+providing `add_arguments(parser)` and `run(args) -> int`. Modules are imported only when their
+subcommand runs, so `flexarm simulate` never loads the code generators.
 """
 from __future__ import annotations
 
@@ -18,8 +19,8 @@ COMMANDS = {
     "identify": ("flexarm.derive.identify", "fit Z1..Z6 by least squares from calibration loadings (thesis ch. III)"),
     "derive": ("flexarm.derive.codegen", "derive kinematics and write generated/<name>/ (Python, CasADi, C)"),
     "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
-    "diagnose": ("flexarm.sim.diagnose", "find, name and fit the physics a recording shows the model left out"),
-    "prove": ("flexarm.sim.prove", "concealed-effect demonstration of the diagnosis"),
+    "diagnose": ("flexarm.diagnose.command", "find, name and fit the physics a recording shows the model left out"),
+    "prove": ("flexarm.diagnose.prove_cmd", "concealed-effect demonstration of the diagnosis"),
 }
 
 

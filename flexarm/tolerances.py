@@ -40,7 +40,7 @@ IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change p
 IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
 IK_NUMERIC_MAX_ITER = 200
 
-# Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
+# Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
 EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|): float rounding is ~6e-8 per operation
 
@@ -51,7 +51,7 @@ PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflect
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate
 
-# Diagnosis (flexarm.sim.diagnose): model selection and identifiability
+# Diagnosis (flexarm.diagnose): model selection and identifiability
 RECORDING_MIN_ROWS = 6         # fewer poses cannot both fit an effect and hold poses out
 ALIAS_COSINE = 0.99            # two effects whose weighted Jacobian columns have |cos| above this are aliases on this data
 ALIAS_DELTA_BIC = 2.0          # a rival whose full fit is within this of the best "explains the data equally well"

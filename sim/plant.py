@@ -49,14 +49,15 @@ about the same as on one.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexarm import tolerances as tol
 from flexarm.errors import InputError
+from flexarm.vocabulary import PLACES, REGISTRY
 from flexarm.runtime.statics import StaticModel, equilibrium
 from flexarm.sim.linkweight import link_weight
 
@@ -65,22 +66,33 @@ class PlantError(InputError):
     """The arm file lacks what the plant needs (EI of a link)."""
 
 
-@dataclass(frozen=True)
+def _shape(kind, n: int) -> tuple:
+    return {(): (), ("joint",): (n,), ("link",): (n,), ("link", "gauge"): (n, 2)}[kind.where]
+
+
 class Physics:
-    """Effect values as numbers, radians for angles; zeros are the nominal model."""
-    joint_offset: np.ndarray
-    joint_compliance: np.ndarray
-    joint_backlash: np.ndarray
-    link_length: np.ndarray
-    gauge_gain: np.ndarray          # (n, 2)
-    shear: np.ndarray
-    tip_weight: np.ndarray
-    gravity_tilt: float = 0.0
+    """Effect values as numbers (radians for angles), one array per effect of the vocabulary
+    (flexarm.vocabulary.REGISTRY) shaped by where it acts; zeros are the nominal model.
+    `physics.joint_offset` reads one; `add` and `add_value` return a new Physics."""
+
+    __slots__ = ("values", "n")
+
+    def __init__(self, values: dict, n: int):
+        self.values, self.n = values, n
+
+    def __getattr__(self, name):
+        try:
+            return object.__getattribute__(self, "values")[name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     @classmethod
     def nominal(cls, n: int) -> "Physics":
-        z = np.zeros(n)
-        return cls(z.copy(), z.copy(), z.copy(), z.copy(), np.zeros((n, 2)), z.copy(), z.copy(), 0.0)
+        vals = {}
+        for name, kind in REGISTRY.items():
+            shape = _shape(kind, n)
+            vals[name] = np.zeros(shape) if shape else 0.0
+        return cls(vals, n)
 
     @classmethod
     def from_effects(cls, effects, n: int) -> "Physics":
@@ -89,27 +101,30 @@ class Physics:
             p = p.add(e)
         return p
 
+    def add_value(self, name: str, place: dict, value: float) -> "Physics":
+        """This physics plus `value` (the spec's unit) of effect `name` at `place`."""
+        kind = REGISTRY.get(name)
+        if kind is None:
+            raise ValueError(f"the plant has no physics for effect {name!r}")
+        v = math.radians(value) if kind.angle else float(value)
+        vals = dict(self.values)
+        if not kind.where:
+            vals[name] = self.values.get(name, 0.0) + v
+        else:
+            arr = np.array(self.values[name], dtype=float, copy=True)
+            if kind.where == ("link", "gauge"):
+                arr[_index(place.get("link"), arr.shape[0], name, "link"),
+                    _index(place.get("gauge"), 2, name, "gauge")] += v
+            else:
+                w = kind.where[0]
+                arr[_index(place.get(w), arr.shape[0], name, w)] += v
+            vals[name] = arr
+        return Physics(vals, self.n)
+
     def add(self, effect) -> "Physics":
         """This physics plus one `armfile.Effect` (values add up when an effect repeats)."""
-        name, v = effect.effect, float(effect.value)
-        deg = math.radians
-        if name == "gravity_tilt":
-            return replace(self, gravity_tilt=self.gravity_tilt + deg(v))
-        if name in ("joint_offset", "joint_compliance", "joint_backlash"):
-            arr = getattr(self, name).copy()
-            arr[_index(effect.joint, len(arr), name, "joint")] += deg(v)
-            return replace(self, **{name: arr})
-        if name in ("link_length", "shear", "tip_weight"):
-            arr = getattr(self, name).copy()
-            arr[_index(effect.link, len(arr), name, "link")] += v
-            return replace(self, **{name: arr})
-        if name == "gauge_gain":
-            arr = self.gauge_gain.copy()
-            i = _index(effect.link, arr.shape[0], name, "link")
-            j = _index(effect.gauge, 2, name, "gauge")
-            arr[i, j] += v
-            return replace(self, gauge_gain=arr)
-        raise ValueError(f"the plant has no physics for effect {name!r}")
+        place = {k: getattr(effect, k) for k in PLACES}
+        return self.add_value(effect.effect, place, float(effect.value))
 
 
 def _index(k, n, name, what):
@@ -184,13 +199,11 @@ class Plant:
         self.model = self._apply(physics)
 
     def _apply(self, p: Physics) -> StaticModel:
-        b = self._base
-        ct, st = math.cos(p.gravity_tilt), math.sin(p.gravity_tilt)
-        g = np.array([ct * b.gravity[0] - st * b.gravity[1], st * b.gravity[0] + ct * b.gravity[1]])
-        return b.with_(lengths=b.lengths + p.link_length, gravity=g,
-                       tip_weight=b.tip_weight + p.tip_weight, shear=np.asarray(p.shear, dtype=float),
-                       joint_offset=p.joint_offset, joint_compliance=p.joint_compliance,
-                       joint_backlash=p.joint_backlash)
+        fields = {f.name: getattr(self._base, f.name) for f in dataclasses.fields(self._base)}
+        for name in REGISTRY:
+            if name in STATICS:
+                fields = STATICS[name](fields, getattr(p, name))
+        return self._base.with_(**fields)
 
     def with_physics(self, physics: Physics) -> "Plant":
         """A plant of the same arm with other effect values; reuses the derived beams."""
@@ -212,7 +225,10 @@ class Plant:
         payload = self.arm.payload if payload is None else payload
         eq = equilibrium(self.model, q_encoder, payload)
         true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
-        read = true * (1.0 + self.physics.gauge_gain)
+        read = true
+        for name in REGISTRY:
+            if name in READINGS:
+                read = READINGS[name](read, getattr(self.physics, name))
         read = np.where(self.has_gauges[:, None], read, np.nan)
         return State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
                      eq.loads, eq.tau, eq.points, eq.pose, eq.iterations, eq.converged,
@@ -223,3 +239,30 @@ def _plus(physics, effects):
     for e in effects:
         physics = physics.add(e)
     return physics
+
+
+# How each effect's value enters the statics (flexarm.runtime.statics solves the equilibrium with
+# them): effect -> f(StaticModel fields, value) -> fields. An effect on what the gauges read
+# instead goes into READINGS: effect -> f(readings (..., n, 2), value) -> readings.
+def _adding(field_name):
+    return lambda f, v: {**f, field_name: f[field_name] + v}
+
+
+def _tilted(f, v):
+    ct, st = math.cos(v), math.sin(v)
+    g = f["gravity"]
+    return {**f, "gravity": np.array([ct * g[0] - st * g[1], st * g[0] + ct * g[1]])}
+
+
+STATICS = {
+    "joint_offset": _adding("joint_offset"),
+    "joint_compliance": _adding("joint_compliance"),
+    "joint_backlash": _adding("joint_backlash"),
+    "link_length": _adding("lengths"),
+    "shear": _adding("shear"),
+    "tip_weight": _adding("tip_weight"),
+    "gravity_tilt": _tilted,
+}
+READINGS = {
+    "gauge_gain": lambda read, v: read * (1.0 + v),
+}

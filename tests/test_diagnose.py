@@ -14,9 +14,10 @@ import pytest
 from flexarm import tolerances as tol
 from flexarm.data import SPEC_EXAMPLES, thesis_table
 from flexarm.derive.armfile import load_arm
-from flexarm.sim import selection as S
-from flexarm.sim.diagnose import diagnose, plot, write_improved
-from flexarm.sim.recording import load_recording, parse_recording
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.diagnosis import diagnose
+from flexarm.diagnose.improved import write_improved
+from flexarm.diagnose.recording import load_recording, parse_recording
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES = SPEC_EXAMPLES
@@ -111,7 +112,7 @@ def test_corrupted_rows_do_not_hide_the_effect():
 def test_backlash_with_one_torque_sign_is_an_alias_of_an_offset(jc_case):
     # tau_1 > 0 at every pose of this example, so a play at joint 1 and an offset there move
     # the data identically: the search must say so rather than pick one.
-    from flexarm.sim.effects import Candidate
+    from flexarm.diagnose.effects import Candidate
     _, _, res = jc_case
     fitter = res.search.fitter
     assert np.all(res.search.model.variables()["tau_1"] > 0)
@@ -228,7 +229,7 @@ def test_pose_only_examples_check_the_weight_model():
 # column. The diagnosis must name the effect and its size.
 
 def _recording(arm, q_deg, pay, pose, eps, seed):
-    from flexarm.sim.generate import _csv
+    from flexarm.diagnose.generate import _csv
     rng = np.random.default_rng(seed)
     N = len(q_deg)
     x = pose[:, 0] + rng.normal(0, 0.005, N)
@@ -303,3 +304,56 @@ def test_gauge_gain_as_a_rescaled_column(feng3_poses):
     f = res.findings[0]
     assert (f["effect"], f["link"], f["gauge"]) == ("gauge_gain", 2, 1)
     assert f["value"] == pytest.approx(0.06, rel=0.1)
+
+
+# --------------------------------------------------------------------------- the effect registry
+
+def test_a_new_effect_is_one_registry_entry_plus_its_physics(monkeypatch, tmp_path):
+    """A stiffness error of a link (EI off by a factor): declared once, given its physics in the
+    plant, and from then on read by the arm-file reader, simulated, a candidate, and found."""
+    from flexarm import vocabulary as V
+    from flexarm.diagnose import effects as EF
+    from flexarm.sim import plant as P
+
+    kind = V.EffectKind(
+        "link_softness", ("link",), "fraction", "link compliance is (1 + value) times the arm file's",
+        depends_on=lambda p, n: [f"q{j}" for j in range(1, n + 1)],
+        explaining=lambda p: f"link {p['link']} angle", words="apparent softness of link {link}",
+        scale=lambda ctx, p: 0.01, proof_size=(0.05, 0.2, True, None))
+
+    def softer(f, v):          # the physics: every compliance of the link scaled
+        k = (1.0 + v)[:, None]
+        return {**f, "compliance": f["compliance"] * k[:, :, None], "cw": f["cw"] * k}
+
+    monkeypatch.setitem(V.REGISTRY, kind.name, kind)
+    monkeypatch.setitem(P.STATICS, kind.name, softer)
+    assert EF.REGISTRY is V.REGISTRY
+
+    arm_text = (pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml").read_text()
+    arm_file = tmp_path / "soft.yaml"
+    arm_file.write_text(arm_text + "\neffects:\n  - {effect: link_softness, link: 2, value: 0.15}\n")
+    arm = load_arm(arm_file)                                   # the reader knows it
+    assert arm.effects[0].effect == "link_softness"
+    nominal = load_arm(pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml")
+    q = np.radians([[30.0, -40.0, 10.0]])
+    D0 = P.Plant(nominal).solve(q, 10.0).D
+    D1 = P.Plant(arm).solve(q, 10.0).D                          # the plant simulates it
+    assert D1[0, 1] == pytest.approx(1.15 * D0[0, 1], rel=0.02)
+    assert D1[0, 0] == pytest.approx(D0[0, 0], rel=0.02)
+    cands = EF.candidates(3, with_strain=False)
+    assert EF.Candidate("link_softness", link=2) in cands       # a candidate of the search
+
+    # A pose-only recording of the soft arm, diagnosed against the nominal one: it is found.
+    rng = np.random.default_rng(4)
+    qd = rng.uniform([-20, -150, -90], [110, -15, 90], size=(80, 3))
+    pay = rng.choice([0.0, 5.0, 10.0, 20.0], size=80)
+    st = P.Plant(arm).solve(np.radians(qd), pay)
+    rows = ["q1,q2,q3,payload,x,y,phi"]
+    for k in range(80):
+        x, y, ph = st.pose[k]
+        rows.append(",".join(f"{v:.4f}" for v in (*qd[k], pay[k], x + rng.normal(0, 0.003),
+                                                     y + rng.normal(0, 0.003), np.degrees(ph))))
+    rec = parse_recording("\n".join(rows) + "\n", nominal, path="soft.csv")
+    res = diagnose(nominal, rec)
+    assert res.findings and res.findings[0]["effect"] == "link_softness" and res.findings[0]["link"] == 2
+    assert res.findings[0]["value"] == pytest.approx(0.15, rel=0.1)

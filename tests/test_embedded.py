@@ -1,4 +1,4 @@
-"""The embedded builds (flexarm.runtime.embedded) and the bench harness.
+"""The embedded builds (embedded/build.py) and the bench harness.
 
 Cross-toolchain tests skip, saying which package is missing, where the toolchain is absent;
 .ci/run installs them, so in CI they run. No timing is asserted anywhere.
@@ -19,7 +19,7 @@ import pytest
 
 from flexarm import conventions
 from flexarm import tolerances as tol
-from flexarm.runtime import embedded as E
+from embedded import build as E
 
 REPO = Path(__file__).resolve().parents[1]
 ARMS = E.find_arms()
@@ -69,7 +69,7 @@ def test_hex_floats_of_the_driver_are_exact(tmp_path):
     if sh.which("gcc") is None:
         pytest.skip("gcc not installed")
     src = tmp_path / "hex.c"
-    text = (REPO / "fuzz" / "replay.c").read_text()
+    text = (REPO / "embedded" / "replay.c").read_text()
     body = text[text.index("static void print_hex"):text.index("static int print_result")]
     src.write_text("#include <math.h>\n#include <stdio.h>\n#include <stdlib.h>\n" + body + """
 int main(int argc, char **argv)
@@ -202,7 +202,7 @@ def test_compare_flags_value_and_status_differences():
 
 def test_missing_toolchain_is_reported_and_required_in_ci(tmp_path):
     env = {**os.environ, "PATH": str(tmp_path)}            # no compilers at all
-    cmd = [sys.executable, "-m", "flexarm.runtime.embedded", "--out", str(tmp_path / "b"), "--arms", "feng2"]
+    cmd = [sys.executable, str(REPO / "embedded" / "build.py"), "--out", str(tmp_path / "b"), "--arms", "feng2"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO)
     assert proc.returncode == 0, proc.stderr
     assert "SKIPPED cortex-m4f for feng2: arm-none-eabi-gcc not found" in proc.stdout

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from flexarm.runtime import embedded as E
+from embedded import build as E
 
 THESIS = [a for a in E.find_arms() if a.name in ("feng3", "feng2")]
 SENTINEL = 12345.0

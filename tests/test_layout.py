@@ -4,7 +4,8 @@ import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 MAPPED = {"flexarm": "flexarm", "derive": "flexarm.derive", "generated": "flexarm.generated",
-          "runtime": "flexarm.runtime", "sim": "flexarm.sim"}
+          "runtime": "flexarm.runtime", "sim": "flexarm.sim",
+          "diagnose": "flexarm.diagnose"}
 
 
 def test_every_package_folder_is_listed():

@@ -8,15 +8,15 @@ import sys
 import numpy as np
 import pytest
 
-from flexarm.sim import generate as G
-from flexarm.sim import prove as P
+from flexarm.diagnose import generate as G
+from flexarm.diagnose import prove as P
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_generator_does_not_use_the_diagnosis():
     """Non-circular: effects go in as the plant's physics, never through the effect library."""
-    tree = ast.parse((ROOT / "sim" / "generate.py").read_text())
+    tree = ast.parse((ROOT / "diagnose" / "generate.py").read_text())
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
@@ -24,8 +24,11 @@ def test_generator_does_not_use_the_diagnosis():
             imported.update(f"{node.module}.{a.name}" for a in node.names)
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
-    for banned in ("effects", "fitting", "search", "diagnose", "selection"):
-        assert not any(m and m.startswith(f"flexarm.sim.{banned}") for m in imported), imported
+    ours = {m for m in imported if m and m.startswith("flexarm")}
+    assert ours, imported
+    # The plant, the arm-file reader and the declared vocabulary only: nothing of the diagnosis.
+    assert not any(m.startswith("flexarm.diagnose") for m in ours), ours
+    assert all(m.startswith(("flexarm.sim.plant", "flexarm.derive.armfile", "flexarm.vocabulary")) for m in ours), ours
 
 
 def test_cases_are_reproducible_and_realistic():

@@ -11,7 +11,7 @@ import pytest
 from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.errors import InputError
-from flexarm.sim.recording import load_recording, parse_recording
+from flexarm.diagnose.recording import load_recording, parse_recording
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES = SPEC_EXAMPLES
@@ -42,7 +42,7 @@ def test_examples_read_in_computation_units(arm2):
     assert rec.q[0, 0] == pytest.approx(math.radians(float(first[1])))
     assert rec.eps[0, 0, 0] == pytest.approx(float(first[3]) * 1e-6)
     assert rec.phi[0] == pytest.approx(math.radians(float(first[-1])))
-    assert rec.has_strain and rec.has_payload
+    assert rec.has_strain and rec.payload is not None
     arm3 = load_arm(EXAMPLES / "example_joint_compliance.arm.yaml")
     rec3 = load_recording(EXAMPLES / "example_joint_compliance.recording.csv", arm3)
     assert rec3.q.shape == (rec3.n, 3) and rec3.eps.shape == (rec3.n, 3, 2)

@@ -4,7 +4,7 @@ Parameters are fitted in *scaled* units (value / typical size, `effects.typical_
 step of every candidate moves the data about equally and the Jacobian's conditioning speaks of
 directions, not units. Residual blocks are weighted by their noise level; the levels are
 re-estimated at every step (sigma_b^2 = SSR_b / n_b), so the fit converges to the maximum of
-the likelihood with the noise profiled out (flexarm.sim.selection).
+the likelihood with the noise profiled out (flexarm.diagnose.selection).
 """
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm import tolerances as tol
-from flexarm.sim import selection as S
-from flexarm.sim.effects import Candidate, RecordingModel, typical_scale, with_values
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.effects import Candidate, typical_scale, with_values
+from flexarm.diagnose.model import RecordingModel
 
 FD_STEP = tol.FIT_FD_STEP
 MAX_STEPS = tol.FIT_MAX_STEPS

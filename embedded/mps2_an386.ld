@@ -1,6 +1,6 @@
 /* QEMU's MPS2 AN386 (Cortex-M4F): 4 MB SSRAM1 at 0 for code and constants, 4 MB SSRAM2/3 at
  * 0x20000000 for data, bss, heap and stack. QEMU loads each segment where it is linked, so .data
- * needs no copy. For fuzz/m4f_startup.c. */
+ * needs no copy. For embedded/m4f_startup.c. */
 MEMORY
 {
     CODE (rx)  : ORIGIN = 0x00000000, LENGTH = 4M

@@ -1,5 +1,5 @@
 """Statistics of the diagnosis: likelihood with the noise profiled out, information criteria,
-held-out folds, identifiability and aliases (docs/adr/0003-diagnosis-model-selection.md).
+held-out folds, identifiability and aliases (docs/adr/0005-diagnosis-model-selection.md).
 
 Residuals come in *blocks* that share one unknown noise level (position x and y; orientation
 phi; strains). The Gaussian likelihood with each block's variance profiled out is

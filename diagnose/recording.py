@@ -57,10 +57,6 @@ class Recording:
     def has_strain(self) -> bool:
         return self.eps is not None
 
-    @property
-    def has_payload(self) -> bool:
-        return self.payload is not None and bool(np.all(np.isfinite(self.payload)))
-
     def subset(self, rows) -> "Recording":
         """The same recording restricted to `rows` (index array or boolean mask)."""
         rows = np.asarray(rows)

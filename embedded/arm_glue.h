@@ -27,7 +27,7 @@
 /* Inputs of one controller step: target[3], q_meas[n], strains[2n], branch. */
 #define CTL_IN (3 + 3 * ARM_N + 1)
 
-/* fuzz/controller_shim.c, built once in double and once with -DFA_FLOAT (suffix _f): a
+/* embedded/controller_shim.c, built once in double and once with -DFA_FLOAT (suffix _f): a
  * controller initialised from the arm's default constants, reset to target, stepped once. */
 int shim_ctl_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
 int shim_ctl_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);

@@ -9,7 +9,7 @@
  * - controller: CONVERGED/MOVE mean a finite command and pose; any other status gives back
  *   q_cmd = q_meas.
  * Memory errors and undefined behaviour are the sanitizers' (-fsanitize=fuzzer,address,undefined).
- * Defines: fuzz/arm_glue.h.
+ * Defines: embedded/arm_glue.h.
  */
 #include <float.h>
 #include <math.h>

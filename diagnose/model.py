@@ -1,9 +1,4 @@
-"""The effect library of the diagnosis and the model it perturbs.
-
-A `Candidate` is one effect of the vocabulary (../shared/spec/diagnosis.md) at one place, with a
-physical parameter in the spec's unit. The diagnosis never adds regression columns: a candidate's
-value goes into the plant's `Physics` (flexarm.sim.plant), and the whole nominal model is
-evaluated again, the equilibrium on the deflected geometry included.
+"""The model of one recording: the plant of the arm file, perturbed by effect values.
 
 `RecordingModel` predicts what a recording should have shown:
 - pose: forward kinematics of the *true* joint angles (encoder + offset - yield - play) with
@@ -16,7 +11,7 @@ Residuals (measured - predicted) come back in blocks that share a noise level: `
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import sympy as sp
@@ -25,67 +20,8 @@ from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
 from flexarm.sim.plant import Physics, Plant
 
-JOINT_EFFECTS = ("joint_offset", "joint_compliance", "joint_backlash")
-LINK_EFFECTS = ("link_length", "shear", "tip_weight")
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
 _RIGID_EI = 1e30
-
-
-@dataclass(frozen=True)
-class Candidate:
-    effect: str
-    joint: int | None = None
-    link: int | None = None
-    gauge: int | None = None
-
-    @property
-    def label(self) -> str:
-        where = []
-        if self.joint:
-            where.append(f"joint {self.joint}")
-        if self.link:
-            where.append(f"link {self.link}")
-        if self.gauge:
-            where.append(f"gauge {self.gauge}")
-        return self.effect + (" at " + ", ".join(where) if where else "")
-
-    def place(self) -> dict:
-        return {k: v for k, v in (("joint", self.joint), ("link", self.link), ("gauge", self.gauge)) if v}
-
-
-def unit(effect: str, units: dict) -> str:
-    L, F = units.get("length", "length"), units.get("force", "force")
-    return {"joint_offset": "deg", "joint_compliance": f"deg/({F}*{L})", "joint_backlash": "deg",
-            "link_length": L, "gauge_gain": "fraction", "shear": f"1/{F}", "tip_weight": F,
-            "gravity_tilt": "deg"}[effect]
-
-
-def candidates(n: int, with_strain: bool) -> list[Candidate]:
-    out = [Candidate(e, joint=j) for e in JOINT_EFFECTS for j in range(1, n + 1)]
-    out += [Candidate(e, link=k) for e in LINK_EFFECTS for k in range(1, n + 1)]
-    if with_strain:
-        out += [Candidate("gauge_gain", link=k, gauge=g) for k in range(1, n + 1) for g in (1, 2)]
-    out.append(Candidate("gravity_tilt"))
-    return out
-
-
-def with_values(physics: Physics, cands, values) -> Physics:
-    """`physics` plus each candidate's value (spec units), as the plant's numbers (radians)."""
-    arrays = {f: np.array(getattr(physics, f), dtype=float, copy=True)
-              for f in ("joint_offset", "joint_compliance", "joint_backlash", "link_length",
-                        "gauge_gain", "shear", "tip_weight")}
-    tilt = physics.gravity_tilt
-    for c, v in zip(cands, values):
-        v = float(v)
-        if c.effect == "gravity_tilt":
-            tilt += math.radians(v)
-        elif c.effect in JOINT_EFFECTS:
-            arrays[c.effect][c.joint - 1] += math.radians(v)
-        elif c.effect == "gauge_gain":
-            arrays["gauge_gain"][c.link - 1, c.gauge - 1] += v
-        else:
-            arrays[c.effect][c.link - 1] += v
-    return Physics(gravity_tilt=tilt, **arrays)
 
 
 def plant_arm(arm):
@@ -188,24 +124,3 @@ class RecordingModel:
         out["sample"] = self.rec.sample
         out["reach"] = np.hypot(st.pose[:, 0], st.pose[:, 1])
         return out
-
-
-def typical_scale(c: Candidate, model: RecordingModel, tau: np.ndarray, shear_int: np.ndarray) -> float:
-    """A size of the effect that moves the data visibly (about 0.1 deg or 0.1 % of the arm)."""
-    span = float(np.sum(model.arm.lengths))
-    if c.effect in ("joint_offset", "joint_backlash", "gravity_tilt"):
-        return 0.1
-    if c.effect == "joint_compliance":
-        m = float(np.max(np.abs(tau[:, c.joint - 1]))) if tau.size else 0.0
-        return 0.1 / m if m > 0 else 0.0
-    if c.effect == "link_length":
-        return 1e-3 * span
-    if c.effect == "gauge_gain":
-        return 0.01
-    if c.effect == "shear":
-        m = float(np.max(np.abs(shear_int[:, c.link - 1])))
-        return 1e-3 * span / m if m > 0 else 0.0
-    if c.effect == "tip_weight":
-        total = float(np.sum(model.plant.model.weight)) + float(np.mean(model.payload))
-        return 0.02 * total if total > 0 else 0.02
-    raise ValueError(c.effect)

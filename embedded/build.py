@@ -1,19 +1,19 @@
-"""`python -m flexarm.runtime.embedded --out build/embedded` (`make embedded`): the generated C
+"""`python embedded/build.py --out build/embedded` (`make embedded`): the generated C
 (and the C controller, when present) on the targets it is written for, and hardened.
 
 For every arm under generated/ that has C (`<name>.c`, `<name>.h`):
 1. Cortex-M4F: the float variant, `-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard`,
    with `-Wall -Wextra -Werror -Wdouble-promotion`; code size of each function at -O2 and -Os;
    a bare-metal image linked against newlib must contain no software-double helper.
-2. ARM Linux: a test-vector driver (fuzz/replay.c) cross-compiled with arm-linux-gnueabihf-gcc,
+2. ARM Linux: a test-vector driver (embedded/replay.c) cross-compiled with arm-linux-gnueabihf-gcc,
    run under qemu-arm, its results compared with the same driver built for the host (double to
    tolerances.EMBEDDED_DOUBLE_ABS, float to EMBEDDED_FLOAT_REL).
 3. Sanitizers: the host driver built with -fsanitize=address,undefined, run over the vectors and
    over hostile inputs (NaN, Inf, huge, denormal, bad branch).
-4. Fuzzing: a bounded libFuzzer run (clang, ASan, UBSan) of fuzz/fuzz_arm.c over the
+4. Fuzzing: a bounded libFuzzer run (clang, ASan, UBSan) of embedded/fuzz_arm.c over the
    kinematics and the controller step (tests/test_fuzz_contract.py does the same through
    hypothesis and ctypes where clang is missing).
-The C controller (runtime/c/controller.c) is built in float and double; fuzz/controller_shim.c
+The C controller (runtime/c/controller.c) is built in float and double; embedded/controller_shim.c
 puts one step of each behind the same call. Design: docs/adr/0004.
 
 A missing toolchain is reported and its step skipped; `--require-toolchains` (CI) makes that an
@@ -42,7 +42,7 @@ from flexarm import tolerances as tol
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
-FUZZ = REPO / "fuzz"
+FUZZ = REPO / "embedded"
 CONTROLLER_C = REPO / "runtime" / "c"
 
 M4F_ARCH = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
@@ -88,7 +88,7 @@ class ArmC:
         return self.directory / f"{self.name}.c"
 
     def defines(self) -> list[str]:
-        """Preprocessor flags of fuzz/arm_glue.h and fuzz/controller_shim.c for this arm."""
+        """Preprocessor flags of embedded/arm_glue.h and embedded/controller_shim.c for this arm."""
         ident = re.sub(r"[^A-Za-z0-9_]", "_", self.name)
         return [f'-DARM_HEADER="{self.name}.h"', f"-DARM_N={self.n}", f"-DARM_PREFIX={ident}",
                 f"-DARM_UPPER={ident.upper()}", f"-DFA_SHIM_TOLERANCE={tol.POSE_TOLERANCE!r}",
@@ -449,7 +449,7 @@ def fuzz_step(arm: ArmC, out: Path, runs: int, seconds: int, lines: list[str]) -
 
 
 def seed_bytes(line: str) -> bytes:
-    """A replay line as a fuzz input (fuzz/fuzz_arm.c's format: op byte, then for each
+    """A replay line as a fuzz input (embedded/fuzz_arm.c's format: op byte, then for each
     value a 0xff marker and 8 little-endian bytes of the double)."""
     import struct
     op, *vals = line.split()
@@ -501,7 +501,7 @@ def print_sizes(name: str, m4f: dict):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m flexarm.runtime.embedded", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python embedded/build.py", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="build/embedded", help="build directory")
     ap.add_argument("--require-toolchains", action="store_true",
                     help="a missing cross compiler, qemu or clang is an error (CI)")

@@ -7,10 +7,10 @@
  *     ik  pose[3] D[N] T[N] branch    ->  ik  status q[N]
  *     ctl target[3] q[N] strains[2N] branch -> ctl status q_cmd[N] D[N] T[N] pose[3] error
  *     fkf / ikf / ctlf: the same through the float variant (inputs rounded to float first).
- * ctl is one step of the C controller (fuzz/controller_shim.c).
+ * ctl is one step of the C controller (embedded/controller_shim.c).
  * Numbers are anything strtod reads (decimal, hex floats, inf, nan).
  * Exit status 1 if a call succeeded (kinematics: OK; controller: CONVERGED or MOVE) with a
- * non-finite output (a broken contract), 2 on a malformed line. Defines: fuzz/arm_glue.h.
+ * non-finite output (a broken contract), 2 on a malformed line. Defines: embedded/arm_glue.h.
  */
 #include <math.h>
 #include <stdio.h>

@@ -1,4 +1,4 @@
-/* Bare-metal start of the Cortex-M4F test image on QEMU's MPS2 AN386 board (fuzz/mps2_an386.ld):
+/* Bare-metal start of the Cortex-M4F test image on QEMU's MPS2 AN386 board (embedded/mps2_an386.ld):
  * the vector table, the FPU switched on before any float instruction, .bss cleared, newlib's
  * semihosting handles opened (stdin, stdout and the exit status go through the debugger
  * interface QEMU emulates), then main and exit. Used by flexarm.runtime.embedded only.

@@ -16,6 +16,7 @@ import numpy as np
 
 from flexarm.derive.armfile import Effect, load_arm, loads_arm
 from flexarm.sim.plant import Plant
+from flexarm.vocabulary import REGISTRY
 
 NOISE_STRAIN = 2e-6            # gauges, strain
 NOISE_POSE = 0.005             # x, y, length units
@@ -42,18 +43,9 @@ links:
 # Joint ranges (deg) that keep the elbow up, as the thesis' experiments do.
 RANGES = {3: [(-20, 110), (-150, -15), (-90, 90)], 2: [(-20, 110), (-150, -15)]}
 
-# name -> (low, high) of the visible size, log-uniform; signed effects get a random sign
-SIZES = {
-    "joint_offset": (0.05, 0.5, True),         # deg
-    "joint_compliance": (0.05, 0.5, False),    # deg of yield at the largest torque of the recording
-    "joint_backlash": (0.06, 0.5, False),      # deg total play
-    "link_length": (0.02, 0.2, True),          # in
-    "gauge_gain": (0.02, 0.10, True),          # fraction
-    "shear": (0.02, 0.2, False),               # in of shear deflection at the largest shear load
-    "tip_weight": (0.5, 5.0, False),           # lbf
-    "gravity_tilt": (0.5, 3.0, True),          # deg
-}
-EFFECTS = tuple(SIZES)
+# Every effect of the vocabulary with a proof size (flexarm.vocabulary: (low, high) of the visible
+# size, log-uniform; signed effects get a random sign; `per` says what the visible size is of).
+EFFECTS = tuple(name for name, k in REGISTRY.items() if k.proof_size is not None)
 
 
 @dataclass
@@ -75,7 +67,7 @@ class Case:
 def arms():
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
-    return {"feng3": load_arm(root / "arms" / "feng3.yaml"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.sim.generate)")}
+    return {"feng3": load_arm(root / "arms" / "feng3.yaml"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.generate)")}
 
 
 def _poses(rng, n_links, count, widen=None):
@@ -106,12 +98,8 @@ def _both_signs(rng, plant, joint, count, payloads):
 def _place(rng, effect, n, taken):
     for _ in range(100):
         where = {}
-        if effect in ("joint_offset", "joint_compliance", "joint_backlash"):
-            where["joint"] = int(rng.integers(1, n + 1))
-        elif effect in ("link_length", "shear", "tip_weight"):
-            where["link"] = int(rng.integers(1, n + 1))
-        elif effect == "gauge_gain":
-            where["link"], where["gauge"] = int(rng.integers(1, n + 1)), int(rng.integers(1, 3))
+        for k in REGISTRY[effect].where:
+            where[k] = int(rng.integers(1, (2 if k == "gauge" else n) + 1))
         key = (effect, tuple(sorted(where.items())))
         if key not in taken:
             taken.add(key)
@@ -162,13 +150,13 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     st = nominal.solve(np.radians(q_deg), pay)
     truths = []
     for effect, where in zip(effects, places):
-        lo, hi, signed = SIZES[effect]
+        lo, hi, signed, per = REGISTRY[effect].proof_size
         size = size_scale * math.exp(rng.uniform(math.log(lo), math.log(hi)))
         if signed and rng.random() < 0.5:
             size = -size
-        if effect == "joint_compliance":
+        if per == "tau":
             size = size / float(np.max(np.abs(st.tau[:, where["joint"] - 1])))
-        elif effect == "shear":
+        elif per == "shear":
             i = where["link"] - 1
             w = nominal.weights[i]
             v = st.loads[:, i, 0] * arm.links[i].length + st.loads[:, i, 2] * w.moment
@@ -204,7 +192,7 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
 def _csv(q, eps, pay, x, y, phi) -> str:
     N, n = q.shape
     out = io.StringIO()
-    out.write("# synthetic recording: flexarm.sim.generate (effect concealed)\n")
+    out.write("# synthetic recording: flexarm.diagnose.generate (effect concealed)\n")
     cols = ["sample"] + [f"q{i + 1}" for i in range(n)]
     if eps is not None:
         cols += [f"eps{i + 1}_{g + 1}" for i in range(n) for g in range(2)]

@@ -1,6 +1,6 @@
 """`flexarm prove`: the concealed-effect demonstration of the diagnosis.
 
-Each case is a synthetic recording (flexarm.sim.generate: the effect as physics in the plant,
+Each case is a synthetic recording (flexarm.diagnose.generate: the effect as physics in the plant,
 realistic noise, encoder quantisation) diagnosed blind, through the same CSV reader and the same
 `diagnose` as a user's recording. The table gives, per effect, how often the right effect at
 the right place came first, how often the truth was named as an alias of the first finding
@@ -10,16 +10,14 @@ confident wrong finding came out. Fixed seeds: the same table every run.
 """
 from __future__ import annotations
 
-import json
 import math
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from flexarm.sim import generate as G
+from flexarm.diagnose import generate as G
 
 ACCEPT_RECOVERY = 0.90
 ACCEPT_SIZE = 0.30
@@ -52,8 +50,8 @@ def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased:
 
 
 def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale: float = 1.0) -> dict:
-    from flexarm.sim.diagnose import diagnose
-    from flexarm.sim.recording import parse_recording
+    from flexarm.diagnose.diagnosis import diagnose
+    from flexarm.diagnose.recording import parse_recording
     arms = _arm_set()
     t0 = time.perf_counter()
     case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms,
@@ -105,7 +103,7 @@ def _place_of(f):
 
 
 def _label(e):
-    from flexarm.sim.effects import Candidate
+    from flexarm.diagnose.effects import Candidate
     return Candidate(e.effect, e.joint, e.link, e.gauge).label
 
 
@@ -221,48 +219,6 @@ def table(summary) -> str:
     lines.append(f"mean diagnosis time per case: {f(tot['seconds_per_case'])} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
-
-
-def add_arguments(p):
-    p.add_argument("--cases", type=int, default=216, help="recordings with one effect concealed (default 216)")
-    p.add_argument("--nulls", type=int, default=60, help="recordings with nothing concealed (default 60)")
-    p.add_argument("--corrupted", type=int, default=20, help="recordings with 3 corrupted rows (default 20)")
-    p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
-    p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
-    p.add_argument("--seed", type=int, default=1993, help="seed of the whole run (default 1993)")
-    p.add_argument("--scale", type=float, default=1.0,
-                   help="multiply every concealed effect's size range (below 1: towards the detection limit)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
-    p.add_argument("--json", metavar="FILE", help="also write every case and the summary as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def run(args) -> int:
-    from flexarm.errors import InputError
-    for name in ("cases", "nulls", "corrupted", "pairs", "aliased"):
-        if getattr(args, name) < 0:
-            raise InputError(f"--{name}: must not be negative")
-    if args.jobs < 1:
-        raise InputError("--jobs: must be at least 1")
-    out = None
-    if args.json:
-        try:
-            out = open(args.json, "w")     # before the run: a bad path should not cost minutes
-        except OSError as exc:
-            raise InputError(f"{args.json}: cannot write: {exc.strerror}") from None
-    cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
-    t0 = time.perf_counter()
-    if not args.scale > 0:
-        raise InputError("--scale: must be positive")
-    results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
-    summary = summarise(results)
-    print(table(summary))
-    print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
-          + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
-    if out is not None:
-        with out:
-            json.dump({"summary": summary, "cases": results}, out, indent=1, default=_jsonable)
-    return 0 if summary["total"]["accepted"] else 1
 
 
 def _jsonable(v):

@@ -2,7 +2,7 @@
  * them alone against newlib so that flexarm.runtime.embedded can check that the image needs no
  * double-precision helper (__aeabi_d*: software double on a single-precision FPU) and report
  * its size. Volatile inputs and outputs keep the calls from being folded away.
- * Compiled with -DFA_FLOAT and the defines of fuzz/arm_glue.h.
+ * Compiled with -DFA_FLOAT and the defines of embedded/arm_glue.h.
  */
 #include "controller.h"
 #include "arm_glue.h"

@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm import tolerances as tol
-from flexarm.sim import selection as S
-from flexarm.sim.effects import Candidate, RecordingModel, candidates
-from flexarm.sim.fitting import Fit, Fitter
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.effects import Candidate, candidates
+from flexarm.diagnose.model import RecordingModel
+from flexarm.diagnose.fitting import Fit, Fitter
 
 
 @dataclass
@@ -90,12 +91,9 @@ def run(model: RecordingModel) -> Search:
     return Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead))
 
 
-# A play, a joint spring, a shear flexibility and a missing weight cannot be negative.
-POSITIVE = {"joint_compliance", "joint_backlash", "shear", "tip_weight"}
-
-
 def _physical(fit: Fit) -> bool:
-    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.effect in POSITIVE)
+    """A play, a joint spring, a shear flexibility, a missing weight cannot be negative (registry)."""
+    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.kind.positive)
 
 
 def scaled(fit: Fit, fitter: Fitter):

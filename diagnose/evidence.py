@@ -13,10 +13,11 @@ import math
 import numpy as np
 
 from flexarm import tolerances as tol
-from flexarm.sim import selection as S
-from flexarm.sim.effects import Candidate, RecordingModel, unit
-from flexarm.sim.fitting import Fit, Fitter
-from flexarm.sim.search import Search, Step, scaled
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.effects import Candidate, unit
+from flexarm.diagnose.model import RecordingModel
+from flexarm.diagnose.fitting import Fit, Fitter
+from flexarm.diagnose.search import Search, Step, scaled
 
 
 def per_row(fitter: Fitter, vec):
@@ -40,23 +41,10 @@ def row_z(fit: Fit) -> np.ndarray:
     return z
 
 
-EXPLAINING = {
-    "joint_offset": lambda c: f"q{c.joint}",
-    "joint_compliance": lambda c: f"tau_{c.joint}",
-    "joint_backlash": lambda c: f"tau_{c.joint}",
-    "link_length": lambda c: f"link {c.link} angle",
-    "gauge_gain": lambda c: f"eps{c.link}_{c.gauge}",
-    "shear": lambda c: f"shear integral {c.link}",
-    "tip_weight": lambda c: "payload",
-    "gravity_tilt": lambda c: "link 1 angle",
-}
-# Effects whose signature grows with their variable; the others are the same at every pose.
-GROWING = {"joint_compliance", "joint_backlash", "gauge_gain", "shear"}
-
-
 def base_candidate(c: Candidate) -> Candidate:
     """Joint effects are all seen as an apparent joint angle error; the rest as themselves."""
-    return Candidate("joint_offset", joint=c.joint) if c.effect.startswith("joint_") else c
+    base = c.kind.base
+    return c if base == c.effect else Candidate(base, **c.place())
 
 
 def apparent(fitter: Fitter, fit: Fit, c: Candidate, sigma):
@@ -79,28 +67,23 @@ def apparent(fitter: Fitter, fit: Fit, c: Candidate, sigma):
 def evidence(search: Search, step: Step) -> dict:
     fitter, c = search.fitter, step.cand
     variables = search.model.variables()
-    vname = EXPLAINING[c.effect](c)
+    vname = c.kind.explaining(c.place())
     if vname not in variables:
         vname = f"link {c.link or 1} angle"
     v = variables[vname]
     b, before = apparent(fitter, step.prev, c, step.fit.sigma)
     _, after = apparent(fitter, search.final, c, step.fit.sigma)      # after: the whole final model
     u = unit(b.effect, search.model.arm.units)
-    what = {"joint_offset": f"apparent joint {b.joint} angle error",
-            "link_length": f"apparent link {b.link} length error",
-            "gauge_gain": f"apparent gain of gauge {b.gauge} on link {b.link}",
-            "shear": f"apparent shear flexibility of link {b.link}",
-            "tip_weight": f"apparent extra weight at the tip of link {b.link}",
-            "gravity_tilt": "apparent gravity tilt"}[b.effect]
-    # A growing effect shows as apparent * variable; a constant one as a level.
-    shown = before * v if b.effect in ("gauge_gain", "shear") else before
+    what = b.kind.words.format(**b.place())
+    # A growing effect seen as itself shows as apparent * variable; a constant one as a level.
+    shown = before * v if b.kind.shape == "grows" else before
     # A play is a step at zero torque: it follows the torque's sign, not its size.
-    follows = np.sign(v) if c.effect == "joint_backlash" else v
+    follows = np.sign(v) if c.kind.shape == "steps" else v
     rr, z = S.structure_score(shown, follows)
     ok = np.isfinite(before)
-    if c.effect == "joint_backlash":
+    if c.kind.shape == "steps":
         text = f"{what} steps with the sign of {vname} (r = {rr:.2f})"
-    elif c.effect in GROWING:
+    elif c.kind.shape == "grows":
         text = f"{what} follows {vname} (r = {rr:.2f})"
     else:
         m, s = float(np.nanmean(before)), float(np.nanstd(before))

@@ -1,0 +1,185 @@
+"""The diagnosis of one recording: run the search, flag gross errors, gather the result.
+
+Compares a recording with the model of the arm file, finds where they disagree, names the
+physics left out, fits it on the full model and shows the fit improve
+(../shared/spec/diagnosis.md). The search itself is flexarm.diagnose.search; this module runs it
+(twice when rows with gross errors had to be flagged) and builds the `Result` that the report
+(flexarm.diagnose.report), the summary prose (.summary), the plot (.plot) and the improved arm
+file (.improved) read; the command is flexarm.diagnose.command.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexarm import tolerances as tol
+from flexarm.diagnose import evidence as EV
+from flexarm.diagnose import search as SR
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.effects import depends_on, unit
+from flexarm.diagnose.model import RecordingModel
+from flexarm.diagnose.summary import summary_text
+
+
+@dataclass
+class Result:
+    search: SR.Search
+    findings: list[dict]
+    explained: bool
+    rms_before: dict
+    rms_after: dict
+    held_out: dict
+    noise: dict
+    summary: str
+    located: list[dict]
+    flagged_lines: list[int] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    evidence: list[dict] = field(default_factory=list)
+    remaining: list = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        out = {"explained": self.explained, "findings": self.findings,
+               "residual_rms_before": self.rms_before, "residual_rms_after": self.rms_after,
+               "held_out_rms_after": self.held_out, "noise_estimate": self.noise,
+               "summary": self.summary}
+        fit = self.search.final
+        out["identifiability"] = {"rank": fit.ident["rank"], "condition": _finite(fit.ident["condition"]),
+                                  "parameters": fit.ident["columns"]}
+        out["where"] = [{"coordinate": d["coordinate"], "rms_before": _display(d), "follows": d["follows"],
+                         "r": _finite(d["r"])} for d in self.located]
+        out["flagged_rows"] = {"lines": self.flagged_lines, "why": f"residual above {tol.OUTLIER_Z:g} robust sigmas"}
+        out["not_identifiable"] = [c.label for c in self.search.unidentifiable]
+        out["notes"] = self.notes
+        return out
+
+
+def _display(d) -> float:
+    """A located coordinate's RMS in the report's units (length, deg, microstrain)."""
+    return {"strain": d["rms"] * 1e6, "phi": math.degrees(d["rms"])}.get(d["block"], d["rms"])
+
+
+def _finite(v):
+    return v if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def diagnose(arm, rec) -> Result:
+    notes = list(rec.notes)
+    model = RecordingModel(arm, rec)
+    if model.rigid_links:
+        notes.append("link(s) " + ", ".join(map(str, model.rigid_links)) + " have no EI in the arm file: "
+                     + ("their deflections come from the strains through Z" if rec.has_strain else
+                        "without strains their deflections cannot be computed and are taken as zero (rigid)"))
+    if not model.payload_known:
+        notes.append(f"the recording has no payload column: the arm file's payload ({arm.payload:g}) is assumed"
+                     + ("; no strain channel" if rec.has_strain else ""))
+    search = SR.run(model)
+    flagged = np.zeros(rec.n, dtype=bool)
+    for _ in range(2):
+        z = EV.row_z(search.final)
+        bad = z > tol.OUTLIER_Z
+        if not bad.any():
+            break
+        if bad.sum() > tol.OUTLIER_MAX_SHARE * rec.n:
+            notes.append(f"{int(bad.sum())} of {rec.n} rows lie beyond {tol.OUTLIER_Z:g} robust sigmas, more than "
+                         f"{tol.OUTLIER_MAX_SHARE:.0%} of the rows: taken as heavy-tailed noise, none was left out")
+            break
+        keep = np.flatnonzero(~flagged)[~bad]
+        flagged[np.flatnonzero(~flagged)[bad]] = True
+        model = RecordingModel(arm, rec.subset(keep), plant=model.plant)
+        search = SR.run(model)
+    if flagged.any():
+        notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
+                     + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
+    res = _result(search, notes, [int(x) for x in rec.lines[flagged]])
+    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings:
+        _stability(search, res)
+    return res
+
+
+def _stability(search: SR.Search, res: Result) -> None:
+    """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
+    model = search.model
+    N = model.rec.n
+    seen = {}
+    for i in range(N):
+        sub = RecordingModel(model.arm, model.rec.subset(np.delete(np.arange(N), i)), plant=model.plant)
+        for c in SR.run(sub).final.cands:
+            seen[c] = seen.get(c, 0) + 1
+    for f, c in zip(res.findings, search.final.cands):
+        f["leave_one_out"] = f"{seen.get(c, 0)}/{N}"
+    others = sorted(((k, c) for c, k in seen.items() if c not in search.final.cands), key=lambda t: -t[0])
+    text = "; ".join(f"{c.label} {f['leave_one_out']}" for f, c in zip(res.findings, search.final.cands))
+    res.summary += f" Leaving one pose out, the search finds {text}"
+    if others:
+        res.summary += " (also picked: " + ", ".join(f"{c.label} {k}/{N}" for k, c in others[:3]) + ")"
+    res.summary += "."
+
+
+def _rms(blocks) -> dict:
+    out = {}
+    for b, r in blocks.items():
+        v = r[np.isfinite(r)]
+        if not v.size:
+            continue
+        rms = float(np.sqrt(np.mean(v * v)))
+        if b == "xy":
+            out["pose"] = rms
+        elif b == "phi":
+            out["phi"] = math.degrees(rms)
+        else:
+            out["strain"] = rms * 1e6
+    return out
+
+
+def _noise(fit) -> dict:
+    out = {}
+    for b, r in fit.blocks.items():
+        s = S.robust_sigma(r.ravel(), dof=len(fit.cands))
+        if not math.isfinite(s):
+            continue
+        out[{"xy": "pose", "phi": "phi", "strain": "strain"}[b]] = (
+            s if b == "xy" else math.degrees(s) if b == "phi" else s * 1e6)
+    return out
+
+
+def _result(search: SR.Search, notes, flagged_lines) -> Result:
+    arm = search.model.arm
+    findings, evid = [], []
+    for step in search.steps:
+        c = step.cand
+        ev = EV.evidence(search, step)
+        evid.append(ev)
+        k = step.fit.cands.index(c)
+        f = {"effect": c.effect, **c.place(), "value": float(step.fit.values[k]),
+             "unit": unit(c.effect, arm.units), "stderr": float(step.fit.stderr[k]),
+             "depends_on": depends_on(c, search.model.n),
+             "delta_bic": float(step.fit.bic - step.prev.bic), "delta_ebic": float(step.fit.crit - step.prev.crit),
+             "channel": ev["channel"], "coordinate": ev["coordinate"], "where": ev["where"],
+             "variable": ev["variable"],
+             # A rival chosen later as an effect of its own is no longer an alternative.
+             "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
+             "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
+             "evidence": ev["text"], "strength": strength(step.fit.crit - step.prev.crit)}
+        findings.append(f)
+    # Values of earlier findings move when later ones join: report the final joint fit.
+    fin = search.final
+    for f, c in zip(findings, fin.cands):
+        k = fin.cands.index(c)
+        f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
+    remaining = EV.remaining_structure(search)
+    explained = not remaining
+    rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
+    held = _rms(search.cv_final["blocks"])
+    noise = _noise(fin)
+    located = EV.locate(search)
+    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located)
+    return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
+                  flagged_lines, notes, evid, remaining)
+
+
+def strength(delta: float) -> str:
+    """Kass & Raftery's (1995) reading of a BIC difference, applied to the extended BIC."""
+    d = -delta
+    return ("very strong" if d > 10 else "strong" if d > 6 else "positive" if d > 2 else "weak")

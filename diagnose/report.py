@@ -1,0 +1,43 @@
+"""The human report of `flexarm diagnose` (without --json)."""
+from __future__ import annotations
+
+from flexarm.diagnose.diagnosis import Result, _display
+
+
+def report_text(res: Result) -> str:
+    s = res.search
+    lines = [res.summary, ""]
+    lines.append(f"recording: {s.model.rec.path} ({s.model.rec.n} poses used), arm: {s.model.arm.path or s.model.arm.name}")
+    for n in res.notes:
+        lines.append(f"note: {n}")
+    lines.append("")
+    lines.append("Where the nominal model disagrees (before any fit):")
+    lines.append(f"  {'coordinate':<12} {'RMS':>11}  follows (r)")
+    for d in res.located:
+        lines.append(f"  {d['coordinate']:<12} {_display(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
+    lines.append("")
+    if res.findings:
+        lines.append("Findings (most important first):")
+        for f, st in zip(res.findings, s.steps):
+            where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+            lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
+                         f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
+                         f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
+            lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
+            for a, why in st.aliases:
+                lines.append(f"      alias: {a.label}: {why}")
+    else:
+        lines.append("Findings: none.")
+    for c, why in s.rejected:
+        lines.append(f"  considered, not taken: {c.label}: {why}")
+    if s.unidentifiable:
+        lines.append("  not identifiable from this recording (no signature at all): "
+                     + ", ".join(c.label for c in s.unidentifiable))
+    ident = s.final.ident
+    lines.append(f"Identifiability of the final model: rank {ident['rank']} of {ident['columns']}, "
+                 f"condition {ident['condition']:.3g}")
+    lines.append("")
+    lines.append("Top candidates at the nominal model (linearised chi-square drop):")
+    for score, c, _ in s.fitter.screen(s.nominal, s.fitter.cands)[:6]:
+        lines.append(f"  {c.label:<34} {score:10.1f}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,51 @@
+"""The summary prose of a diagnosis: what was left out, the evidence, the residuals, cautions."""
+from __future__ import annotations
+
+
+def _fmt(v):
+    return f"{v:.4g}"
+
+
+def summary_text(search, findings, remaining, before, after, held, noise, located) -> str:
+    arm = search.model.arm
+    L = arm.units.get("length", "")
+    parts = []
+    if remaining:
+        z, coord, var, r = remaining[0]
+        parts.append(f"No effect of the library explains the whole mismatch: after the best fit the {coord} "
+                     f"residual still follows {var} (r = {r:.2f})."
+                     + (" The effects below explain only part of it and may stand in for the missing physics."
+                        if findings else ""))
+    elif not findings:
+        parts.append("The model explains this recording within its noise: no left-out effect improves "
+                     "the fit by more than the extended BIC asks for.")
+    if findings:
+        descr = []
+        for f in findings:
+            s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+            s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
+            if f["aliases"]:
+                s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
+            descr.append(s)
+        lead = ("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(descr) + "."
+        parts.append(lead)
+        f0 = findings[0]
+        parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
+                     f"{f0['where']}.")
+    pieces = []
+    for ch, u in (("pose", L), ("phi", "deg"), ("strain", "microstrain")):
+        if ch in before:
+            pieces.append(f"{ch} RMS {before[ch]:.3g} -> {after[ch]:.3g} {u} (held out {held.get(ch, float('nan')):.3g}, "
+                          f"noise {noise.get(ch, float('nan')):.3g})")
+    parts.append("Residuals: " + "; ".join(pieces) + ".")
+    model = search.model
+    if model.rigid_links and not model.rec.has_strain and findings:
+        parts.append(f"Caution: link(s) {', '.join(map(str, model.rigid_links))} have no stiffness in the arm file "
+                     f"and the recording has no strains, so their sag is not in the model and these effects "
+                     f"absorb it (a sag looks like clockwise joint offsets and shorter links).")
+    npar = len(search.final.cands)
+    if findings and model.rec.n < 5 * (npar + 1):
+        parts.append(f"Only {model.rec.n} poses for {npar} parameter(s): treat the sizes as indications.")
+    if findings and not remaining:
+        parts.append("What is left is noise.")
+    return " ".join(parts)

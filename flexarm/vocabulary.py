@@ -1,0 +1,135 @@
+"""The effect vocabulary (../shared/spec/diagnosis.md): every effect declared once.
+
+An `EffectKind` holds everything the project knows about one named perturbation of the nominal
+model: where it acts, its unit, how its value enters the plant, a size that moves the data
+visibly, what the mismatch it causes depends on, whether it needs strains, the words the
+evidence uses, and the size range the proof conceals it at. The arm-file reader
+(flexarm.derive.armfile) checks effect names and places against it, the plant
+(flexarm.sim.plant) builds its `Physics` from it, and the diagnosis (flexarm.diagnose, which
+re-exports it as `flexarm.diagnose.effects.REGISTRY`) takes its candidates, scales, evidence
+and proof from it. It lives here, in the lowest layer, because the arm-file reader needs it and
+derive/ may not import the diagnosis.
+
+A new effect is one entry here (`register`) plus its physics in the plant
+(`flexarm.sim.plant.STATICS` or `READINGS`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+PLACES = ("joint", "link", "gauge")
+
+
+@dataclass(frozen=True)
+class ScaleContext:
+    """What a typical size needs from one recording: torques (N, n), shear integrals (N, n),
+    the arm's span and the total weight it carries."""
+    tau: object
+    shear_integral: object
+    span: float
+    total_weight: float
+
+
+@dataclass(frozen=True)
+class EffectKind:
+    name: str
+    where: tuple[str, ...]            # places it needs: () | ("joint",) | ("link",) | ("link", "gauge")
+    unit: str                         # template in {L} (length) and {F} (force)
+    meaning: str
+    angle: bool = False               # value in deg in files and reports, radians in the plant
+    positive: bool = False            # a negative value is unphysical (a play, a spring, a weight)
+    needs_strain: bool = False        # invisible without recorded strains
+    # The variables the mismatch follows, by place and number of links (spec: `depends_on`).
+    depends_on: Callable[[dict, int], list[str]] = lambda place, n: []
+    # The per-pose variable the evidence plots the apparent value against.
+    explaining: Callable[[dict], str] = lambda place: "link 1 angle"
+    shape: str = "level"              # level (same at every pose) | grows (with its variable) | steps (with its sign)
+    seen_as: str = ""                 # the effect whose apparent value shows it ("" = itself)
+    words: str = ""                   # what its apparent value is called, template in the place
+    scale: Callable[[ScaleContext, dict], float] = lambda ctx, place: 0.0
+    proof_size: tuple | None = None   # (low, high, signed, per): visible size range concealed by the proof
+    # per: None (the value itself), "tau" (degrees of yield at the largest torque), "shear"
+    # (length of deflection at the largest shear integral)
+
+    def unit_in(self, units: dict) -> str:
+        return self.unit.format(L=units.get("length", "length"), F=units.get("force", "force"))
+
+    @property
+    def base(self) -> str:
+        return self.seen_as or self.name
+
+
+def _joint_torque_scale(ctx, place):
+    m = float(abs(ctx.tau[:, place["joint"] - 1]).max()) if ctx.tau.size else 0.0
+    return 0.1 / m if m > 0 else 0.0
+
+
+def _shear_scale(ctx, place):
+    m = float(abs(ctx.shear_integral[:, place["link"] - 1]).max())
+    return 1e-3 * ctx.span / m if m > 0 else 0.0
+
+
+def _outboard_angles(place, n):
+    """A load on link i turns with the absolute angle of link i: q1..qi, and beyond for what it carries."""
+    return [f"q{j}" for j in range(1, n + 1)]
+
+
+REGISTRY: dict[str, EffectKind] = {}
+
+
+def register(kind: EffectKind) -> EffectKind:
+    if kind.name in REGISTRY:
+        raise ValueError(f"effect {kind.name!r} is already registered")
+    if not set(kind.where) <= set(PLACES):
+        raise ValueError(f"effect {kind.name!r}: places must be among {PLACES}")
+    REGISTRY[kind.name] = kind
+    return kind
+
+
+def kind(name: str) -> EffectKind:
+    return REGISTRY[name]
+
+
+# The order is the spec's table; candidates, the proof's plan and reports follow it.
+register(EffectKind(
+    "joint_offset", ("joint",), "deg", "true joint angle = encoder + value (zero/calibration error)",
+    angle=True, explaining=lambda p: f"q{p['joint']}", words="apparent joint {joint} angle error",
+    scale=lambda ctx, p: 0.1, proof_size=(0.05, 0.5, True, None)))
+register(EffectKind(
+    "joint_compliance", ("joint",), "deg/({F}*{L})", "joint yields clockwise by value * tau_j",
+    angle=True, positive=True, depends_on=lambda p, n: [f"tau{p['joint']}"],
+    explaining=lambda p: f"tau_{p['joint']}", shape="grows", seen_as="joint_offset",
+    scale=_joint_torque_scale, proof_size=(0.05, 0.5, False, "tau")))
+register(EffectKind(
+    "joint_backlash", ("joint",), "deg", "joint sits value/2 clockwise of the encoder when tau_j > 0, "
+    "counter-clockwise when tau_j < 0", angle=True, positive=True,
+    depends_on=lambda p, n: [f"tau{p['joint']}"], explaining=lambda p: f"tau_{p['joint']}",
+    shape="steps", seen_as="joint_offset", scale=lambda ctx, p: 0.1, proof_size=(0.06, 0.5, False, None)))
+register(EffectKind(
+    "link_length", ("link",), "{L}", "true length = arm file's + value",
+    explaining=lambda p: f"link {p['link']} angle", words="apparent link {link} length error",
+    scale=lambda ctx, p: 1e-3 * ctx.span, proof_size=(0.02, 0.2, True, None)))
+register(EffectKind(
+    "gauge_gain", ("link", "gauge"), "fraction", "gauge reads (1 + value) times the true strain",
+    needs_strain=True, depends_on=lambda p, n: [f"eps{p['link']}_{p['gauge']}"],
+    explaining=lambda p: f"eps{p['link']}_{p['gauge']}", shape="grows",
+    words="apparent gain of gauge {gauge} on link {link}", scale=lambda ctx, p: 0.01,
+    proof_size=(0.02, 0.10, True, None)))
+register(EffectKind(
+    "shear", ("link",), "1/{F}", "shear flexibility 1/(kappa*G*A): extra transverse tip deflection "
+    "value * integral_0^L V(l) dl, not seen by the bending gauges", positive=True,
+    depends_on=lambda p, n: _outboard_angles(p, n) + ["payload"],
+    explaining=lambda p: f"shear integral {p['link']}", shape="grows",
+    words="apparent shear flexibility of link {link}", scale=_shear_scale,
+    proof_size=(0.02, 0.2, False, "shear")))
+register(EffectKind(
+    "tip_weight", ("link",), "{F}", "a lumped weight at the link's tip that the arm file lacks",
+    positive=True, depends_on=_outboard_angles, explaining=lambda p: "payload",
+    words="apparent extra weight at the tip of link {link}",
+    scale=lambda ctx, p: 0.02 * ctx.total_weight if ctx.total_weight > 0 else 0.02,
+    proof_size=(0.5, 5.0, False, None)))
+register(EffectKind(
+    "gravity_tilt", (), "deg", "true gravity is the arm file's rotated counter-clockwise by value",
+    angle=True, depends_on=_outboard_angles, explaining=lambda p: "link 1 angle",
+    words="apparent gravity tilt", scale=lambda ctx, p: 0.1, proof_size=(0.5, 3.0, True, None)))
