@@ -107,6 +107,54 @@ class Effect:
     gauge: int | None = None
 
 
+# Terms (arm-file spec *Terms*): a correction to one quantity at one place, as an expression.
+TERM_QUANTITIES = {"joint_angle": ("joint",), "link_length": ("link",), "gauge": ("link", "gauge")}
+TERM_UNITS = {"joint_angle": "deg", "link_length": "{L}", "gauge": "microstrain"}
+TERM_FIELDS = {"effect", "quantity", "expression", "joint", "link", "gauge", "note", "stderr",
+               "interpretation", "depends_on", "unit", "tentative"}
+TERM_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+# What a recording measures is not a variable a correction may depend on.
+_MEASURED = re.compile(r"^(x|y|phi|eps\d+_\d+)$")
+_RESERVED = re.compile(r"^(q|tau)(\d+)$")
+
+
+def term_variables(n: int) -> tuple[str, ...]:
+    """The variables every term may use on an n-link arm (recording columns come on top)."""
+    return (*(f"q{i}" for i in range(1, n + 1)), *(f"tau{i}" for i in range(1, n + 1)), "payload", "sample")
+
+
+@dataclass(frozen=True)
+class Term:
+    effect: str               # a physical name, or unnamed_term
+    quantity: str             # joint_angle (deg) | link_length (length) | gauge (microstrain)
+    expression: str
+    expr: sp.Expr
+    variables: tuple[str, ...]  # the free variables, sorted
+    joint: int | None = None
+    link: int | None = None
+    gauge: int | None = None
+    where: str = ""           # field path in the arm file, for messages
+    line: int | None = None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Variables that must come from recording columns (not q, tau, payload or sample)."""
+        return tuple(v for v in self.variables if not (_RESERVED.match(v) or v in ("payload", "sample")))
+
+    @functools.cached_property
+    def _function(self):
+        syms = [E.term_symbol(v) for v in self.variables]
+        return sp.lambdify(syms, self.expr, modules="numpy")
+
+    def __call__(self, values: dict) -> np.ndarray:
+        """The term's value per pose from arrays of its variables (q in deg)."""
+        with np.errstate(all="ignore"):
+            return np.asarray(self._function(*(values[v] for v in self.variables)), dtype=float)
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k != "_function"}
+
+
 @dataclass(frozen=True)
 class Arm:
     name: str
@@ -117,6 +165,7 @@ class Arm:
     effects: tuple[Effect, ...] = ()
     path: str = ""
     source_bytes: bytes = b""
+    terms: tuple[Term, ...] = ()
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -408,7 +457,9 @@ def _link(node: _Node, where: str) -> Link:
     return Link(length, EI, weight, tip, gauges, Z)
 
 
-def _effect(node: _Node, where: str, n_links: int) -> Effect:
+def _effect(node: _Node, where: str, n_links: int):
+    if isinstance(node.value, dict) and ("quantity" in node.value or "expression" in node.value):
+        return _term(node, where, n_links)
     f = _fields(node, where, EFFECT_FIELDS, {"effect", "value"})
     name = f["effect"].value
     if name not in EFFECTS:
@@ -424,6 +475,67 @@ def _effect(node: _Node, where: str, n_links: int) -> Effect:
     link = _int(f["link"], f"{where}.link", 1, n_links) if "link" in f else None
     gauge = _int(f["gauge"], f"{where}.gauge", 1, 2) if "gauge" in f else None
     return Effect(name, _num(f["value"], f"{where}.value"), joint, link, gauge)
+
+
+def _term(node: _Node, where: str, n_links: int) -> Term:
+    f = _fields(node, where, TERM_FIELDS, {"effect", "quantity", "expression"})
+    name = f["effect"].value
+    if not isinstance(name, str) or not TERM_NAME_RE.match(name):
+        raise _Err(f["effect"].line, f"{where}.effect", f"a term's effect must be a name [a-z][a-z0-9_]*, got {name!r}")
+    if name in EFFECTS:
+        raise _Err(f["effect"].line, f"{where}.effect",
+                   f"{name} is a named effect: give it a value, not a quantity and an expression")
+    q = f["quantity"].value
+    if q not in TERM_QUANTITIES:
+        raise _Err(f["quantity"].line, f"{where}.quantity",
+                   f"unknown quantity {q!r} (known: " + ", ".join(TERM_QUANTITIES) + ")")
+    need = TERM_QUANTITIES[q]
+    for k in ("joint", "link", "gauge"):
+        if k in need and k not in f:
+            raise _Err(node.line, f"{where}.{k}", f"missing: a {q} term needs {k}")
+        if k not in need and k in f:
+            raise _Err(f[k].line, f"{where}.{k}", f"a {q} term takes no {k}")
+    joint = _int(f["joint"], f"{where}.joint", 1, n_links) if "joint" in f else None
+    link = _int(f["link"], f"{where}.link", 1, n_links) if "link" in f else None
+    gauge = _int(f["gauge"], f"{where}.gauge", 1, 2) if "gauge" in f else None
+    en = f["expression"]
+    text = en.value
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise _Err(en.line, f"{where}.expression", f"expected an expression string, got {_kind(text)}")
+    text = str(text)
+    try:
+        names = _term_names(text, n_links)
+        expr = E.parse_term(text, names)
+    except E.ExpressionError as exc:
+        raise _Err(en.line, f"{where}.expression", str(exc)) from None
+    variables = tuple(sorted(str(s_) for s_ in expr.free_symbols))
+    return Term(name, q, text, expr, variables, joint, link, gauge, where, en.line)
+
+
+def _term_names(text: str, n: int) -> list[str]:
+    """Every name the term may use: the fixed variables, and any other identifier as a column.
+
+    A name that looks like a variable of another arm (q7 on three links), a measured channel
+    (x, y, phi, eps1_2) or a function used as a value is refused with the allowed list."""
+    import ast
+    fixed = set(term_variables(n))
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        return sorted(fixed)       # the parser reports the syntax error
+    out = set(fixed)
+    calls = {c.func.id for c in ast.walk(tree) if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id not in calls and node.id != "pi":
+            v = node.id
+            if v in fixed:
+                continue
+            if _RESERVED.match(v) or _MEASURED.match(v) or v in E.TERM_FUNCTION_NAMES or v == "l":
+                raise E.ExpressionError(
+                    f"unknown variable {v!r} (allowed: q1..q{n}, tau1..tau{n}, payload, sample, "
+                    "and the name of a recording column)")
+            out.add(v)
+    return sorted(out)
 
 
 def _arm(root: _Node, path, raw: bytes) -> Arm:
@@ -457,10 +569,12 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
     if not 1 <= len(ln.value) <= 6:
         raise _Err(ln.line, "links", f"an arm has 1 to 6 links, got {len(ln.value)}")
     links = tuple(_link(v, f"links[{i}]") for i, v in enumerate(ln.value))
-    effects = ()
+    effects, terms = (), ()
     if "effects" in f:
         en = f["effects"]
         if not isinstance(en.value, list):
             raise _Err(en.line, "effects", f"expected a list, got {_kind(en.value)}")
-        effects = tuple(_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value))
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw)
+        entries = [_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value)]
+        effects = tuple(e for e in entries if isinstance(e, Effect))
+        terms = tuple(e for e in entries if isinstance(e, Term))
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms)

@@ -6,6 +6,9 @@ and rebuilt node by node into SymPy objects; nothing reaches `eval` or an unrest
 
 Allowed: numbers, the variable `l`, `pi`, `+ - * / **`, parentheses, and the functions
 sqrt exp log sin cos tan (one positional argument each).
+
+Terms (`parse_term`, arm-file spec *Terms*) use the same grammar with other variables instead of
+`l` (q1..qn, tau1..taun, payload, sample, recording columns) and also `abs` and `sign`.
 """
 from __future__ import annotations
 
@@ -50,6 +53,25 @@ def shorten(text: str, n: int = 60) -> str:
 
 def parse(text: str) -> sp.Expr:
     """Parse one profile expression in `l`; raise ExpressionError on anything not whitelisted."""
+    return _parse(text, _NAMES, _FUNCTIONS)
+
+
+_TERM_FUNCTIONS = {**_FUNCTIONS, "abs": sp.Abs, "sign": sp.sign}
+TERM_FUNCTION_NAMES = frozenset(_TERM_FUNCTIONS)
+
+
+def term_symbol(name: str) -> sp.Symbol:
+    """The SymPy symbol of a term variable (real: q, tau, payload, sample and columns are numbers)."""
+    return sp.Symbol(name, real=True)
+
+
+def parse_term(text: str, variables) -> sp.Expr:
+    """Parse a term's expression in the given variable names (plus pi and the term functions)."""
+    names = {"pi": sp.pi, **{v: term_symbol(v) for v in variables}}
+    return _parse(text, names, _TERM_FUNCTIONS)
+
+
+def _parse(text: str, names: dict, functions: dict) -> sp.Expr:
     if not isinstance(text, str):
         raise ExpressionError(f"expected an expression string, got {type(text).__name__}")
     if len(text) > tol.MAX_EXPRESSION_CHARS:
@@ -61,10 +83,10 @@ def parse(text: str) -> sp.Expr:
             tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error in expression {shorten(text)!r}: {exc.msg}") from None
-    return _build(tree.body, 0)
+    return _build(tree.body, 0, names, functions)
 
 
-def _build(node: ast.AST, depth: int) -> sp.Expr:
+def _build(node: ast.AST, depth: int, names: dict, functions: dict) -> sp.Expr:
     if depth > tol.MAX_EXPRESSION_DEPTH:
         raise ExpressionError("expression nested too deeply")
     if isinstance(node, ast.Constant):
@@ -72,16 +94,17 @@ def _build(node: ast.AST, depth: int) -> sp.Expr:
             raise ExpressionError(f"constant {node.value!r} is not a real number")
         return number(node.value)
     if isinstance(node, ast.Name):
-        if node.id not in _NAMES:
-            raise ExpressionError(f"unknown name {node.id!r} (allowed: l, pi, "
-                                  + ", ".join(sorted(_FUNCTIONS)) + ")")
-        return _NAMES[node.id]
+        if node.id not in names:
+            shown = sorted(names) if len(names) <= 12 else sorted(names)[:12] + ["..."]
+            raise ExpressionError(f"unknown name {node.id!r} (allowed: " + ", ".join(shown)
+                                  + "; functions " + ", ".join(sorted(functions)) + ")")
+        return names[node.id]
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
-        inner = _build(node.operand, depth + 1)
+        inner = _build(node.operand, depth + 1, names, functions)
         return -inner if isinstance(node.op, ast.USub) else inner
     if isinstance(node, ast.BinOp):
-        a = _build(node.left, depth + 1)
-        b = _build(node.right, depth + 1)
+        a = _build(node.left, depth + 1, names, functions)
+        b = _build(node.right, depth + 1, names, functions)
         if isinstance(node.op, ast.Pow):
             # An exact integer power is expanded by SymPy: bound it, or 9**9**9 would hang.
             if b.is_Integer and abs(int(b)) > tol.MAX_INT_EXPONENT:
@@ -99,13 +122,13 @@ def _build(node: ast.AST, depth: int) -> sp.Expr:
             raise ExpressionError("division by zero")
         return op(a, b)
     if isinstance(node, ast.Call):
-        if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
+        if not isinstance(node.func, ast.Name) or node.func.id not in functions:
             what = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)[:40]
             raise ExpressionError(f"call of {what!r} is not allowed (allowed functions: "
-                                  + ", ".join(sorted(_FUNCTIONS)) + ")")
+                                  + ", ".join(sorted(functions)) + ")")
         if node.keywords or len(node.args) != 1:
             raise ExpressionError(f"{node.func.id}() takes exactly one argument")
-        return _FUNCTIONS[node.func.id](_build(node.args[0], depth + 1))
+        return functions[node.func.id](_build(node.args[0], depth + 1, names, functions))
     if isinstance(node, ast.Attribute):
         raise ExpressionError("attribute access is not allowed")
     if isinstance(node, ast.Subscript):

@@ -18,7 +18,7 @@ import sympy as sp
 
 from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
-from flexarm.sim.plant import Physics, Plant
+from flexarm.sim.plant import Physics, Plant, check_term_columns
 
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
 _RIGID_EI = 1e30
@@ -56,6 +56,9 @@ class RecordingModel:
         self.gauged = np.array(self.plant.has_gauges, dtype=bool)
         self.has_strain_channel = bool(rec.has_strain and np.any(self.strain_rows) and np.any(self.gauged))
         self.moment = np.array([w.moment for w in self.plant.weights])
+        # What terms may use besides q, tau and payload: the recording order and its extra columns.
+        check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
+        self.term_values = {"sample": rec.sample, **rec.extra}
 
     def blocks_layout(self) -> dict[str, int]:
         out = {"xy": 2}
@@ -66,21 +69,20 @@ class RecordingModel:
         return out
 
     def state(self, physics: Physics):
-        return self.plant.with_physics(physics).solve(self.rec.q, self.payload)
+        return self.plant.with_physics(physics).solve(self.rec.q, self.payload, self.term_values)
 
     def predict(self, physics: Physics):
         """(pose (N, 3), strain readings (N, n, 2), state)."""
         st = self.state(physics)
         if self.use_strain_path:
-            e = self.rec.eps / (1.0 + physics.gauge_gain)
+            e = (self.rec.eps - st.gauge_offset) / (1.0 + physics.gauge_gain)
             Z = self.Z
             c = st.loads[..., 2]
             D = Z[:, 0] * e[..., 0] + Z[:, 1] * e[..., 1] + Z[:, 2] * c
             dth = Z[:, 3] * e[..., 0] + Z[:, 4] * e[..., 1] + Z[:, 5] * c
             # The gauges read bending only: the shear deflection comes from the loads.
             D = D + physics.shear * (st.loads[..., 0] * self.plant.model.lengths + c * self.moment)
-            lengths = np.asarray(self.arm.lengths, dtype=float) + physics.link_length
-            x, y, ph = cv.forward(st.q_true, D, dth, lengths)
+            x, y, ph = cv.forward(st.q_true, D, dth, st.lengths)
             pose = np.stack([x, y, ph], axis=-1)
         else:
             pose = st.pose

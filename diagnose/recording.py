@@ -48,6 +48,10 @@ class Recording:
     lines: np.ndarray                # (N,) line number of each row in the file
     notes: list[str] = field(default_factory=list)
     ignored_columns: tuple[str, ...] = ()
+    # `# noise: x=0.005, y=0.005, phi=0.02, eps=2.0` in computation units (length, rad, strain)
+    noise: dict | None = None
+    noise_line: int | None = None
+    extra: dict = field(default_factory=dict)    # other numeric columns: name -> (N,)
 
     @property
     def n(self) -> int:
@@ -63,7 +67,8 @@ class Recording:
         pick = (lambda a: None if a is None else a[rows])
         return Recording(self.path, self.q[rows], self.x[rows], self.y[rows], pick(self.phi),
                          pick(self.eps), pick(self.payload), self.sample[rows], pick(self.q_cmd),
-                         self.lines[rows], list(self.notes), self.ignored_columns)
+                         self.lines[rows], list(self.notes), self.ignored_columns, self.noise,
+                         self.noise_line, {k: v[rows] for k, v in self.extra.items()})
 
 
 def load_recording(path, arm, *, min_rows: int = tol.RECORDING_MIN_ROWS) -> Recording:
@@ -91,12 +96,18 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     n = len(arm.links)
     header, header_line, rows = None, None, []
     comments = blanks = 0
+    noise, noise_line = None, None
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s:
             blanks += 1
             continue
         if s.startswith("#"):
+            if _NOISE.match(s):
+                if noise is not None:
+                    raise RecordingError(path, lineno, "noise", f"a second noise line (the first is line {noise_line})")
+                noise, noise_line = _noise(s, path, lineno), lineno
+                continue
             comments += 1
             continue
         fields = [f.strip() for f in s.split(",")]
@@ -162,15 +173,62 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
         raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
 
+    extra, non_numeric = {}, []
+    for name in unknown:
+        k = header.index(name)
+        try:
+            v = np.array([float(f[k]) for _, f in rows])
+        except ValueError:
+            v = None
+        if v is None or not np.all(np.isfinite(v)):
+            non_numeric.append(name)
+        else:
+            extra[name] = v
     notes = []
+    if noise is not None:
+        notes.append(f"declared noise (line {noise_line}): " + ", ".join(f"{k}={v:g}" for k, v in noise["as_given"].items()))
     if comments or blanks:
         notes.append(f"{comments} comment and {blanks} blank line(s) skipped")
     for name, k in sorted(empty_counts.items()):
         notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
-    if unknown:
-        notes.append("ignored unknown column(s): " + ", ".join(unknown))
+    if extra:
+        notes.append("extra column(s) read as candidate variables: " + ", ".join(extra))
+    if non_numeric:
+        notes.append("ignored column(s) that are not a number in every row: " + ", ".join(non_numeric))
+    declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
     return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
-                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(unknown))
+                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
+                     declared, noise_line, extra)
+
+
+_NOISE = re.compile(r"^#\s*noise\s*:", re.IGNORECASE)
+_NOISE_CHANNELS = {"x": 1.0, "y": 1.0, "phi": math.pi / 180.0, "eps": MICRO}   # file unit -> computation unit
+
+
+def _noise(line: str, path, lineno) -> dict:
+    """`# noise: x=0.005, y=0.005, phi=0.02, eps=2.0`: standard deviations in the columns' units."""
+    body = line.split(":", 1)[1].strip()
+    out, given = {}, {}
+    if not body:
+        raise RecordingError(path, lineno, "noise", "empty noise line (expected e.g. x=0.005, y=0.005, phi=0.02, eps=2.0)")
+    for part in body.split(","):
+        key, eq, val = part.partition("=")
+        key, val = key.strip(), val.strip()
+        if not eq or key not in _NOISE_CHANNELS:
+            raise RecordingError(path, lineno, "noise", f"{part.strip()!r}: expected CHANNEL=VALUE with CHANNEL one of "
+                                 + ", ".join(_NOISE_CHANNELS))
+        if key in given:
+            raise RecordingError(path, lineno, "noise", f"{key} given twice")
+        try:
+            v = float(val) if re.fullmatch(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", val) else None
+        except ValueError:
+            v = None
+        if v is None or not math.isfinite(v) or v <= 0:
+            raise RecordingError(path, lineno, "noise", f"{key}={val}: a standard deviation must be a positive number")
+        given[key] = v
+        out[key] = v * _NOISE_CHANNELS[key]
+    out["as_given"] = given
+    return out
 
 
 def _columns(header, line, n, arm, path) -> dict[str, int]:

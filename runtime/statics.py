@@ -20,7 +20,7 @@ C33 = integral W(l)^2 / EI dl; `cw` below holds that row.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,6 +42,10 @@ class StaticModel:
     joint_offset: np.ndarray = None       # (n,) rad: true angle = encoder + offset
     joint_compliance: np.ndarray = None   # (n,) rad per torque, yields clockwise under tau > 0
     joint_backlash: np.ndarray = None     # (n,) rad total play
+    # Corrections that vary from pose to pose (terms of the arm file or of the diagnosis): each a
+    # function of the joint torques (..., n) giving (..., n), iterated with the equilibrium.
+    joint_term: object = None             # rad added to the true joint angle
+    length_term: object = None            # added to the kinematic lengths
 
     def __post_init__(self):
         n = len(self.lengths)
@@ -69,7 +73,7 @@ class Equilibrium:
     pose: np.ndarray             # (..., 3) x, y, phi
     iterations: int
     converged: np.ndarray        # (...) bool
-    extra: dict = field(default_factory=dict)
+    lengths: np.ndarray = None   # (..., n) the kinematic lengths the pose was solved with
 
 
 def _cross(a, g):
@@ -92,10 +96,8 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     shape = np.broadcast_shapes(q.shape[:-1], payload.shape)
     q = np.broadcast_to(q, shape + (n,))
     g = np.asarray(model.gravity, dtype=float)
-    L = model.lengths
     # rows D, dth, B per link: one matrix product per iteration
     K = np.concatenate([model.compliance, model.cw[:, None, :]], axis=1)
-    shear_L = model.shear * L
     shear_A = model.shear * model.moment
     tw = np.broadcast_to(model.tip_weight, shape + (n,)).copy()
     tw[..., -1] += payload
@@ -103,12 +105,17 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     Wsum = _suffix_sum(Wt + tw, -1)               # everything from link i's root outwards
     Wb = Wsum - Wt                                # everything beyond link i's tip
     yielding = bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
-    scale = max(1.0, float(np.sum(L)))
+    jterm, lterm = model.joint_term, model.length_term
+    scale = max(1.0, float(np.sum(model.lengths)))
+    tau = np.zeros(shape + (n,))
+    L = model.lengths if lterm is None else model.lengths + lterm(tau)
 
     D = np.zeros(shape + (n,))
     dth = np.zeros(shape + (n,))
     B = np.zeros(shape + (n,))
     q_true = q + model.joint_offset
+    if jterm is not None:
+        q_true = q_true + jterm(tau)
     loads = np.zeros(shape + (n, 3))
     converged = np.zeros(shape, dtype=bool)
     it = 0
@@ -117,7 +124,7 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         t = cv.link_tangent(phi)
         nrm = cv.link_normal(phi)
         c = nrm @ g                               # conventions.transverse_share, n computed once
-        step = L[:, None] * t + D[..., None] * nrm
+        step = L[..., None] * t + D[..., None] * nrm
         tips = np.cumsum(step, axis=-2)
         roots = tips - step
         own = Wt[:, None] * roots + model.moment[:, None] * t + B[..., None] * nrm
@@ -128,15 +135,21 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         tau = -_cross(from_root - Wsum[..., None] * roots, g)
         loads = np.stack([Ft, M0, c], axis=-1)
         lin = (K @ loads[..., None])[..., 0]
-        D_new = lin[..., 0] + shear_L * Wb * c + shear_A * c
+        D_new = lin[..., 0] + model.shear * L * Wb * c + shear_A * c
         dth_new = lin[..., 1]
         B = lin[..., 2]
         q_new = q + model.joint_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
+        if jterm is not None:
+            q_new = q_new + jterm(tau)
         change = np.maximum(np.max(np.abs(D_new - D), axis=-1) / scale,
                             np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
                                        np.max(np.abs(q_new - q_true), axis=-1)))
+        if lterm is not None:
+            L_new = model.lengths + lterm(tau)
+            change = np.maximum(change, np.max(np.abs(L_new - L), axis=-1) / scale)
+            L = L_new
         D, dth, q_true = D_new, dth_new, q_new
         converged = change <= tolerance
         if np.all(converged | ~np.isfinite(change)):
@@ -145,4 +158,5 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     points = cv.joint_points(q_true, D, dth, L)
     x, y, phi_e = cv.forward(q_true, D, dth, L)
     pose = np.stack([x, y, phi_e], axis=-1)
-    return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged)
+    return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged,
+                       lengths=np.broadcast_to(L, shape + (n,)))

@@ -57,6 +57,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm.errors import InputError
+from flexarm.conventions import MICRO
+from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY
 from flexarm.runtime.statics import StaticModel, equilibrium
 from flexarm.sim.linkweight import link_weight
@@ -75,10 +77,12 @@ class Physics:
     (flexarm.vocabulary.REGISTRY) shaped by where it acts; zeros are the nominal model.
     `physics.joint_offset` reads one; `add` and `add_value` return a new Physics."""
 
-    __slots__ = ("values", "n")
+    __slots__ = ("values", "n", "terms")
 
-    def __init__(self, values: dict, n: int):
-        self.values, self.n = values, n
+    def __init__(self, values: dict, n: int, terms: tuple = ()):
+        # terms: (key, quantity, index, function, coefficient); the correction is
+        # coefficient * function(variables) in the quantity's unit (deg, length, microstrain).
+        self.values, self.n, self.terms = values, n, tuple(terms)
 
     def __getattr__(self, name):
         try:
@@ -96,10 +100,23 @@ class Physics:
 
     @classmethod
     def from_effects(cls, effects, n: int) -> "Physics":
+        """Named effects (`armfile.Effect`) and terms (`armfile.Term`) as one Physics."""
         p = cls.nominal(n)
         for e in effects:
             p = p.add(e)
         return p
+
+    def add_term(self, key, quantity: str, index: tuple, function, coefficient: float) -> "Physics":
+        """This physics plus coefficient * function(variables) on `quantity` at `index`
+        (0-based joint, link, or (link, gauge)); the same key adds to its coefficient."""
+        terms = list(self.terms)
+        for k, t in enumerate(terms):
+            if t[0] == key:
+                terms[k] = (*t[:4], t[4] + float(coefficient))
+                break
+        else:
+            terms.append((key, quantity, tuple(index), function, float(coefficient)))
+        return Physics(self.values, self.n, tuple(terms))
 
     def add_value(self, name: str, place: dict, value: float) -> "Physics":
         """This physics plus `value` (the spec's unit) of effect `name` at `place`."""
@@ -119,12 +136,33 @@ class Physics:
                 w = kind.where[0]
                 arr[_index(place.get(w), arr.shape[0], name, w)] += v
             vals[name] = arr
-        return Physics(vals, self.n)
+        return Physics(vals, self.n, self.terms)
 
     def add(self, effect) -> "Physics":
-        """This physics plus one `armfile.Effect` (values add up when an effect repeats)."""
+        """This physics plus one `armfile.Effect` or `armfile.Term` (values add up when an effect repeats)."""
+        if isinstance(effect, Term):
+            return self.add_term(("arm", effect.where, effect.expression), effect.quantity,
+                                 _term_index(effect, self.n), effect, 1.0)
         place = {k: getattr(effect, k) for k in PLACES}
         return self.add_value(effect.effect, place, float(effect.value))
+
+
+def _term_index(t, n) -> tuple:
+    if t.quantity == "joint_angle":
+        return (_index(t.joint, n, t.effect, "joint"),)
+    if t.quantity == "link_length":
+        return (_index(t.link, n, t.effect, "link"),)
+    return (_index(t.link, n, t.effect, "link"), _index(t.gauge, 2, t.effect, "gauge"))
+
+
+def check_term_columns(terms, available, source: str, arm_path: str = "") -> None:
+    """A term that needs a column the recording (or the simulation) lacks is an input error."""
+    for t in terms:
+        missing = [c for c in t.columns if c not in available]
+        if missing:
+            raise PlantError(f"{arm_path}:{t.line}: {t.where}.expression: needs column "
+                             f"{missing[0]!r}, which {source} does not have"
+                             + (f" (its extra columns: {', '.join(sorted(available))})" if available else ""))
 
 
 def _index(k, n, name, what):
@@ -147,6 +185,8 @@ class State:
     iterations: int
     converged: np.ndarray
     payload: np.ndarray = field(default=None)
+    lengths: np.ndarray = field(default=None)       # (..., n) kinematic lengths, terms included
+    gauge_offset: np.ndarray = field(default=None)  # (..., n, 2) strain the gauge terms add to the readings
 
     @property
     def joints(self):
@@ -180,7 +220,7 @@ class Plant:
         self.beams = beams
         self.weights = [_weight(k) for k in arm.links]
         if physics is None:
-            physics = Physics.from_effects(arm.effects if effects is None else effects, n)
+            physics = Physics.from_effects((*arm.effects, *arm.terms) if effects is None else effects, n)
         elif effects:
             physics = _plus(physics, effects)
         self.physics = physics
@@ -221,18 +261,64 @@ class Plant:
         """The arm file's statics without effects (what a controller may assume)."""
         return self._base
 
-    def solve(self, q_encoder, payload=None) -> State:
+    def solve(self, q_encoder, payload=None, variables: dict | None = None) -> State:
+        """`variables`: per-pose arrays of what terms may use besides q, tau and payload
+        (`sample`, recording columns); `sample` defaults to 1, 2, ... along the first axis."""
         payload = self.arm.payload if payload is None else payload
-        eq = equilibrium(self.model, q_encoder, payload)
+        model, gauge_terms, values = self.model, [], None
+        if self.physics.terms:
+            values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables)
+            model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
+        eq = equilibrium(model, q_encoder, payload)
         true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
         read = true
         for name in REGISTRY:
             if name in READINGS:
                 read = READINGS[name](read, getattr(self.physics, name))
+        offset = np.zeros_like(read)
+        if gauge_terms:
+            with_tau = {**values, **{f"tau{j + 1}": eq.tau[..., j] for j in range(self.n)}}
+            for (i, g), fn, coef in gauge_terms:
+                offset[..., i, g] += coef * fn(with_tau) * MICRO
+            read = read + offset
         read = np.where(self.has_gauges[:, None], read, np.nan)
         return State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
                      eq.loads, eq.tau, eq.points, eq.pose, eq.iterations, eq.converged,
-                     np.asarray(payload, dtype=float))
+                     np.asarray(payload, dtype=float), eq.lengths, offset)
+
+
+def _term_values(q, payload, variables) -> dict:
+    lead = q.shape[:-1]
+    out = {f"q{j + 1}": np.degrees(q[..., j]) for j in range(q.shape[-1])}
+    out["payload"] = np.broadcast_to(np.asarray(payload, dtype=float), lead)
+    if lead:     # recording order along the first axis of the poses
+        order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1))
+        out["sample"] = np.broadcast_to(order, lead)
+    else:
+        out["sample"] = np.array(1.0)
+    for k, v in (variables or {}).items():
+        out[k] = np.broadcast_to(np.asarray(v, dtype=float), lead)
+    return out
+
+
+def _with_terms(model: StaticModel, terms, values: dict, n: int):
+    """The statics with the joint and length terms as functions of the torques; the gauge terms."""
+    joint = [(idx[0], fn, coef) for _, qty, idx, fn, coef in terms if qty == "joint_angle"]
+    length = [(idx[0], fn, coef) for _, qty, idx, fn, coef in terms if qty == "link_length"]
+    gauge = [(idx, fn, coef) for _, qty, idx, fn, coef in terms if qty == "gauge"]
+
+    def of(parts, convert):
+        if not parts:
+            return None
+
+        def f(tau):
+            v = {**values, **{f"tau{j + 1}": tau[..., j] for j in range(n)}}
+            out = np.zeros(tau.shape)
+            for j, fn, coef in parts:
+                out[..., j] += coef * fn(v)
+            return convert(out)
+        return f
+    return model.with_(joint_term=of(joint, np.radians), length_term=of(length, lambda x: x)), gauge
 
 
 def _plus(physics, effects):

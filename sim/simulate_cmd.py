@@ -49,6 +49,8 @@ def run(args) -> int:
     from flexarm.sim import experiment as ex
 
     arm = load_arm(args.arm)
+    from flexarm.sim.plant import check_term_columns
+    check_term_columns(arm.terms, set(), "a simulation (it has no recording columns)", args.arm)
     if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
         raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
     if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):

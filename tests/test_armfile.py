@@ -7,6 +7,7 @@ file, the line and the field, and no traceback.
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 import subprocess
 import sys
@@ -308,3 +309,36 @@ def test_arm_pickles_after_evaluation():
     back = pickle.loads(pickle.dumps(arm))
     np.testing.assert_array_equal(back.links[0].EI(np.array([1.0, 2.0])), before)
     assert back == arm
+
+
+# --------------------------------------------------------------------------- terms
+
+TERM_ARM = "name: t\nlinks:\n  - {length: 30, EI: 4.9e5}\n  - {length: 20, EI: 4.9e5}\neffects:\n"
+
+
+@pytest.mark.parametrize("entry, field, says", [
+    ('{effect: te, joint: 2, quantity: joint_angle, expression: "0.1*q7"}', "effects[0].expression", "unknown variable 'q7'"),
+    ('{effect: te, joint: 2, quantity: joint_angle, expression: "0.1*x"}', "effects[0].expression", "unknown variable 'x'"),
+    ('{effect: te, joint: 2, quantity: joint_angle, expression: "erf(q2)"}', "effects[0].expression", "call of 'erf' is not allowed"),
+    ('{effect: te, joint: 2, quantity: joint_angle, expression: "__import__(\'os\')"}', "effects[0].expression", "not allowed"),
+    ('{effect: te, joint: 2, quantity: joint_angle, expression: "q2.real"}', "effects[0].expression", "attribute access"),
+    ('{effect: te, link: 2, quantity: joint_angle, expression: "q2"}', "effects[0].joint", "needs joint"),
+    ('{effect: te, joint: 2, quantity: torque, expression: "q2"}', "effects[0].quantity", "unknown quantity 'torque'"),
+    ('{effect: joint_offset, joint: 2, quantity: joint_angle, expression: "q2"}', "effects[0].effect", "is a named effect"),
+    ('{effect: te, link: 1, quantity: gauge, expression: "1"}', "effects[0].gauge", "needs gauge"),
+])
+def test_bad_terms_are_refused_with_the_field(tmp_path, entry, field, says):
+    p = tmp_path / "t.yaml"
+    p.write_text(TERM_ARM + "  - " + entry + "\n")
+    with pytest.raises(ArmFileError) as exc:
+        load_arm(p)
+    assert exc.value.field == field and says in exc.value.message and exc.value.line == 6
+
+
+def test_a_term_reads_its_variables_and_columns(tmp_path):
+    p = tmp_path / "t.yaml"
+    p.write_text(TERM_ARM + '  - {effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180) + 0.01*sign(tau1)*abs(temperature)"}\n')
+    t = load_arm(p).terms[0]
+    assert t.variables == ("q2", "tau1", "temperature") and t.columns == ("temperature",)
+    v = t({"q2": np.array([30.0]), "tau1": np.array([-2.0]), "temperature": np.array([-20.0])})
+    assert v[0] == pytest.approx(0.3 * math.sin(math.radians(90.0)) - 0.2)

@@ -200,3 +200,41 @@ def test_physics_from_effects_converts_degrees():
 def test_z_only_arm_is_refused():
     with pytest.raises(PlantError, match=r"links\[0\]\.EI"):
         Plant(load_arm("arms/feng2.yaml"))
+
+
+# --------------------------------------------------------------------------- terms (arm-file spec, Terms)
+
+def _with_terms(text):
+    from flexarm.derive.armfile import loads_arm
+    base = (pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml").read_text()
+    return loads_arm(base + "effects:\n" + text, "feng3+terms")
+
+
+def test_a_torque_term_is_iterated_with_the_equilibrium_like_a_compliance():
+    """-c*tau2 as a joint_angle term and joint_compliance c are the same physics: same pose."""
+    q = np.radians([[40.0, -60.0, 20.0], [10.0, -100.0, 45.0]])
+    a = _with_terms("  - {effect: joint_compliance, joint: 2, value: 0.004}\n")
+    b = _with_terms("  - {effect: soft_joint, joint: 2, quantity: joint_angle, expression: \"-0.004*tau2\"}\n")
+    sa, sb = Plant(a).solve(q, 10.0), Plant(b).solve(q, 10.0)
+    np.testing.assert_allclose(sb.pose, sa.pose, rtol=0, atol=1e-12)
+    assert np.all(sb.converged)
+
+
+def test_joint_length_and_gauge_terms_enter_the_solve():
+    from flexarm.derive.armfile import load_arm
+    arm0 = load_arm(pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml")
+    arm = _with_terms("  - {effect: transmission_error, joint: 2, quantity: joint_angle, expression: \"0.3*sin(3*q2*pi/180 + 0.4)\"}\n"
+                      "  - {effect: thermal_expansion, link: 1, quantity: link_length, expression: \"0.002*(temperature - 20)\"}\n"
+                      "  - {effect: gauge_drift, link: 2, gauge: 1, quantity: gauge, expression: \"0.5*sample\"}\n")
+    qd = np.array([[40.0, -60.0, 20.0], [10.0, -100.0, 45.0], [70.0, -30.0, -10.0]])
+    temp = np.array([20.0, 25.0, 35.0])
+    s0 = Plant(arm0).solve(np.radians(qd), 5.0)
+    s1 = Plant(arm).solve(np.radians(qd), 5.0, {"temperature": temp})
+    # the true joint 2 angle moved by the term (its own encoder angle: no iteration needed)
+    np.testing.assert_allclose(np.degrees(s1.q_true[:, 1] - s0.q_true[:, 1]),
+                               0.3 * np.sin(np.radians(3 * qd[:, 1]) + 0.4), atol=1e-9)
+    np.testing.assert_allclose(s1.lengths[:, 0] - 30.0, 0.002 * (temp - 20.0), atol=1e-15)
+    # gauge 1 of link 2 reads 0.5 microstrain more per sample; the loads barely move
+    np.testing.assert_allclose((s1.strains - s1.strains_true)[:, 1, 0] * 1e6, 0.5 * np.arange(1, 4), atol=1e-9)
+    # the lengths enter the kinematics: a longer link 1 moves the tip along it
+    assert not np.allclose(s1.pose, s0.pose)

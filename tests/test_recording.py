@@ -11,7 +11,7 @@ import pytest
 from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.errors import InputError
-from flexarm.diagnose.recording import load_recording, parse_recording
+from flexarm.diagnose.recording import RecordingError, load_recording, parse_recording
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES = SPEC_EXAMPLES
@@ -58,9 +58,33 @@ def test_good_text_columns_in_any_order_and_counted_skips(arm2):
     rec = parse_recording(text, arm2, path="r.csv")
     ref = parse_recording(GOOD, arm2)
     assert np.allclose(rec.q, ref.q) and np.allclose(rec.eps, ref.eps)
-    assert rec.ignored_columns == ("extra",)
+    # A numeric column beyond the spec's is a candidate variable, reported (recording.md).
+    assert rec.ignored_columns == () and np.all(rec.extra["extra"] == 7.0)
     joined = " ".join(rec.notes)
-    assert "1 comment and 1 blank" in joined and "extra" in joined
+    assert "1 comment and 1 blank" in joined and "candidate variables: extra" in joined
+
+
+def test_declared_noise_line_and_extra_columns(arm2):
+    text = "# noise: x=0.005, y=0.004, phi=0.02, eps=2.0\n" + GOOD.replace("\n", ",21.5\n").replace(
+        GOOD.splitlines()[0] + ",21.5", GOOD.splitlines()[0] + ",temperature", 1)
+    rec = parse_recording(text, arm2, path="r.csv")
+    assert rec.noise == pytest.approx({"x": 0.005, "y": 0.004, "phi": math.radians(0.02), "eps": 2e-6})
+    assert rec.noise_line == 1 and np.all(rec.extra["temperature"] == 21.5)
+    assert rec.subset([0, 1]).noise == rec.noise and rec.subset([0, 1]).extra["temperature"].shape == (2,)
+
+
+@pytest.mark.parametrize("line, says", [
+    ("# noise: x=0.005, y=-1", "y=-1: a standard deviation must be a positive number"),
+    ("# noise: x=0.005, z=1", "'z=1': expected CHANNEL=VALUE"),
+    ("# noise: x 0.005", "expected CHANNEL=VALUE"),
+    ("# noise:", "empty noise line"),
+    ("# noise: x=0.005, x=0.006", "x given twice"),
+    ("# noise: x=nan", "x=nan: a standard deviation must be a positive number"),
+])
+def test_malformed_noise_line_names_the_line(arm2, line, says):
+    with pytest.raises(RecordingError) as exc:
+        parse_recording("# first\n" + line + "\n" + GOOD, arm2, path="r.csv")
+    assert str(exc.value).startswith("r.csv:2:") and says in str(exc.value)
 
 
 def test_rows_without_phi_or_payload_are_counted(arm2):
