@@ -1,6 +1,8 @@
 """The quasi-static plant against closed forms, symmetries and an independent integration."""
 import math
 
+import pathlib
+
 import numpy as np
 import pytest
 
