@@ -16,6 +16,8 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.diagnose import evidence as EV
+from flexarm.diagnose import open_result as OR
+from flexarm.diagnose import open_search as OS
 from flexarm.diagnose import search as SR
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import depends_on, unit
@@ -92,8 +94,21 @@ def diagnose(arm, rec) -> Result:
     if flagged.any():
         notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
                      + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
-    res = _result(search, notes, [int(x) for x in rec.lines[flagged]])
-    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings:
+    if arm.terms:
+        notes.append(f"the arm file's term(s) are part of the nominal model: "
+                     + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
+    left = OS.leftover(search.model, search.final, search)
+    osr = None
+    if left["left"]:
+        N = search.model.rec.n
+        if N >= tol.OPEN_MIN_ROWS:
+            osr = OS.run(search)
+        else:
+            osr = OS.skipped(search, f"{N} poses are too few for the search beyond the vocabulary "
+                                     f"(it needs {tol.OPEN_MIN_ROWS})")
+            notes.append(f"structure is left ({left['why'][0]}), but {osr.why}: no term is proposed")
+    res = _result(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
+    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
         _stability(search, res)
     return res
 
@@ -144,7 +159,7 @@ def _noise(fit) -> dict:
     return out
 
 
-def _result(search: SR.Search, notes, flagged_lines) -> Result:
+def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Result:
     arm = search.model.arm
     findings, evid = [], []
     for step in search.steps:
@@ -169,10 +184,47 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
         k = fin.cands.index(c)
         f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
     remaining = EV.remaining_structure(search)
+    held_blocks = search.cv_final["blocks"]
+    if osr is not None and osr.steps:
+        terms, tevid, folded = OR.term_findings(search, osr, arm.units)
+        fin = osr.final
+        kept = []
+        for f, c, ev in zip(findings, search.final.cands, evid):
+            if c in fin.cands and c not in folded:
+                k = fin.cands.index(c)
+                f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
+                kept.append((f, ev))
+            elif c in folded:
+                notes.append(f"{c.label} is folded into the term at its place (a centred variable's constant)")
+            else:
+                notes.append(f"{c.label}, found first, is no longer needed once the term(s) are in the model")
+        for c in fin.cands:       # named effects the open search added
+            if c.term is None and c not in search.final.cands and c not in folded:
+                k = fin.cands.index(c)
+                kept.append(({"effect": c.effect, **c.place(), "value": float(fin.values[k]),
+                              "unit": unit(c.effect, arm.units), "stderr": float(fin.stderr[k]),
+                              "depends_on": depends_on(c, search.model.n), "channel": "pose",
+                              "aliases": [], "alias_reasons": [], "evidence": "chosen with the terms",
+                              "strength": "positive", "delta_bic": 0.0, "delta_ebic": 0.0}, None))
+        findings = [f for f, _ in kept] + terms
+        evid = [e for _, e in kept] + tevid
+        for f in terms:
+            f["strength"] = strength(f["delta_ebic"])
+        after = OR.still_left(search, osr)
+        remaining = [(0.0, w, "", 0.0) for w in after["why"]]
+        held_blocks = osr.cv_final["blocks"]
+        left = after
+    elif left is not None and left["left"] and not remaining:
+        remaining = [(0.0, w, "", 0.0) for w in left["why"]]
     explained = not remaining
     rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
-    held = _rms(search.cv_final["blocks"])
+    held = _rms(held_blocks)
     noise = _noise(fin)
+    if left is not None:
+        for d in left["declared"]:
+            if d["suspicious"]:
+                notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "
+                             "the declaration looks too large")
     located = EV.locate(search)
     summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,

@@ -24,9 +24,12 @@ class Candidate:
     joint: int | None = None
     link: int | None = None
     gauge: int | None = None
+    term: object = None        # a dictionary basis (flexarm.diagnose.dictionary.Basis) for effect "term"
 
     @property
     def label(self) -> str:
+        if self.term is not None:
+            return self.term.label
         where = []
         if self.joint:
             where.append(f"joint {self.joint}")
@@ -41,7 +44,7 @@ class Candidate:
 
     @property
     def kind(self):
-        return REGISTRY[self.effect]
+        return self.term.kind if self.term is not None else REGISTRY[self.effect]
 
 
 def unit(effect: str, units: dict) -> str:
@@ -74,7 +77,10 @@ def candidates(n: int, with_strain: bool) -> list[Candidate]:
 def with_values(physics: Physics, cands, values) -> Physics:
     """`physics` plus each candidate's value (spec units), as the plant's numbers (radians)."""
     for c, v in zip(cands, values):
-        physics = physics.add_value(c.effect, c.place(), float(v))
+        if c.term is not None:
+            physics = physics.add_term(c.term.key, c.term.quantity, c.term.index, c.term, float(v))
+        else:
+            physics = physics.add_value(c.effect, c.place(), float(v))
     return physics
 
 

@@ -16,6 +16,12 @@ def write_improved(arm, res: Result, path) -> None:
         data = {}
     effects = list(data.get("effects") or [])
     for f in res.findings:
+        if "quantity" in f:      # a term: its expression is the model (arm-file spec, Terms)
+            effects.append({"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
+                            "quantity": f["quantity"], "expression": f["expression"],
+                            "depends_on": list(f["depends_on"]), "interpretation": f["interpretation"],
+                            "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"})
+            continue
         e = {"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
              "value": float(f"{f['value']:.6g}"), "unit": f["unit"], "stderr": float(f"{f['stderr']:.3g}"),
              "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"}

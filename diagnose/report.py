@@ -18,8 +18,18 @@ def report_text(res: Result) -> str:
     lines.append("")
     if res.findings:
         lines.append("Findings (most important first):")
-        for f, st in zip(res.findings, s.steps):
+        steps = {(st.cand.effect, tuple(sorted(st.cand.place().items()))): st for st in s.steps}
+        for f in res.findings:
             where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+            st = steps.get((f["effect"], tuple((k, f[k]) for k in ("gauge", "joint", "link") if k in f)))
+            if "quantity" in f or st is None:
+                lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}"
+                             + (f": {f['quantity']} + {f['expression']} {f['unit']}, depends on "
+                                f"{', '.join(f['depends_on']) or 'nothing'}" if "quantity" in f else
+                                f": {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}")
+                             + f"   delta EBIC {f['delta_ebic']:.1f} ({f['strength']})")
+                lines.append(f"      {f.get('interpretation', f['evidence'])}")
+                continue
             lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
                          f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
                          f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")

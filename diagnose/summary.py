@@ -12,8 +12,8 @@ def summary_text(search, findings, remaining, before, after, held, noise, locate
     parts = []
     if remaining:
         z, coord, var, r = remaining[0]
-        parts.append(f"No effect of the library explains the whole mismatch: after the best fit the {coord} "
-                     f"residual still follows {var} (r = {r:.2f})."
+        still = (f"the {coord} residual still follows {var} (r = {r:.2f})" if var else coord)
+        parts.append(f"No effect of the library explains the whole mismatch: after the best fit {still}."
                      + (" The effects below explain only part of it and may stand in for the missing physics."
                         if findings else ""))
     elif not findings:
@@ -22,6 +22,13 @@ def summary_text(search, findings, remaining, before, after, held, noise, locate
     if findings:
         descr = []
         for f in findings:
+            if "quantity" in f:      # a term: what was left out, and what it depends on, in one sentence
+                where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+                dep = ", ".join(f["depends_on"]) or "nothing recorded"
+                descr.append(f"{f['effect'].replace('_', ' ')} ({f['quantity'].replace('_', ' ')} at {where}, "
+                             f"depending on {dep}: {f['expression']} {f['unit']}, up to {_fmt(f['value'])}; "
+                             f"{f['strength']} evidence): {f['interpretation']}")
+                continue
             s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
             s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
             if f["aliases"]:
@@ -30,8 +37,11 @@ def summary_text(search, findings, remaining, before, after, held, noise, locate
         lead = ("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(descr) + "."
         parts.append(lead)
         f0 = findings[0]
-        parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
-                     f"{f0['where']}.")
+        if "coordinate" in f0:
+            parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
+                         f"{f0['where']}.")
+        else:
+            parts.append(f"Evidence: in the {f0['channel']} channel, {f0['evidence']}.")
     pieces = []
     for ch, u in (("pose", L), ("phi", "deg"), ("strain", "microstrain")):
         if ch in before:

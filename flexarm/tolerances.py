@@ -69,3 +69,16 @@ FIT_MAX_STEPS = 25             # chord Gauss-Newton steps of one fit
 FIT_STEP_TOL = 1e-7            # largest step (scaled units) at which a fit has converged
 DEAD_COLUMN_REL = 1e-6         # an effect whose weighted Jacobian column is below this share of the median column has no signature on the data
 STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out rerun of the whole search
+
+# Open world (flexarm.diagnose.structure, .dictionary, .open_search)
+STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
+STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
+STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained")
+STRUCTURE_MAX_ROWS = 1500      # the smoother test looks at a fixed random subset of larger recordings
+NOISE_EXCESS_P = 1e-3          # declared noise: chi-square p below this ...
+NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is structure left (encoder quantisation is not in a sensor's noise)
+NOISE_SUSPICIOUS_RATIO = 0.5   # RMS below this share of the declared noise: the declaration is suspicious
+OPEN_MIN_ROWS = 20             # fewer poses cannot support a dictionary of candidate terms
+MAX_TERMS = 2                  # at most this many terms are added to explain one recording
+OPEN_SCREEN_KEEP = 6           # groups kept after linearised screening for full fits
+

@@ -1,0 +1,123 @@
+"""Findings of the search beyond the vocabulary: terms as the spec's findings, folded and named.
+
+A term group's fitted coefficients become one expression in the arm file's grammar (a harmonic
+pair as one phase-shifted sine; a centred variable with the named constant at its place folded
+in, so that `0.002*(temperature - 19.8)` reads as thermal expansion with its reference
+temperature instead of a length error beside a slope), its interpretation (flexarm.diagnose.
+interpretations), and the evidence: the per-pose value of the quantity that would explain each
+pose alone, before and after, against the variable it depends on.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from flexarm.derive.armfile import TERM_UNITS
+from flexarm.diagnose import evidence as EV
+from flexarm.diagnose import open_search as OS
+from flexarm.diagnose.dictionary import Basis, PLACE_KEYS
+from flexarm.diagnose.interpretations import interpret
+
+_CONSTANT_OF = {"joint_angle": "joint_offset", "link_length": "link_length"}
+
+
+def _values(model, fit) -> dict:
+    return OS.test_variables(model, fit) | {"payload": model.payload}
+
+
+def _expression(parts) -> tuple[str, str, int | None]:
+    """(expression, family, harmonic k) of a group's (basis, coefficient) pairs."""
+    fam = parts[0][0].family
+    if fam == "harmonic" and len(parts) == 2:
+        (bs, cs), (bc, cc) = sorted(parts, key=lambda t: t[0].form)[::-1]     # sin, then cos
+        a, b = cs * bs.norm, cc * bc.norm
+        k = int(bs.form.split("*")[0][4:])
+        var = bs.variables[0]
+        return (f"{math.hypot(a, b):.6g}*sin({k}*pi/180*{var} + {math.atan2(b, a):.4f})", fam, k)
+    k = int(parts[0][0].form.split("*")[0][4:]) if fam == "harmonic" else None
+    return (" + ".join(b.expression(c) for b, c in parts), fam, k)
+
+
+def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set]:
+    """(findings, evidence, named candidates folded into a term) of the open search's final fit."""
+    model, fit = search.model, osr.final
+    values = _values(model, fit)
+    step_of = {}
+    for st in osr.steps:
+        for c in st.cands:
+            step_of[c] = st
+    findings, evid, folded = [], [], set()
+    for key, cs in OS._moves(fit.cands):
+        if cs[0].term is None:
+            continue
+        parts = [(c.term, fit.value_of(c)) for c in cs]
+        b0 = parts[0][0]
+        place = b0.place
+        expr, fam, k = _expression(parts)
+        size = np.zeros(model.rec.n)
+        for b, v in parts:
+            size = size + v * b(values)
+        # A centred variable's constant: the named constant at the same place, folded in.
+        if fam in ("drift", "column") and len(parts) == 1:
+            const = None
+            for c in fit.cands:
+                if c.term is None and c.effect == _CONSTANT_OF.get(b0.quantity) and c.place() == place:
+                    const = c
+                elif (c.term is not None and c.term.family == "constant" and c.term.quantity == b0.quantity
+                      and c.term.index == b0.index):
+                    const = c
+            if const is not None:
+                a = parts[0][1] * b0.norm
+                d = fit.value_of(const)
+                if a != 0:
+                    expr = f"{a:.6g}*({b0.form} - {b0.center - d / a:.6g})"
+                    size = size + d
+                    folded.add(const)
+        var = b0.variables[0] if b0.variables else ""
+        name, sentence = interpret(b0.quantity, fam, var, place, k)
+        st = step_of.get(cs[0])
+        gain = _gain(st) if st is not None else 0.0
+        unit = TERM_UNITS[b0.quantity].format(L=units.get("length", "length"))
+        se = float(np.sqrt(np.sum([fit.stderr[fit.cands.index(c)] ** 2 for c in cs])))
+        channel = "strain" if (b0.quantity == "gauge" and model.has_strain_channel) else "pose"
+        f = {"effect": name, **place, "quantity": b0.quantity, "expression": expr,
+             "depends_on": list(b0.variables), "interpretation": sentence,
+             "value": float(np.max(np.abs(size))), "unit": unit, "stderr": se,
+             "delta_bic": float(st.fit.crit - st.prev.crit) if st else 0.0,
+             "delta_ebic": float(st.fit.crit - st.prev.crit) if st else 0.0,
+             "channel": channel, "variable": var, "aliases": [], "alias_reasons": [],
+             "evidence": f"the {b0.quantity.replace('_', ' ')} correction follows {var or 'nothing'}: "
+                         f"the term removes {gain:.0%} of what the named effects left",
+             "term_group": b0.group}
+        findings.append(f)
+        evid.append(_evidence(search, osr, b0, var, values, st))
+    return findings, evid, folded
+
+
+def _gain(st) -> float:
+    a = sum(float(np.nansum((r / st.prev.sigma[b]) ** 2)) for b, r in st.prev.blocks.items())
+    c = sum(float(np.nansum((r / st.prev.sigma[b]) ** 2)) for b, r in st.fit.blocks.items())
+    return max(0.0, 1.0 - c / a) if a > 0 else 0.0
+
+
+def _evidence(search, osr, b0: Basis, var: str, values: dict, st) -> dict:
+    """Per pose, the correction at the term's place that would explain that pose alone."""
+    fitter = search.fitter
+    unit = Basis(b0.quantity, b0.index, "constant", "1", (), "1",
+                 (lambda v: np.ones_like(v["sample"], dtype=float)), 1.0, 0.0, b0.scale).candidate()
+    sigma = (st.fit if st else osr.final).sigma
+    prev = st.prev if st else search.final
+    _, before = EV.apparent(fitter, prev, unit, sigma)
+    _, after = EV.apparent(fitter, osr.final, unit, sigma)
+    x = values.get(var, np.asarray(search.model.rec.sample, dtype=float))
+    where = ", ".join(f"{k} {v}" for k, v in zip(PLACE_KEYS[b0.quantity], (i + 1 for i in b0.index)))
+    return {"variable": var or "sample", "x": np.asarray(x, dtype=float), "before": before, "after": after,
+            "ok": np.isfinite(before), "shown_as": f"apparent {b0.quantity.replace('_', ' ')} correction ({where})",
+            "unit": TERM_UNITS[b0.quantity].format(L=search.model.arm.units.get("length", "length"))}
+
+
+def still_left(search, osr) -> dict:
+    shim = SimpleNamespace(final=osr.final, model=search.model)
+    return OS.leftover(search.model, osr.final, shim)
