@@ -99,6 +99,9 @@ def diagnose(arm, rec) -> Result:
                      + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
     left = OS.leftover(search.model, search.final, search)
     osr = None
+    if search.model.rec.n < tol.OPEN_MIN_ROWS and not left["left"]:
+        notes.append(f"{search.model.rec.n} poses: too few to test what the named effects leave for structure "
+                     f"or to search terms beyond the vocabulary (that needs {tol.OPEN_MIN_ROWS}); no term is proposed")
     if left["left"]:
         N = search.model.rec.n
         if N >= tol.OPEN_MIN_ROWS:
