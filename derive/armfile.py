@@ -22,7 +22,9 @@ from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 
-TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description"}
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
+# The plant's statics (flexarm.sim.plant): the thesis' linear beams, or each link an elastica.
+STATICS = ("linear", "second-order")
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}
@@ -128,6 +130,7 @@ class Arm:
     effects: tuple[Effect, ...] = ()
     path: str = ""
     source_bytes: bytes = b""
+    statics: str = "linear"
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -474,4 +477,10 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         if not isinstance(en.value, list):
             raise _Err(en.line, "effects", f"expected a list, got {_kind(en.value)}")
         effects = tuple(_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value))
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw)
+    statics = "linear"
+    if "statics" in f:
+        st = f["statics"]
+        if st.value not in STATICS:
+            raise _Err(st.line, "statics", f"must be one of {', '.join(STATICS)}, got {st.value!r}")
+        statics = st.value
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, statics)

@@ -47,6 +47,7 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 # Quasi-static plant (flexarm.runtime.statics, flexarm.sim.plant)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
+SECOND_ORDER_NODES = 24        # Chebyshev-Lobatto nodes per smooth piece of a link (statics: second-order); spectral, exact for degree < 24
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate

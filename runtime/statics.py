@@ -17,6 +17,19 @@ W_j * root_j + A_j * t_j + B_j * n_j, with A_j = integral G (L - l) dl and
 B_j = integral G(l) y(l) dl, the weight-weighted sag. B_j is the displacement work-conjugate to
 the self-weight share c (Maxwell-Betti), so B_j = (C13, C23, C33) . (Ft, M0, c) with
 C33 = integral W(l)^2 / EI dl; `cw` below holds that row.
+
+Second order (`StaticModel.grids` set, the arm file's `statics: second-order`): each link is an
+inextensible elastica on its collocation nodes (flexarm.derive.beamgrid). In the link's root
+frame (t, n), with theta(s) the clockwise tangent angle at arc length s from the root,
+
+    x(s) = int_0^s cos theta,  y(s) = int_0^s sin theta,  theta(s) = int_0^s M / EI,
+    M(s) = (x_L - x) Ft - (y_L - y) Fa + M0 + int_s^L G(r) [(x(r) - x) c - (y(r) - y) a] dr,
+
+M the sagging moment, Fa = W_beyond * a the axial tip force, a = g . t (tension > 0): the axial
+term is the beam-column effect, x_L < L the foreshortened chord. Each pass of the fixed point
+below takes one pass of this iteration too, so both converge together. The link's own weight
+sits on the same shape (its first moment int G (x t + y n) ds), and the gauges read the
+moment there: eps = U M(H) / EI(H).
 """
 from __future__ import annotations
 
@@ -42,6 +55,7 @@ class StaticModel:
     joint_offset: np.ndarray = None       # (n,) rad: true angle = encoder + offset
     joint_compliance: np.ndarray = None   # (n,) rad per torque, yields clockwise under tau > 0
     joint_backlash: np.ndarray = None     # (n,) rad total play
+    grids: tuple = None          # (n,) LinkGrid: second-order statics; None: linear (the thesis')
 
     def __post_init__(self):
         n = len(self.lengths)
@@ -52,6 +66,10 @@ class StaticModel:
     @property
     def n(self) -> int:
         return len(self.lengths)
+
+    @property
+    def second_order(self) -> bool:
+        return self.grids is not None
 
     def with_(self, **kw) -> "StaticModel":
         return replace(self, **kw)
@@ -70,6 +88,42 @@ class Equilibrium:
     iterations: int
     converged: np.ndarray        # (...) bool
     extra: dict = field(default_factory=dict)
+    strains: np.ndarray = None   # (..., n, g) second order: the gauges' true strains (linear: None)
+    chord: np.ndarray = None     # (..., n) kinematic length of each bent link's chord along t
+
+
+@dataclass(frozen=True)
+class LinkGrid:
+    """One link on its collocation nodes (built by flexarm.derive.beamgrid, numbers only)."""
+    length: float                # the beam's own length
+    Q: np.ndarray                # (N, N) cumulative integral from the root
+    EI: np.ndarray               # (N,)
+    G: np.ndarray                # (N,)
+    gauge_rows: np.ndarray       # (g, N) interpolation at the gauges
+    gauge_factor: np.ndarray     # (g,) U / EI(H)
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.Q[-1]
+
+
+def _elastica_pass(grid: LinkGrid, theta, Ft, Fa, M0, c, a):
+    """One pass of the link's elastica: (shape from theta) -> moment -> new theta.
+
+    theta (..., N); loads (...). Returns the new theta, the moment of the shape it came from
+    and the new shape (x, y) on the nodes."""
+    QT = grid.Q.T
+    G = grid.G
+    x, y = np.cos(theta) @ QT, np.sin(theta) @ QT
+    w = grid.weights
+    beyond = lambda f: (f @ w)[..., None] - f @ QT            # int_s^L f, on the nodes
+    Gc = beyond(np.broadcast_to(G, x.shape))
+    Ix, Iy = beyond(G * x), beyond(G * y)
+    ex = lambda v: np.asarray(v)[..., None]
+    M = ((x[..., -1:] - x) * ex(Ft) - (y[..., -1:] - y) * ex(Fa) + ex(M0)
+         + ex(c) * (Ix - x * Gc) - ex(a) * (Iy - y * Gc))
+    theta = (M / grid.EI) @ QT
+    return theta, M, np.cos(theta) @ QT, np.sin(theta) @ QT
 
 
 def _cross(a, g):
@@ -108,6 +162,13 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     D = np.zeros(shape + (n,))
     dth = np.zeros(shape + (n,))
     B = np.zeros(shape + (n,))
+    chord = np.broadcast_to(L, shape + (n,))
+    A = np.broadcast_to(model.moment, shape + (n,))
+    grids = model.grids
+    theta = strains = None
+    if grids is not None:
+        theta = [np.zeros(shape + (len(gr.EI),)) for gr in grids]
+        strains = np.full(shape + (n, 2), np.nan)
     q_true = q + model.joint_offset
     loads = np.zeros(shape + (n, 3))
     converged = np.zeros(shape, dtype=bool)
@@ -117,32 +178,49 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         t = cv.link_tangent(phi)
         nrm = cv.link_normal(phi)
         c = nrm @ g                               # conventions.transverse_share, n computed once
-        step = L[:, None] * t + D[..., None] * nrm
+        step = chord[..., None] * t + D[..., None] * nrm
         tips = np.cumsum(step, axis=-2)
         roots = tips - step
-        own = Wt[:, None] * roots + model.moment[:, None] * t + B[..., None] * nrm
+        own = Wt[:, None] * roots + A[..., None] * t + B[..., None] * nrm
         from_root = _suffix_sum(own + tw[..., None] * tips, -2)
         beyond = from_root - own
         Ft = Wb * c
         M0 = -_cross(beyond - Wb[..., None] * tips, g)
         tau = -_cross(from_root - Wsum[..., None] * roots, g)
         loads = np.stack([Ft, M0, c], axis=-1)
-        lin = (K @ loads[..., None])[..., 0]
-        D_new = lin[..., 0] + shear_L * Wb * c + shear_A * c
-        dth_new = lin[..., 1]
-        B = lin[..., 2]
+        if grids is None:
+            lin = (K @ loads[..., None])[..., 0]
+            D_new, dth_new, B, chord_new = lin[..., 0], lin[..., 1], lin[..., 2], chord
+        else:
+            a = t @ g                                 # axial share of gravity, tension > 0
+            D_new, dth_new, chord_new, A, B = _links_second_order(grids, theta, strains, L, Ft, Wb * a, M0, c, a)
+        D_new = D_new + shear_L * Wb * c + shear_A * c
         q_new = q + model.joint_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
-        change = np.maximum(np.max(np.abs(D_new - D), axis=-1) / scale,
+        change = np.maximum(np.max(np.maximum(np.abs(D_new - D), np.abs(chord_new - chord)), axis=-1) / scale,
                             np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
                                        np.max(np.abs(q_new - q_true), axis=-1)))
-        D, dth, q_true = D_new, dth_new, q_new
+        D, dth, q_true, chord = D_new, dth_new, q_new, chord_new
         converged = change <= tolerance
         if np.all(converged | ~np.isfinite(change)):
             break
     # The final geometry with the converged deflections (the loads above lag one step).
-    points = cv.joint_points(q_true, D, dth, L)
-    x, y, phi_e = cv.forward(q_true, D, dth, L)
+    points = cv.joint_points(q_true, D, dth, chord)
+    x, y, phi_e = cv.forward(q_true, D, dth, chord)
     pose = np.stack([x, y, phi_e], axis=-1)
-    return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged)
+    return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged,
+                       strains=strains, chord=np.array(chord))
+
+
+def _links_second_order(grids, theta, strains, L, Ft, Fa, M0, c, a):
+    """One elastica pass of every link (theta and strains updated in place); the tip
+    deflection, rotation, chord and the own weight's first moment (t, n) of each."""
+    out = np.empty((5,) + Ft.shape)
+    for i, gr in enumerate(grids):
+        theta[i], M, x, y = _elastica_pass(gr, theta[i], Ft[..., i], Fa[..., i], M0[..., i], c[..., i], a[..., i])
+        w = gr.weights * gr.G
+        out[:, ..., i] = (y[..., -1], theta[i][..., -1], L[i] + x[..., -1] - gr.length, x @ w, y @ w)
+        k = len(gr.gauge_factor)
+        strains[..., i, :k] = gr.gauge_factor * (M @ gr.gauge_rows.T)
+    return tuple(out)

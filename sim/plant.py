@@ -5,6 +5,8 @@ Contract
     plant = Plant(arm)                          # arm: flexarm.derive.armfile.Arm
     plant = Plant(arm, effects=[Effect(...)])   # extra physics (default: arm.effects)
     plant = Plant(arm, physics=Physics(...))    # or the same as numbers, in radians
+    plant = Plant(arm, statics="second-order")  # statics: default the arm file's (linear)
+    plant.with_statics("linear")                # the same plant under the other statics
     st = plant.solve(q_encoder_rad, payload=None)   # payload None -> arm.payload
 
 `q_encoder_rad` has shape (n,) or (..., n) (vectorised over poses); `payload` is a scalar or
@@ -40,6 +42,11 @@ all solved on the deflected geometry (flexarm.runtime.statics). The effect vocab
     tip_weight        (force)      extra lumped weight at the link's tip
     gravity_tilt      (deg)        gravity rotated counter-clockwise by value
 
+Statics: `linear` (the thesis', Tables X/XI) bends each link as a linear beam under its tip loads
+and its weight; `second-order` makes each link an inextensible elastica (flexarm.runtime.statics):
+the axial force acts on the link's own deflection and the bent chord is shorter than L, and the
+gauges read that moment. The Castigliano Z constants of the controller stay linear.
+
 Links without EI (identified Z only, e.g. arms/feng2.yaml) cannot be simulated: `Plant` raises
 `PlantError` naming the link.
 
@@ -57,7 +64,8 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.runtime.statics import StaticModel, equilibrium
+from flexarm.derive.armfile import STATICS
+from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 from flexarm.sim.linkweight import link_weight
 
 
@@ -146,12 +154,19 @@ def _beam(link):
 
 
 @functools.lru_cache(maxsize=256)
+def _grid(link):
+    from flexarm.derive.beamgrid import collocation
+    c = collocation(link)
+    return LinkGrid(c.length, c.Q, c.EI, c.G, c.gauge_rows, c.gauge_factor)
+
+
+@functools.lru_cache(maxsize=256)
 def _weight(link):
     return link_weight(link)
 
 
 class Plant:
-    def __init__(self, arm, effects=None, physics: Physics | None = None):
+    def __init__(self, arm, effects=None, physics: Physics | None = None, statics: str | None = None):
         self.arm = arm
         n = len(arm.links)
         self.n = n
@@ -178,6 +193,8 @@ class Plant:
             moment=np.array([w.moment for w in self.weights]),
             tip_weight=np.array([k.tip_weight for k in arm.links], dtype=float),
         )
+        self.statics = "linear"
+        self._base = self._statics_of(statics or getattr(arm, "statics", "linear"))
         self.sensitivity = np.array([b.sensitivity if b.sensitivity is not None else np.zeros((2, 3))
                                      for b in beams], dtype=float)
         self.has_gauges = np.array([b.sensitivity is not None for b in beams])
@@ -191,6 +208,21 @@ class Plant:
                        tip_weight=b.tip_weight + p.tip_weight, shear=np.asarray(p.shear, dtype=float),
                        joint_offset=p.joint_offset, joint_compliance=p.joint_compliance,
                        joint_backlash=p.joint_backlash)
+
+    def _statics_of(self, statics: str) -> StaticModel:
+        if statics not in STATICS:
+            raise ValueError(f"statics must be one of {', '.join(STATICS)}, got {statics!r}")
+        self.statics = statics
+        grids = tuple(_grid(k) for k in self.arm.links) if statics == "second-order" else None
+        return self._base.with_(grids=grids)
+
+    def with_statics(self, statics: str) -> "Plant":
+        """A plant of the same arm and physics under `linear` or `second-order` statics."""
+        other = object.__new__(Plant)
+        other.__dict__.update(self.__dict__)
+        other._base = other._statics_of(statics)
+        other.model = other._apply(self.physics)
+        return other
 
     def with_physics(self, physics: Physics) -> "Plant":
         """A plant of the same arm with other effect values; reuses the derived beams."""
@@ -211,7 +243,7 @@ class Plant:
     def solve(self, q_encoder, payload=None) -> State:
         payload = self.arm.payload if payload is None else payload
         eq = equilibrium(self.model, q_encoder, payload)
-        true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
+        true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
         read = true * (1.0 + self.physics.gauge_gain)
         read = np.where(self.has_gauges[:, None], read, np.nan)
         return State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
