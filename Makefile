@@ -17,9 +17,11 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
-## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment.
+## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment
+## (STATICS=second-order: the plant's links as elastica, the controller still linear).
+STATICS ?= linear
 demo: $(STAMP)
-	$(PY) -m flexarm.sim.demo --out build/demo
+	$(PY) -m flexarm.sim.demo --out build/demo --statics $(STATICS)
 
 ## The whole test suite (CI runs this through .ci/run).
 test: $(STAMP)

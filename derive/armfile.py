@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -135,6 +135,14 @@ class Arm:
     @property
     def lengths(self) -> tuple[float, ...]:
         return tuple(k.length for k in self.links)
+
+    def with_statics(self, statics: str | None) -> "Arm":
+        """The same arm under another plant statics (a command's --statics; None keeps the file's)."""
+        if statics is None:
+            return self
+        if statics not in STATICS:
+            raise ValueError(f"statics must be one of {', '.join(STATICS)}, got {statics!r}")
+        return replace(self, statics=statics)
 
 
 # --------------------------------------------------------------------------- YAML with lines

@@ -1,7 +1,11 @@
 """`make demo`: Tables X and XI beside the thesis' printed values, Fig. 16 (path mode) as a PNG,
 and the two-link experiment (Tables XVII-XX) on the assumed arms/feng2_sim.yaml.
 
-    python -m flexarm.sim.demo --out build/demo
+    python -m flexarm.sim.demo --out build/demo [--statics linear|second-order]
+
+`--statics` picks the plant's statics for the whole demo (default linear: the thesis' model);
+the controller keeps the linear Z constants and rigid-length kinematics either way, so with
+`second-order` the final pose error column shows what that costs the compensation.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ import sys
 import numpy as np
 
 from flexarm.data import THESIS_TABLES
+from flexarm.derive.armfile import STATICS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES
@@ -27,15 +32,15 @@ def _rows(name):
         return list(csv.DictReader(fh))
 
 
-def tables_x_xi(out):
+def tables_x_xi(out, statics="linear"):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
-    setup = Setup.of(load_arm(ROOT / "arms" / "feng3.yaml"), branch=-1)
+    setup = Setup.of(load_arm(ROOT / "arms" / "feng3.yaml").with_statics(statics), branch=-1)
     lines, data = [], []
     lines.append("Tables X and XI: 3-link Al arm of Table IX, own weight, branch q2 < 0 "
-                 "(thesis value / this simulation)")
+                 f"(thesis value / this simulation), {statics} plant")
     head = (f"{'P':>3} {'pt':>2} | {'x uncomp':>15} {'y uncomp':>15} {'phi uncomp':>15} | "
-            f"{'x comp':>13} {'y comp':>13} {'phi comp':>13} | it  it_pred")
+            f"{'x comp':>13} {'y comp':>13} {'phi comp':>13} | it  it_pred | final error")
     lines.append(head)
     for r in _rows("table10_11_simulation_point_to_point.csv"):
         P = float(r["payload_lbf"])
@@ -47,14 +52,45 @@ def tables_x_xi(out):
         lines.append(f"{P:3.0f} {r['point']:>2} | {f(r['uncompensated_x'], u[0]):>15} {f(r['uncompensated_y'], u[1]):>15} "
                      f"{f(r['uncompensated_phi_deg'], math.degrees(u[2])):>15} | "
                      f"{f(r['compensated_x'], c[0]):>13} {f(r['compensated_y'], c[1]):>13} "
-                     f"{f(r['compensated_phi_deg'], math.degrees(c[2]) + 0.0):>13} | {res.iterations:2d}  {pred.iterations:2d}")
+                     f"{f(r['compensated_phi_deg'], math.degrees(c[2]) + 0.0):>13} | {res.iterations:2d}  {pred.iterations:2d}"
+                     f"      | {res.error:.1e}")
         d = res.as_dict()
         d.update(payload=P, point=int(r["point"]), thesis=r, predictive_iterations=pred.iterations,
                  predictive_error=pred.error)
         data.append(d)
     lines.append("it: commands of the Fig. 13 loop after the rigid one, to eq. (5.1) <= 1e-4; "
-                 "it_pred: the predictive variant on the same targets")
+                 "it_pred: the predictive variant on the same targets; final error: eq. (5.1) of "
+                 "the pose the plant reaches")
+    lines += linear_z_cost(setup, rows=_rows("table10_11_simulation_point_to_point.csv"))
     return lines, data, setup
+
+
+def linear_z_cost(setup, rows):
+    """The compensation on a second-order plant with the linear Z constants and rigid-length
+    kinematics: its final pose error, split into the bent chords' foreshortening (which the
+    generated kinematics do not carry) and the error of the Z constants' deflections."""
+    from flexarm.runtime.controller import deflections
+    from flexarm.sim.experiment import point_to_point
+    plant = setup.plant.with_statics("second-order")
+    so = type(setup)(setup.arm, plant, setup.kin, setup.Z, setup.branch)
+    worst = {}
+    for r in rows:
+        P = float(r["payload_lbf"])
+        target = (float(r["desired_x"]), float(r["desired_y"]), math.radians(float(r["desired_phi_deg"])))
+        res = point_to_point(so, target, P)
+        st = plant.solve(res.q, P)
+        rigid_len = setup.kin.fk(st.q_true, st.D, st.dth)          # the true deflections, chords of length L
+        believed = setup.kin.fk(res.q, *deflections(setup.Z, st.strains, res.q, setup.arm.gravity))
+        w = worst.setdefault(P, [0.0, 0.0, 0.0, 0])
+        w[0] = max(w[0], res.error)
+        w[1] = max(w[1], math.hypot(*(st.pose[:2] - rigid_len[:2])))
+        w[2] = max(w[2], math.hypot(*(rigid_len[:2] - believed[:2])))
+        w[3] = max(w[3], res.iterations)
+    out = ["Second-order plant, controller with the linear Z and rigid-length kinematics (largest over "
+           "the points): final pose error (eq. 5.1) / foreshortened chords / Z deflection error"]
+    for P, (e, ch, z, it) in sorted(worst.items()):
+        out.append(f"  P {P:3.0f} lbf: {e:.1e} / {ch:.1e} in / {z:.1e} in  (up to {it} iterations)")
+    return out
 
 
 def figure_16(setup, out):
@@ -72,11 +108,11 @@ def figure_16(setup, out):
     return lines, png
 
 
-def two_link(out):
+def two_link(out, statics="linear"):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
     arm_path = ROOT / "arms" / "feng2_sim.yaml"
-    arm = load_arm(arm_path)
+    arm = load_arm(arm_path).with_statics(statics)
     setup = Setup.of(arm, branch=-1)
     assumptions = [ln[2:] for ln in arm_path.read_text().splitlines() if ln.startswith("#")]
     lines = ["Two-link experiment (Tables XVII-XX) on arms/feng2_sim.yaml, payload "
@@ -143,12 +179,14 @@ def _two_link_motion(setup, arm, row, out):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/demo")
+    ap.add_argument("--statics", choices=STATICS, default="linear",
+                    help="the plant's statics for the whole demo (the controller stays linear)")
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    l1, d1, setup = tables_x_xi(out)
+    l1, d1, setup = tables_x_xi(out, args.statics)
     l2, png = figure_16(setup, out)
-    l3, d3 = two_link(out)
+    l3, d3 = two_link(out, args.statics)
     text = "\n".join(l1 + [""] + l2 + [""] + l3) + "\n"
     sys.stdout.write(text)
     (out / "tables.txt").write_text(text)

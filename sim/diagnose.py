@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from flexarm import tolerances as tol
+from flexarm.derive.armfile import STATICS
 from flexarm.errors import InputError
 from flexarm.sim import evidence as EV
 from flexarm.sim import search as SR
@@ -334,12 +335,14 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw residuals before and after against the explaining variable")
     p.add_argument("--improved", metavar="FILE.yaml", help="write the arm file with the fitted effects")
+    p.add_argument("--statics", choices=STATICS, default=None,
+                   help="the model's statics (default: the arm file's, else linear)")
 
 
 def run(args) -> int:
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.recording import load_recording
-    arm = load_arm(args.arm)
+    arm = load_arm(args.arm).with_statics(args.statics)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
     if args.improved:

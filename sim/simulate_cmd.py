@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 
+from flexarm.derive.armfile import STATICS
 from flexarm.errors import InputError
 from flexarm.runtime.kinematics import Unreachable
 
@@ -25,6 +26,8 @@ def add_arguments(p):
     p.add_argument("--mode", choices=("point", "path"), default="point")
     p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
     p.add_argument("--duration", type=float, default=20.0, help="path mode: seconds per segment")
+    p.add_argument("--statics", choices=STATICS, default=None,
+                   help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw the result")
@@ -48,7 +51,7 @@ def run(args) -> int:
     from flexarm.derive.armfile import load_arm
     from flexarm.sim import experiment as ex
 
-    arm = load_arm(args.arm)
+    arm = load_arm(args.arm).with_statics(args.statics)
     if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
         raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
     if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):
