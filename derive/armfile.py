@@ -17,14 +17,13 @@ import sympy as sp
 import yaml
 
 from flexarm import tolerances as tol
+from flexarm.conventions import STATICS
 from flexarm.errors import InputError, located
 from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 
 TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
-# The plant's statics (flexarm.sim.plant): the thesis' linear beams, or each link an elastica.
-STATICS = ("linear", "second-order")
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}

@@ -17,6 +17,9 @@ import numpy as np
 
 MICRO = 1e-6                       # microstrain -> strain
 DEFAULT_GRAVITY = (0.0, -1.0)
+# The plant's statics, as an arm file's `statics` and a command's --statics name them: linear
+# beams (the thesis', the default) or every link an elastica (flexarm.runtime.statics).
+STATICS = ("linear", "second-order")
 
 
 def root_angles(q, dth):

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from flexarm.data import THESIS_TABLES
-from flexarm.derive.armfile import STATICS
+from flexarm.conventions import STATICS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES

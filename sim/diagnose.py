@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from flexarm import tolerances as tol
-from flexarm.derive.armfile import STATICS
+from flexarm.conventions import STATICS
 from flexarm.errors import InputError
 from flexarm.sim import evidence as EV
 from flexarm.sim import search as SR

@@ -64,7 +64,7 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.derive.armfile import STATICS
+from flexarm.conventions import STATICS
 from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 from flexarm.sim.linkweight import link_weight
 

@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from flexarm.derive.armfile import STATICS
+from flexarm.conventions import STATICS
 from flexarm.errors import InputError
 from flexarm.runtime.kinematics import Unreachable
 

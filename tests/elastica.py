@@ -62,7 +62,7 @@ class ArmElastica:
         gx, gy = self.g
         Wb = sum(self.own) + sum(k.tip_weight for k in self.links) + payload
         y = np.array([0.0, 0.0, q[0], m0, Wb])
-        path = []
+        path, sols = [], []
         for i, (link, pieces) in enumerate(zip(self.links, self.pieces)):
             if i:
                 y[2] += q[i]
@@ -70,11 +70,12 @@ class ArmElastica:
                 def rhs(s, u, EI=EI, G=G):
                     c, sn = math.cos(u[2]), math.sin(u[2])
                     return [c, sn, -u[3] / EI(s), (c * gy - sn * gx) * u[4], -G(s)]
-                sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL)
+                sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=keep)
                 y = sol.y[:, -1].copy()
+                sols.append((i, a, b, sol))
             y[4] -= link.tip_weight
             path.append(y.copy())
-        return (y, path) if keep else y[3]
+        return (y, path, sols) if keep else y[3]
 
     def solve(self, q, payload=0.0):
         """Joint angles q (rad) -> dict(pose=(x, y, phi), joints=[(x, y, psi, M) at each tip], m0)."""
@@ -89,8 +90,17 @@ class ArmElastica:
             lo, hi = rigid - span, rigid + span
             f_lo, f_hi = self._shoot(lo, q, payload), self._shoot(hi, q, payload)
         m0 = brentq(lambda m: self._shoot(m, q, payload), lo, hi, xtol=1e-14, rtol=1e-15, maxiter=200)
-        y, path = self._shoot(m0, q, payload, keep=True)
-        return {"pose": np.array([y[0], y[1], y[2]]), "joints": [p[:4] for p in path], "m0": m0}
+        y, path, sols = self._shoot(m0, q, payload, keep=True)
+        return {"pose": np.array([y[0], y[1], y[2]]), "joints": [p[:4] for p in path], "m0": m0,
+                "_sols": sols}
+
+    def moment(self, result, link, l):
+        """Sagging bending moment of a solved arm in link `link` (0-based) at l from its free end."""
+        s = self.links[link].length - l
+        for i, a, b, sol in result["_sols"]:
+            if i == link and a <= s <= b:
+                return float(sol.sol(s)[3])
+        raise ValueError("no such section")
 
     def _rigid_moment(self, q, payload):
         """Sagging moment at the base of the undeflected arm (the shooting's first guess)."""
