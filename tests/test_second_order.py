@@ -231,3 +231,17 @@ def test_linear_z_cost_is_the_foreshortening(feng3):
     assert res.status.name == "CONVERGED"
     assert abs(math.hypot(*(st.pose[:2] - believed[:2])) - short) <= zerr
     assert short > 5e-3 > zerr                  # at 20 lbf: ~1e-2 in against ~8e-4 in
+
+
+def test_diagnose_takes_statics(capsys):
+    """`flexarm diagnose --statics second-order`: the model's plant changes, the recording's
+    concealed joint compliance (made on the linear plant) is still what it finds first."""
+    ex = ROOT / "flexarm/data/spec_examples"
+    args = ["diagnose", str(ex / "example_joint_compliance.arm.yaml"),
+            str(ex / "example_joint_compliance.recording.csv"), "--json"]
+    assert main(args + ["--statics", "second-order"]) == 0
+    so = json.loads(capsys.readouterr().out)
+    assert so["findings"][0]["effect"] == "joint_compliance" and so["findings"][0]["joint"] == 1
+    with pytest.raises(SystemExit) as e:                 # argparse's own usage error
+        main(args + ["--statics", "elastic"])
+    assert e.value.code == 2
