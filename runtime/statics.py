@@ -67,10 +67,6 @@ class StaticModel:
     def n(self) -> int:
         return len(self.lengths)
 
-    @property
-    def second_order(self) -> bool:
-        return self.grids is not None
-
     def with_(self, **kw) -> "StaticModel":
         return replace(self, **kw)
 
