@@ -17,8 +17,9 @@ import sympy as sp
 import yaml
 
 from flexarm import tolerances as tol
-from flexarm.conventions import STATICS
+from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError, located
+from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
@@ -30,18 +31,6 @@ GAUGE_FIELDS = {"at", "offset"}
 SEGMENT_FIELDS = {"until", "value"}
 UNIT_FIELDS = {"length", "force", "angle"}
 
-# Effects an improved model may carry (../shared/spec/diagnosis.md vocabulary), and where each
-# one sits. The plant (flexarm.sim.plant) gives each its physics.
-EFFECTS = {
-    "joint_offset": {"joint"},
-    "joint_compliance": {"joint"},
-    "joint_backlash": {"joint"},
-    "link_length": {"link"},
-    "gauge_gain": {"link", "gauge"},
-    "shear": {"link"},
-    "tip_weight": {"link"},
-    "gravity_tilt": set(),
-}
 EFFECT_FIELDS = {"effect", "joint", "link", "gauge", "value", "unit", "stderr", "note"}
 
 
@@ -139,8 +128,8 @@ class Arm:
         """The same arm under another plant statics (a command's --statics; None keeps the file's)."""
         if statics is None:
             return self
-        if statics not in STATICS:
-            raise ValueError(f"statics must be one of {', '.join(STATICS)}, got {statics!r}")
+        if statics not in PLANT_STATICS:
+            raise ValueError(f"statics must be one of {', '.join(PLANT_STATICS)}, got {statics!r}")
         return replace(self, statics=statics)
 
 
@@ -435,7 +424,7 @@ def _effect(node: _Node, where: str, n_links: int) -> Effect:
     if name not in EFFECTS:
         raise _Err(f["effect"].line, f"{where}.effect",
                    f"unknown effect {name!r} (known: " + ", ".join(sorted(EFFECTS)) + ")")
-    need = EFFECTS[name]
+    need = set(EFFECTS[name].where)
     for k in ("joint", "link", "gauge"):
         if k in need and k not in f:
             raise _Err(node.line, f"{where}.{k}", f"missing: {name} needs {k}")
@@ -487,7 +476,7 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
     statics = "linear"
     if "statics" in f:
         st = f["statics"]
-        if st.value not in STATICS:
-            raise _Err(st.line, "statics", f"must be one of {', '.join(STATICS)}, got {st.value!r}")
+        if st.value not in PLANT_STATICS:
+            raise _Err(st.line, "statics", f"must be one of {', '.join(PLANT_STATICS)}, got {st.value!r}")
         statics = st.value
     return Arm(name, links, gravity, payload, units, effects, str(path), raw, statics)

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from flexarm.data import THESIS_TABLES
-from flexarm.conventions import STATICS
+from flexarm.conventions import PLANT_STATICS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES
@@ -179,7 +179,7 @@ def _two_link_motion(setup, arm, row, out):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/demo")
-    ap.add_argument("--statics", choices=STATICS, default="linear",
+    ap.add_argument("--statics", choices=PLANT_STATICS, default="linear",
                     help="the plant's statics for the whole demo (the controller stays linear)")
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out)

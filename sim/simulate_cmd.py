@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from flexarm.conventions import STATICS
+from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError
 from flexarm.runtime.kinematics import Unreachable
 
@@ -26,7 +26,7 @@ def add_arguments(p):
     p.add_argument("--mode", choices=("point", "path"), default="point")
     p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
     p.add_argument("--duration", type=float, default=20.0, help="path mode: seconds per segment")
-    p.add_argument("--statics", choices=STATICS, default=None,
+    p.add_argument("--statics", choices=PLANT_STATICS, default=None,
                    help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
