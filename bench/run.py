@@ -274,6 +274,26 @@ def time_derive(names) -> dict:
     return out
 
 
+def time_plant_statics(points: int, repeats: int) -> dict:
+    """The plant's equilibrium on feng3 for a batch of poses: second-order against linear, taking
+    turns in this process (ms per batch; the ratio is the figure)."""
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim.plant import Plant
+    lin = Plant(load_arm(REPO / "arms" / "feng3.yaml"))
+    so = lin.with_statics("second-order")
+    rng = np.random.default_rng(9)
+    q, pay = rng.uniform(-2.0, 2.0, (points, 3)), rng.uniform(0.0, 20.0, points)
+
+    def run(plant):
+        def fn():
+            t0 = time.perf_counter()
+            plant.solve(q, pay)
+            return (time.perf_counter() - t0) * 1e3
+        return fn
+    t = interleaved({"linear": run(lin), "second-order": run(so)}, repeats)
+    return {"poses": points, "ms": t, "ratio": t["second-order"] / t["linear"]}
+
+
 RECORDING_DIRS = (REPO / "sim" / "data", REPO / "tests" / "data", SPEC_EXAMPLES)
 
 
@@ -369,6 +389,10 @@ def main(argv=None) -> int:
                 t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]
         results["arms"][arm.name] = r
         print_table(arm.name, r)
+    results["plant_statics"] = time_plant_statics(*((16, 2) if args.quick else (500, 15)))
+    ps = results["plant_statics"]
+    print(f"\nplant equilibrium, {ps['poses']} feng3 poses: linear {ps['ms']['linear']:.2f} ms, "
+          f"second-order {ps['ms']['second-order']:.2f} ms ({ps['ratio']:.1f} x)")
     if not args.no_derive:
         results["derive_s"] = time_derive([a.name for a in arms])
         print(f"\nflexarm derive (s, one fresh process per arm): {results['derive_s']}")

@@ -102,24 +102,25 @@ class LinkGrid:
     def weights(self) -> np.ndarray:
         return self.Q[-1]
 
+    @property
+    def beyond_G(self) -> np.ndarray:
+        """int_s^L G on the nodes: the weight beyond each section."""
+        return self.weights @ self.G - self.Q @ self.G
 
-def _elastica_pass(grid: LinkGrid, theta, Ft, Fa, M0, c, a):
-    """One pass of the link's elastica: (shape from theta) -> moment -> new theta.
 
-    theta (..., N); loads (...). Returns the new theta, the moment of the shape it came from
-    and the new shape (x, y) on the nodes."""
-    QT = grid.Q.T
-    G = grid.G
-    x, y = np.cos(theta) @ QT, np.sin(theta) @ QT
-    w = grid.weights
-    beyond = lambda f: (f @ w)[..., None] - f @ QT            # int_s^L f, on the nodes
-    Gc = beyond(np.broadcast_to(G, x.shape))
-    Ix, Iy = beyond(G * x), beyond(G * y)
+def _elastica_pass(grid: LinkGrid, x, y, Ft, Fa, M0, c, a):
+    """One pass of the link's elastica: shape (x, y) on the nodes (..., N) -> moment -> theta
+    -> new shape. Returns the moment of the shape given, the new theta and the new shape."""
+    QT, G, w = grid.Q.T, grid.G, grid.weights
+    Gxy = np.stack([G * x, G * y])
+    I = (Gxy @ w)[..., None] - Gxy @ QT                       # int_s^L G (x, y), on the nodes
+    Gc = grid.beyond_G
     ex = lambda v: np.asarray(v)[..., None]
     M = ((x[..., -1:] - x) * ex(Ft) - (y[..., -1:] - y) * ex(Fa) + ex(M0)
-         + ex(c) * (Ix - x * Gc) - ex(a) * (Iy - y * Gc))
+         + ex(c) * (I[0] - x * Gc) - ex(a) * (I[1] - y * Gc))
     theta = (M / grid.EI) @ QT
-    return theta, M, np.cos(theta) @ QT, np.sin(theta) @ QT
+    xy = np.stack([np.cos(theta), np.sin(theta)]) @ QT
+    return M, theta, xy[0], xy[1]
 
 
 def _cross(a, g):
@@ -161,9 +162,11 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     chord = np.broadcast_to(L, shape + (n,))
     A = np.broadcast_to(model.moment, shape + (n,))
     grids = model.grids
-    theta = strains = None
+    shapes = strains = None
     if grids is not None:
-        theta = [np.zeros(shape + (len(gr.EI),)) for gr in grids]
+        # each link's shape on its nodes, straight to begin with: (x, y) = (s, 0)
+        shapes = [[np.broadcast_to(gr.Q @ np.ones(len(gr.EI)), shape + (len(gr.EI),)),
+                   np.zeros(shape + (len(gr.EI),))] for gr in grids]
         strains = np.full(shape + (n, 2), np.nan)
     q_true = q + model.joint_offset
     loads = np.zeros(shape + (n, 3))
@@ -189,7 +192,7 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
             D_new, dth_new, B, chord_new = lin[..., 0], lin[..., 1], lin[..., 2], chord
         else:
             a = t @ g                                 # axial share of gravity, tension > 0
-            D_new, dth_new, chord_new, A, B = _links_second_order(grids, theta, strains, L, Ft, Wb * a, M0, c, a)
+            D_new, dth_new, chord_new, A, B = _links_second_order(grids, shapes, strains, L, Ft, Wb * a, M0, c, a)
         D_new = D_new + shear_L * Wb * c + shear_A * c
         q_new = q + model.joint_offset
         if yielding:
@@ -209,14 +212,16 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
                        strains=strains, chord=np.array(chord))
 
 
-def _links_second_order(grids, theta, strains, L, Ft, Fa, M0, c, a):
-    """One elastica pass of every link (theta and strains updated in place); the tip
+def _links_second_order(grids, shapes, strains, L, Ft, Fa, M0, c, a):
+    """One elastica pass of every link (shapes and strains updated in place); the tip
     deflection, rotation, chord and the own weight's first moment (t, n) of each."""
     out = np.empty((5,) + Ft.shape)
     for i, gr in enumerate(grids):
-        theta[i], M, x, y = _elastica_pass(gr, theta[i], Ft[..., i], Fa[..., i], M0[..., i], c[..., i], a[..., i])
+        x, y = shapes[i]
+        M, theta, x, y = _elastica_pass(gr, x, y, Ft[..., i], Fa[..., i], M0[..., i], c[..., i], a[..., i])
+        shapes[i] = [x, y]
         w = gr.weights * gr.G
-        out[:, ..., i] = (y[..., -1], theta[i][..., -1], L[i] + x[..., -1] - gr.length, x @ w, y @ w)
+        out[:, ..., i] = (y[..., -1], theta[..., -1], L[i] + x[..., -1] - gr.length, x @ w, y @ w)
         k = len(gr.gauge_factor)
         strains[..., i, :k] = gr.gauge_factor * (M @ gr.gauge_rows.T)
     return tuple(out)

@@ -298,6 +298,7 @@ def test_bench_harness_runs_on_tiny_counts(tmp_path):
         assert r["c"]["floor_arguments"][fn].startswith("the generated code's own")
         assert r["numpy"][fn] > 0
     assert r["c"]["controller_step"] > 0
+    assert json.loads(out.read_text())["plant_statics"]["ratio"] > 0
     assert r["controller_check"]["statuses"] == "all MOVE (IK solved)"
     assert r["ik_agreement"] < 1e-12          # generated and CasADi's C solve the same IK
     assert "gen/CasADi" in proc.stdout
