@@ -33,7 +33,7 @@ moment there: eps = U M(H) / EI(H).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,6 +55,10 @@ class StaticModel:
     joint_offset: np.ndarray = None       # (n,) rad: true angle = encoder + offset
     joint_compliance: np.ndarray = None   # (n,) rad per torque, yields clockwise under tau > 0
     joint_backlash: np.ndarray = None     # (n,) rad total play
+    # Corrections that vary from pose to pose (terms of the arm file or of the diagnosis): each a
+    # function of the joint torques (..., n) giving (..., n), iterated with the equilibrium.
+    joint_term: object = None             # rad added to the true joint angle
+    length_term: object = None            # added to the kinematic lengths
     grids: tuple = None          # (n,) LinkGrid: second-order statics; None: linear (the thesis')
 
     def __post_init__(self):
@@ -83,9 +87,9 @@ class Equilibrium:
     pose: np.ndarray             # (..., 3) x, y, phi
     iterations: int
     converged: np.ndarray        # (...) bool
-    extra: dict = field(default_factory=dict)
-    strains: np.ndarray = None   # (..., n, g) second order: the gauges' true strains (linear: None)
-    chord: np.ndarray = None     # (..., n) kinematic length of each bent link's chord along t
+    lengths: np.ndarray = None   # (..., n) the chords the pose was solved with: the kinematic
+                                 # lengths, less each bent link's foreshortening (second order)
+    strains: np.ndarray = None   # (..., n, 2) second order: the gauges' true strains (linear: None)
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,8 @@ def _elastica_pass(grid: LinkGrid, x, y, Ft, Fa, M0, c, a):
     return M, theta, xy[0], xy[1]
 
 
+
+
 def _cross(a, g):
     return a[..., 0] * g[1] - a[..., 1] * g[0]
 
@@ -143,10 +149,8 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     shape = np.broadcast_shapes(q.shape[:-1], payload.shape)
     q = np.broadcast_to(q, shape + (n,))
     g = np.asarray(model.gravity, dtype=float)
-    L = model.lengths
     # rows D, dth, B per link: one matrix product per iteration
     K = np.concatenate([model.compliance, model.cw[:, None, :]], axis=1)
-    shear_L = model.shear * L
     shear_A = model.shear * model.moment
     tw = np.broadcast_to(model.tip_weight, shape + (n,)).copy()
     tw[..., -1] += payload
@@ -154,12 +158,15 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     Wsum = _suffix_sum(Wt + tw, -1)               # everything from link i's root outwards
     Wb = Wsum - Wt                                # everything beyond link i's tip
     yielding = bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
-    scale = max(1.0, float(np.sum(L)))
+    jterm, lterm = model.joint_term, model.length_term
+    scale = max(1.0, float(np.sum(model.lengths)))
+    tau = np.zeros(shape + (n,))
+    L = model.lengths if lterm is None else model.lengths + lterm(tau)
 
     D = np.zeros(shape + (n,))
     dth = np.zeros(shape + (n,))
     B = np.zeros(shape + (n,))
-    chord = np.broadcast_to(L, shape + (n,))
+    short = np.zeros(shape + (n,))                # foreshortening of each bent link's chord
     A = np.broadcast_to(model.moment, shape + (n,))
     grids = model.grids
     shapes = strains = None
@@ -169,6 +176,8 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
                    np.zeros(shape + (len(gr.EI),))] for gr in grids]
         strains = np.full(shape + (n, 2), np.nan)
     q_true = q + model.joint_offset
+    if jterm is not None:
+        q_true = q_true + jterm(tau)
     loads = np.zeros(shape + (n, 3))
     converged = np.zeros(shape, dtype=bool)
     it = 0
@@ -177,7 +186,7 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         t = cv.link_tangent(phi)
         nrm = cv.link_normal(phi)
         c = nrm @ g                               # conventions.transverse_share, n computed once
-        step = chord[..., None] * t + D[..., None] * nrm
+        step = (L - short)[..., None] * t + D[..., None] * nrm
         tips = np.cumsum(step, axis=-2)
         roots = tips - step
         own = Wt[:, None] * roots + A[..., None] * t + B[..., None] * nrm
@@ -189,39 +198,46 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         loads = np.stack([Ft, M0, c], axis=-1)
         if grids is None:
             lin = (K @ loads[..., None])[..., 0]
-            D_new, dth_new, B, chord_new = lin[..., 0], lin[..., 1], lin[..., 2], chord
+            D_new, dth_new, B, short_new = lin[..., 0], lin[..., 1], lin[..., 2], short
         else:
             a = t @ g                                 # axial share of gravity, tension > 0
-            D_new, dth_new, chord_new, A, B = _links_second_order(grids, shapes, strains, L, Ft, Wb * a, M0, c, a)
-        D_new = D_new + shear_L * Wb * c + shear_A * c
+            D_new, dth_new, short_new, A, B = _links_second_order(grids, shapes, strains, Ft, Wb * a, M0, c, a)
+        D_new = D_new + model.shear * L * Wb * c + shear_A * c
         q_new = q + model.joint_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
-        change = np.maximum(np.max(np.maximum(np.abs(D_new - D), np.abs(chord_new - chord)), axis=-1) / scale,
+        if jterm is not None:
+            q_new = q_new + jterm(tau)
+        change = np.maximum(np.max(np.maximum(np.abs(D_new - D), np.abs(short_new - short)), axis=-1) / scale,
                             np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
                                        np.max(np.abs(q_new - q_true), axis=-1)))
-        D, dth, q_true, chord = D_new, dth_new, q_new, chord_new
+        if lterm is not None:
+            L_new = model.lengths + lterm(tau)
+            change = np.maximum(change, np.max(np.abs(L_new - L), axis=-1) / scale)
+            L = L_new
+        D, dth, q_true, short = D_new, dth_new, q_new, short_new
         converged = change <= tolerance
         if np.all(converged | ~np.isfinite(change)):
             break
     # The final geometry with the converged deflections (the loads above lag one step).
+    chord = L - short
     points = cv.joint_points(q_true, D, dth, chord)
     x, y, phi_e = cv.forward(q_true, D, dth, chord)
     pose = np.stack([x, y, phi_e], axis=-1)
     return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged,
-                       strains=strains, chord=np.array(chord))
+                       lengths=np.broadcast_to(chord, shape + (n,)), strains=strains)
 
 
-def _links_second_order(grids, shapes, strains, L, Ft, Fa, M0, c, a):
+def _links_second_order(grids, shapes, strains, Ft, Fa, M0, c, a):
     """One elastica pass of every link (shapes and strains updated in place); the tip
-    deflection, rotation, chord and the own weight's first moment (t, n) of each."""
+    deflection, rotation, foreshortening and the own weight's first moment (t, n) of each."""
     out = np.empty((5,) + Ft.shape)
     for i, gr in enumerate(grids):
         x, y = shapes[i]
         M, theta, x, y = _elastica_pass(gr, x, y, Ft[..., i], Fa[..., i], M0[..., i], c[..., i], a[..., i])
         shapes[i] = [x, y]
         w = gr.weights * gr.G
-        out[:, ..., i] = (y[..., -1], theta[..., -1], L[i] + x[..., -1] - gr.length, x @ w, y @ w)
+        out[:, ..., i] = (y[..., -1], theta[..., -1], gr.length - x[..., -1], x @ w, y @ w)
         k = len(gr.gauge_factor)
         strains[..., i, :k] = gr.gauge_factor * (M @ gr.gauge_rows.T)
     return tuple(out)
