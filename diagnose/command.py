@@ -1,9 +1,10 @@
-"""`flexarm diagnose ARM.yaml RECORDING.csv [--json] [--plot FILE.png] [--improved FILE.yaml]`"""
+"""`flexarm diagnose ARM.yaml RECORDING.csv [--json] [--plot FILE.png] [--improved FILE.yaml] [--statics ...]`"""
 from __future__ import annotations
 
 import json
 import sys
 
+from flexarm.conventions import PLANT_STATICS
 from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
@@ -19,10 +20,12 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw residuals before and after against the explaining variable")
     p.add_argument("--improved", metavar="FILE.yaml", help="write the arm file with the fitted effects")
+    p.add_argument("--statics", choices=PLANT_STATICS, default=None,
+                   help="the model's statics (default: the arm file's, else linear)")
 
 
 def run(args) -> int:
-    arm = load_arm(args.arm)
+    arm = load_arm(args.arm).with_statics(args.statics)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
     if args.improved:

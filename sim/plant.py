@@ -5,6 +5,8 @@ Contract
     plant = Plant(arm)                          # arm: flexarm.derive.armfile.Arm
     plant = Plant(arm, effects=[Effect(...)])   # extra physics (default: arm.effects)
     plant = Plant(arm, physics=Physics(...))    # or the same as numbers, in radians
+    plant = Plant(arm, statics="second-order")  # statics: default the arm file's (linear)
+    plant.with_statics("linear")                # the same plant under the other statics
     st = plant.solve(q_encoder_rad, payload=None)   # payload None -> arm.payload
 
 `q_encoder_rad` has shape (n,) or (..., n) (vectorised over poses); `payload` is a scalar or
@@ -40,6 +42,11 @@ all solved on the deflected geometry (flexarm.runtime.statics). The effect vocab
     tip_weight        (force)      extra lumped weight at the link's tip
     gravity_tilt      (deg)        gravity rotated counter-clockwise by value
 
+Statics: `linear` (the thesis', Tables X/XI) bends each link as a linear beam under its tip loads
+and its weight; `second-order` makes each link an inextensible elastica (flexarm.runtime.statics):
+the axial force acts on the link's own deflection and the bent chord is shorter than L, and the
+gauges read that moment. The Castigliano Z constants of the controller stay linear.
+
 Links without EI (identified Z only, e.g. arms/feng2.yaml) cannot be simulated: `Plant` raises
 `PlantError` naming the link.
 
@@ -57,10 +64,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm.errors import InputError
-from flexarm.conventions import MICRO
+from flexarm.conventions import MICRO, PLANT_STATICS
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY
-from flexarm.runtime.statics import StaticModel, equilibrium
+from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 from flexarm.sim.linkweight import link_weight
 
 
@@ -201,12 +208,19 @@ def _beam(link):
 
 
 @functools.lru_cache(maxsize=256)
+def _grid(link):
+    from flexarm.derive.beamgrid import collocation
+    c = collocation(link)
+    return LinkGrid(c.length, c.Q, c.EI, c.G, c.gauge_rows, c.gauge_factor)
+
+
+@functools.lru_cache(maxsize=256)
 def _weight(link):
     return link_weight(link)
 
 
 class Plant:
-    def __init__(self, arm, effects=None, physics: Physics | None = None):
+    def __init__(self, arm, effects=None, physics: Physics | None = None, statics: str | None = None):
         self.arm = arm
         n = len(arm.links)
         self.n = n
@@ -233,6 +247,8 @@ class Plant:
             moment=np.array([w.moment for w in self.weights]),
             tip_weight=np.array([k.tip_weight for k in arm.links], dtype=float),
         )
+        self.statics = "linear"
+        self._base = self._statics_of(statics or getattr(arm, "statics", "linear"))
         self.sensitivity = np.array([b.sensitivity if b.sensitivity is not None else np.zeros((2, 3))
                                      for b in beams], dtype=float)
         self.has_gauges = np.array([b.sensitivity is not None for b in beams])
@@ -244,6 +260,21 @@ class Plant:
             if name in STATICS:
                 fields = STATICS[name](fields, getattr(p, name))
         return self._base.with_(**fields)
+
+    def _statics_of(self, statics: str) -> StaticModel:
+        if statics not in PLANT_STATICS:
+            raise ValueError(f"statics must be one of {', '.join(PLANT_STATICS)}, got {statics!r}")
+        self.statics = statics
+        grids = tuple(_grid(k) for k in self.arm.links) if statics == "second-order" else None
+        return self._base.with_(grids=grids)
+
+    def with_statics(self, statics: str) -> "Plant":
+        """A plant of the same arm and physics under `linear` or `second-order` statics."""
+        other = object.__new__(Plant)
+        other.__dict__.update(self.__dict__)
+        other._base = other._statics_of(statics)
+        other.model = other._apply(self.physics)
+        return other
 
     def with_physics(self, physics: Physics) -> "Plant":
         """A plant of the same arm with other effect values; reuses the derived beams."""
@@ -270,7 +301,7 @@ class Plant:
             values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables)
             model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
         eq = equilibrium(model, q_encoder, payload)
-        true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
+        true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
         read = true
         for name in REGISTRY:
             if name in READINGS:
