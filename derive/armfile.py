@@ -379,7 +379,7 @@ def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tup
     if abs(out[0].at - out[1].at) <= 1e-9 * link_len:
         raise _Err(node.value[1].value["at"].line, f"{where}[1].at",
                    f"both gauges at {out[0].at:g}: two places are needed to solve for Ft and M0")
-    cond = gauge_condition(out, link_len, EI)
+    cond = gauge_condition(out, link_len)
     if not cond < tol.GAUGE_CONDITION_MAX:
         raise _Err(node.line, where, f"the two strains cannot be solved for the tip loads: condition "
                    f"number {cond:.3g} (limit {tol.GAUGE_CONDITION_MAX:g}); move the gauges apart "
@@ -387,7 +387,7 @@ def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tup
     return tuple(out)
 
 
-def gauge_condition(gauges, length: float, EI: Profile | None) -> float:
+def gauge_condition(gauges, length: float) -> float:
     """Condition number of the map (Ft*L, M0) -> (eps1, eps2), rows normalised.
 
     eps_j = U_j/EI(H_j) * (Ft*H_j + M0 + ...): the row scale U/EI does not affect solvability,

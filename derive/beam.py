@@ -15,6 +15,12 @@ kept in the functional although only bending is used downstream). Both are linea
 
     D = Z1 eps1 + Z2 eps2 + Z3 c,    dth = Z4 eps1 + Z5 eps2 + Z6 c.
 
+The statics on the deflected geometry (flexarm.runtime.statics) also need the link's own weight
+as numbers: its total integral G dl, its first moment about the root A = integral G (L - l) dl
+= W(L), and C33 = d2U/dc2 = integral W(l)^2 / EI dl, the (c, c) entry that completes the
+symmetric compliance: B = dU/dc = (C13, C23, C33) . (Ft, M0, c) is the weight-weighted sag
+integral G y dl. They come from the same energy and the same integrals as the rest.
+
 Everything is derived by SymPy from the energy, segment by segment (stepped links), for any
 whitelisted EI(l), G(l). When SymPy finds no closed form within a bounded time the same integrals
 are evaluated by adaptive quadrature, and the result says so (`method == "numeric"`).
@@ -50,6 +56,7 @@ class SymbolicLink:
     compliance: sp.Matrix      # 2x3, rows (D, dth), columns (Ft, M0, c)
     sensitivity: sp.Matrix | None   # 2x3, rows (eps1, eps2)
     Z: tuple | None            # Z1..Z6
+    c33: sp.Expr | None = None      # d2U/dc2 = integral W^2 / EI dl
 
 
 @dataclass(frozen=True)
@@ -62,6 +69,9 @@ class LinkBeam:
     Z_source: str                      # "file", "derived" or "none"
     method: str                        # "symbolic", "numeric" or "none"
     notes: tuple = field(default_factory=tuple)
+    weight: float = 0.0                # own total weight, integral G dl
+    moment: float = 0.0                # its first moment about the root, A = W(L)
+    c33: float | None = None           # integral W^2 / EI dl (None when EI is unknown)
 
     def as_dict(self):
         return {
@@ -151,6 +161,7 @@ def derive_symbolic(EI_segs, G_segs, gauges=None, K=None, simplify=True) -> Symb
     dth = _doit(_castigliano(U_w, M0))
     tors = _doit(_castigliano(U_w, T))
     C = sp.Matrix([[sp.diff(D, v) for v in LOADS], [sp.diff(dth, v) for v in LOADS]])
+    c33 = _doit(_castigliano(_castigliano(U_w, c), c))
     S = Z = None
     if gauges is not None:
         rows = []
@@ -160,7 +171,7 @@ def derive_symbolic(EI_segs, G_segs, gauges=None, K=None, simplify=True) -> Symb
             rows.append([sp.diff(eps, v) for v in LOADS])
         S = sp.Matrix(rows)
         Z = z_from(C, S, simplify=simplify)
-    return SymbolicLink(U, D, dth, tors, C, S, Z)
+    return SymbolicLink(U, D, dth, tors, C, S, Z, c33)
 
 
 def _castigliano(U, load):
@@ -343,32 +354,41 @@ def _scalar_function(profile):
     return f
 
 
-def _numeric(link):
-    """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks."""
-    L = link.length
-    ei, G = _scalar_function(link.EI), _scalar_function(link.weight)
-    brk = sorted({0.0, L, *(s.end for s in link.EI.segments), *(s.end for s in link.weight.segments)})
+class _Quadrature:
+    """Adaptive quadrature (scipy.quad) over a link, piecewise at the profiles' breaks."""
 
-    def quad(f, a, b):
-        pts = [p for p in brk if a < p < b]
+    def __init__(self, link):
+        self.ei = _scalar_function(link.EI) if link.EI is not None else None
+        self.G = _scalar_function(link.weight)
+        ends = [s.end for s in link.weight.segments]
+        ends += [s.end for s in link.EI.segments] if link.EI is not None else []
+        self.brk = sorted({0.0, link.length, *ends})
+
+    def quad(self, f, a, b):
+        pts = [p for p in self.brk if a < p < b]
         v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,
                         epsabs=tol.QUAD_EPSABS, epsrel=tol.QUAD_EPSREL)
         return v
 
-    def W(x):
-        return quad(lambda s: G(s) * (x - s), 0.0, x) if x > 0 else 0.0
+    def W(self, x):
+        return self.quad(lambda s: self.G(s) * (x - s), 0.0, x) if x > 0 else 0.0
 
-    def integral(f):
-        return sum(quad(f, a, b) for a, b in zip(brk[:-1], brk[1:]))
+    def integral(self, f):
+        return sum(self.quad(f, a, b) for a, b in zip(self.brk[:-1], self.brk[1:]))
 
-    I0 = integral(lambda x: 1.0 / ei(x))
-    I1 = integral(lambda x: x / ei(x))
-    I2 = integral(lambda x: x * x / ei(x))
+
+def _numeric(link):
+    """The same integrals by adaptive quadrature: compliance and sensitivity."""
+    q = _Quadrature(link)
+    ei, W = q.ei, q.W
+    I0 = q.integral(lambda x: 1.0 / ei(x))
+    I1 = q.integral(lambda x: x / ei(x))
+    I2 = q.integral(lambda x: x * x / ei(x))
     if link.weight.is_zero:
         IW0 = IW1 = 0.0
     else:
-        IW0 = integral(lambda x: W(x) / ei(x))
-        IW1 = integral(lambda x: x * W(x) / ei(x))
+        IW0 = q.integral(lambda x: W(x) / ei(x))
+        IW1 = q.integral(lambda x: x * W(x) / ei(x))
     C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
     S = None
     if link.gauges:
@@ -376,16 +396,49 @@ def _numeric(link):
     return C, S
 
 
+def _numeric_c33(link) -> float:
+    if link.weight.is_zero:
+        return 0.0
+    q = _Quadrature(link)
+    return q.integral(lambda x: q.W(x) ** 2 / q.ei(x))
+
+
+def _numeric_weight(link) -> tuple[float, float]:
+    """(total, moment about the root) of a link's own weight, by quadrature."""
+    q = _Quadrature(link)
+    return q.integral(q.G), q.W(link.length)
+
+
+def _own_weight(G_segs, L) -> tuple:
+    """(integral G dl, A = integral G (L - l) dl) in closed form, segment by segment."""
+    total = sp.Add(*(_definite(g, l, a, b) for a, b, g in G_segs))
+    moment = sp.Add(*(_definite(sp.expand(g * (L - l)), l, a, b) for a, b, g in G_segs))
+    return total, moment
+
+
+def link_weight(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S) -> tuple[float, float]:
+    """(total, moment about the root) of a link's own weight: closed form, else quadrature."""
+    try:
+        def run():
+            total, moment = _own_weight(_segs(link.weight), sp.Rational(repr(link.length)))
+            return _to_float(total), _to_float(moment)
+        return _with_timeout(run, timeout)
+    except (_Timeout, _NoClosedForm, ZeroDivisionError, TypeError, ValueError, NotImplementedError):
+        return _numeric_weight(link)
+
+
 # --------------------------------------------------------------------------- per link
 
 def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False) -> LinkBeam:
     """Compliance, gauge sensitivity and Z constants of one `armfile.Link`."""
     notes = []
+    weight, moment = link_weight(link, timeout=timeout)
     if link.EI is None:
         Z = tuple(link.Z) if link.Z is not None else None
         return LinkBeam(None, None, Z, None, "file" if Z else "none", "none",
-                        ("EI unknown: Z constants from the file (identified); no compliance",))
-    C = S = Zd = None
+                        ("EI unknown: Z constants from the file (identified); no compliance",),
+                        weight, moment, None)
+    C = S = Zd = c33 = None
     method = "symbolic"
     if not force_numeric:
         try:
@@ -396,8 +449,8 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
                 Sn = (None if sym.sensitivity is None else
                       np.array([[_to_float(v) for v in sym.sensitivity.row(r)] for r in range(2)]))
                 Zn = None if sym.Z is None else tuple(_to_float(z) for z in sym.Z)
-                return Cn, Sn, Zn
-            C, S, Zd = _with_timeout(run, timeout)
+                return Cn, Sn, Zn, _to_float(sym.c33)
+            C, S, Zd, c33 = _with_timeout(run, timeout)
         except _Timeout:
             notes.append(f"SymPy found no closed form within {timeout:g} s: adaptive quadrature used")
             method = "numeric"
@@ -407,6 +460,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
     if C is None:
         method = "numeric"
         C, S = _numeric(link)
+        c33 = _numeric_c33(link)
     if Zd is None and S is not None:
         Zd = tuple(float(z) for z in z_from(C, S))
     if link.Z is not None:
@@ -414,7 +468,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
         notes.append("Z from the file (identified) overrides the derived one")
     else:
         Z, src = Zd, "derived" if Zd is not None else "none"
-    return LinkBeam(C, S, Z, Zd, src, method, tuple(notes))
+    return LinkBeam(C, S, Z, Zd, src, method, tuple(notes), weight, moment, c33)
 
 
 def arm_beams(arm, **kw) -> list[LinkBeam]:

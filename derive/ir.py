@@ -63,6 +63,7 @@ class Module:
     constants: dict                  # symbol -> float printed in place (link lengths)
     header: str                      # provenance text (hashes), printed as a comment
     params: dict = field(default_factory=dict)   # data for the constants header
+    arm_sha256: str = ""             # of the arm file (the Python params carry it)
 
 
 def lower(fn: Function) -> Function:

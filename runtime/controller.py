@@ -104,6 +104,21 @@ class Controller:
         self.target = None
         self.iterations = 0
 
+    @classmethod
+    def from_generated(cls, name: str, predictive: bool = False, **kw) -> "Controller":
+        """The controller of arm `name` from generated/<name>/ alone (kinematics.py, params.py):
+        numpy and the generated code, nothing symbolic. `kw`: branch, tolerance, ..."""
+        from flexarm.runtime import kinematics as rk
+        from flexarm.runtime import params as rp
+        return cls.from_params(rk.load(name), rp.load(name), predictive, **kw)
+
+    @classmethod
+    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, **kw) -> "Controller":
+        """From an arm's `flexarm.runtime.params.Params`; `predictive` adds the Predictor on the
+        nominal statics of the same params."""
+        pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
+        return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
+
     def rigid_command(self, target) -> np.ndarray:
         """Rigid-body IK (zero deflections): the thesis' 'without compensation' command."""
         z = np.zeros(self.kin.n)

@@ -108,10 +108,9 @@ def _thesis_z(setup, by):
     """The same plant, but the controller uses Tables XII-XIII's identified Z (arms/feng2.yaml)
     instead of the Z of the assumed geometry: what a Z mismatch leaves after compensation."""
     from flexarm.derive.armfile import load_arm
-    from flexarm.derive.beam import arm_beams
-    from flexarm.sim.experiment import Setup, point_to_point
-    Z = np.array([b.Z for b in arm_beams(load_arm(ROOT / "arms" / "feng2.yaml"))], dtype=float)
-    other = Setup(setup.arm, setup.plant, setup.kin, Z, setup.branch)
+    from flexarm.sim.experiment import Setup, params_for, point_to_point
+    thesis = params_for(load_arm(ROOT / "arms" / "feng2.yaml"))     # generated/feng2/params.py
+    other = Setup(setup.arm, setup.plant, setup.kin, thesis, setup.branch)
     out = ["Controller with the thesis' Z (Tables XII-XIII) on the same plant:"]
     for pt, algs in sorted(by.items()):
         r = algs["rigid"]

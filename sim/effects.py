@@ -119,7 +119,7 @@ class RecordingModel:
         self.strain_rows = (np.isfinite(rec.payload) if rec.payload is not None else np.zeros(rec.n, bool))
         self.gauged = np.array(self.plant.has_gauges, dtype=bool)
         self.has_strain_channel = bool(rec.has_strain and np.any(self.strain_rows) and np.any(self.gauged))
-        self.moment = np.array([w.moment for w in self.plant.weights])
+        self.moment = np.array([b.moment for b in self.plant.beams])
 
     def blocks_layout(self) -> dict[str, int]:
         out = {"xy": 2}

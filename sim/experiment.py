@@ -14,6 +14,7 @@ import numpy as np
 
 from flexarm.runtime import controller as rc
 from flexarm.runtime import kinematics as rk
+from flexarm.runtime import params as rp
 from flexarm.runtime import trajectory
 from flexarm.sim.plant import Plant
 
@@ -37,25 +38,42 @@ def kinematics_for(arm) -> rk.Kinematics:
                               f"run `flexarm derive {arm.path or arm.name}`")
 
 
+def params_for(arm) -> rp.Params:
+    """The controller's numbers for an arm file: generated/<arm.name>/params.py when it was
+    derived from this very file (its ARM_SHA256); else (not derived, or edited since) the same
+    numbers made in memory by what writes params.py (flexarm.derive.codegen.arm_params): one
+    computation of Z either way, never a second one here."""
+    from flexarm.derive import codegen
+    sha = codegen.arm_file_sha256(arm)
+    try:
+        p = rp.load(arm.name)
+        if p.arm_sha256 == sha:
+            return p
+    except ModuleNotFoundError:
+        pass
+    return rp.Params.from_dict(codegen.arm_params(arm), arm.name, sha)
+
+
 @dataclass
 class Setup:
     arm: object
     plant: Plant
     kin: rk.Kinematics
-    Z: np.ndarray
+    params: rp.Params                # what the controller knows of the arm (Z, nominal statics)
     branch: int = -1
 
     @classmethod
     def of(cls, arm, plant=None, branch=-1):
         plant = plant or Plant(arm)
-        Z = np.array([b.Z for b in plant.beams], dtype=float)
-        return cls(arm, plant, kinematics_for(arm), Z, int(branch))
+        return cls(arm, plant, kinematics_for(arm), params_for(arm), int(branch))
+
+    @property
+    def Z(self) -> np.ndarray:
+        return self.params.require_Z()
 
     def controller(self, predictive=False, **kw) -> rc.Controller:
-        pred = None
-        if predictive:
-            pred = rc.Predictor(self.plant.nominal_model, self.plant.sensitivity)
-        return rc.Controller(self.kin, self.Z, self.arm.gravity, self.branch, predictor=pred, **kw)
+        """As `Controller.from_generated(arm.name)` builds it (params_for: the same numbers)."""
+        return rc.Controller.from_params(self.kin, self.params, predictive, branch=self.branch, **kw)
 
     def sense(self, payload):
         def read(q):

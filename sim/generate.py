@@ -170,7 +170,7 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
             size = size / float(np.max(np.abs(st.tau[:, where["joint"] - 1])))
         elif effect == "shear":
             i = where["link"] - 1
-            w = nominal.weights[i]
+            w = nominal.beams[i]
             v = st.loads[:, i, 0] * arm.links[i].length + st.loads[:, i, 2] * w.moment
             size = size / float(np.max(np.abs(v)))
         truths.append(Effect(effect, size, **where))

@@ -21,8 +21,8 @@ shape of the poses:
     pose (..., 3)       end-effector (x, y, phi), phi in rad
     iterations, converged
 
-Physics: uniform or profiled links through their Castigliano compliance
-(flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
+Physics: uniform or profiled links through their Castigliano compliance and own-weight
+integrals (flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
 all solved on the deflected geometry (flexarm.runtime.statics). The effect vocabulary of
 ../shared/spec/diagnosis.md is real physics inside that equilibrium, not an output correction:
 
@@ -58,7 +58,6 @@ import numpy as np
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.runtime.statics import StaticModel, equilibrium
-from flexarm.sim.linkweight import link_weight
 
 
 class PlantError(InputError):
@@ -145,11 +144,6 @@ def _beam(link):
     return link_beam(link)
 
 
-@functools.lru_cache(maxsize=256)
-def _weight(link):
-    return link_weight(link)
-
-
 class Plant:
     def __init__(self, arm, effects=None, physics: Physics | None = None):
         self.arm = arm
@@ -163,7 +157,6 @@ class Plant:
                                  f"link's stiffness; link {i} has identified Z constants only")
             beams.append(b)
         self.beams = beams
-        self.weights = [_weight(k) for k in arm.links]
         if physics is None:
             physics = Physics.from_effects(arm.effects if effects is None else effects, n)
         elif effects:
@@ -173,9 +166,9 @@ class Plant:
             lengths=np.array(arm.lengths, dtype=float),
             gravity=np.array(arm.gravity, dtype=float),
             compliance=np.array([b.compliance for b in beams], dtype=float),
-            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], w.c33] for b, w in zip(beams, self.weights)]),
-            weight=np.array([w.total for w in self.weights]),
-            moment=np.array([w.moment for w in self.weights]),
+            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], b.c33] for b in beams]),
+            weight=np.array([b.weight for b in beams]),
+            moment=np.array([b.moment for b in beams]),
             tip_weight=np.array([k.tip_weight for k in arm.links], dtype=float),
         )
         self.sensitivity = np.array([b.sensitivity if b.sensitivity is not None else np.zeros((2, 3))

@@ -89,7 +89,7 @@ def test_non_convergent_soft_arm():
 def test_predictive_with_model_mismatch_still_converges(setup):
     """The plant has a compliant joint and a heavier link the controller's model lacks."""
     plant = setup.plant.with_effects([Effect("joint_compliance", 2e-3, joint=2), Effect("tip_weight", 1.0, link=1)])
-    wrong = Setup(setup.arm, plant, setup.kin, setup.Z, -1)
+    wrong = Setup(setup.arm, plant, setup.kin, setup.params, -1)
     for pred in (False, True):
         res = point_to_point(wrong, (40.0, 20.0, 0.0), 10.0, predictive=pred)
         assert res.status == Status.CONVERGED

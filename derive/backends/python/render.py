@@ -42,6 +42,16 @@ def _function(fn: ir.Function, pr) -> dict:
     }
 
 
+def _literal(v) -> str:
+    """Python literal of a params value: tuples (immutable), floats that read back exactly."""
+    if isinstance(v, (list, tuple)):
+        inner = ", ".join(_literal(x) for x in v)
+        return f"({inner},)" if len(v) == 1 else f"({inner})"
+    if isinstance(v, (bool, int)) and not isinstance(v, float):
+        return str(int(v))
+    return repr(float(v))
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     pr = KinematicsPrinter(mod.constants)
@@ -55,8 +65,12 @@ def render(mod: ir.Module) -> dict[str, str]:
         "numeric_step_tol": repr(tol.IK_NUMERIC_STEP_TOL), "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER,
         "pose_args": [str(s) for s in fns["ik"].inputs[0][1]] if "ik" in fns else [],
         "fns": {name: _function(f, pr) for name, f in fns.items()},
+        "name_literal": repr(mod.name), "arm_sha256_literal": repr(mod.arm_sha256),
+        "max_gauges": len(mod.params["gauge_at"][0]) if mod.params["gauge_at"] else 0,
+        "params": [(repr(k), _literal(v)) for k, v in mod.params.items() if k != "n"],
     }
     return {
         "kinematics.py": env.get_template("kinematics.py.j2").render(ctx),
         "__init__.py": env.get_template("init.py.j2").render(ctx),
+        "params.py": env.get_template("params.py.j2").render(ctx),
     }

@@ -1,0 +1,83 @@
+"""An arm's numbers for the runtime: generated/<name>/params.py (the Python twin of
+<name>_constants.h), read without sympy, casadi or the derivation.
+
+The route from an arm file to Z is one: flexarm.derive.codegen.arm_params (beam derivation) ->
+the backends print that dict into params.py and the constants header -> `load(name)` here (or
+`from_dict` on the same dict, for an arm that has not been derived).
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm.errors import InputError
+from flexarm.runtime.statics import StaticModel
+
+
+@dataclass(frozen=True)
+class Params:
+    """Fields of the constants header, as arrays with one leading entry per link."""
+    name: str
+    arm_sha256: str
+    length: np.ndarray           # (n,)
+    Z: np.ndarray                # (n, 6)
+    has_Z: np.ndarray            # (n,) bool
+    compliance: np.ndarray       # (n, 2, 3) rows (D, dth), columns (Ft, M0, c)
+    has_compliance: np.ndarray
+    sensitivity: np.ndarray      # (n, 2, 3) rows (eps1, eps2)
+    has_sensitivity: np.ndarray
+    n_gauges: np.ndarray         # (n,) int
+    gauge_at: np.ndarray         # (n, 2)
+    gauge_offset: np.ndarray     # (n, 2)
+    weight: np.ndarray           # (n,) own total weight
+    moment: np.ndarray           # (n,) its first moment about the root
+    c33: np.ndarray              # (n,) integral W^2 / EI dl
+    tip_weight: np.ndarray       # (n,)
+    gravity: np.ndarray          # (2,)
+    payload: float
+
+    @property
+    def n(self) -> int:
+        return len(self.length)
+
+    @classmethod
+    def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
+        flags = ("has_Z", "has_compliance", "has_sensitivity")
+        arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
+                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload")}
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), **arrays)
+
+    @classmethod
+    def from_module(cls, module) -> "Params":
+        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256)
+
+    def require_Z(self):
+        """Z of every link, or an error naming the first link without them."""
+        missing = np.flatnonzero(~self.has_Z)
+        if missing.size:
+            raise InputError(f"arm {self.name}: link {missing[0] + 1} has no Z constants "
+                             f"(neither gauges with EI nor identified Z in the arm file)")
+        return self.Z
+
+    def static_model(self) -> StaticModel:
+        """The nominal statics (what the predictive controller assumes); needs every EI."""
+        missing = np.flatnonzero(~self.has_compliance)
+        if missing.size:
+            raise InputError(f"arm {self.name}: link {missing[0] + 1} has no compliance (no EI "
+                             f"in the arm file): the predictive controller needs the statics")
+        C = self.compliance
+        return StaticModel(lengths=self.length.copy(), gravity=self.gravity.copy(), compliance=C,
+                           cw=np.stack([C[:, 0, 2], C[:, 1, 2], self.c33], axis=-1),
+                           weight=self.weight, moment=self.moment, tip_weight=self.tip_weight)
+
+
+def load(name: str) -> Params:
+    """The committed generated/<name>/params.py."""
+    try:
+        module = importlib.import_module(f"flexarm.generated.{name}.params")
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(f"no generated params for arm {name!r}: run `flexarm derive "
+                                  f"arms/{name}.yaml`") from exc
+    return Params.from_module(module)
