@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from flexarm.status import kinematics_codes
+
+
 class Wrap(sp.Function):
     """The angle congruent to the argument modulo 2*pi in (-pi, pi], as every backend computes it.
 
@@ -27,8 +30,9 @@ class Wrap(sp.Function):
     nargs = 1
 
 
-# Status codes shared by every backend (C enum, Python exceptions, CasADi status output).
-STATUS = {"OK": 0, "UNREACHABLE": 1, "NONFINITE": 2, "BAD_BRANCH": 3, "NO_CONVERGENCE": 4}
+# Status codes shared by every backend (C enum, Python exceptions, CasADi status output): the
+# kinematics' part of the one enumeration, flexarm.status.
+STATUS = kinematics_codes()
 
 
 @dataclass(frozen=True)

@@ -72,10 +72,18 @@ static void fail(const char *what, int op, int status, const double in[], int n_
     abort();
 }
 
+/* The kinematics' codes of the one status enumeration, by the generated header's names. */
+static int declared(int status)
+{
+    return status == GLUE_CAT(ARM_UPPER, _OK) || status == GLUE_CAT(ARM_UPPER, _UNREACHABLE)
+        || status == GLUE_CAT(ARM_UPPER, _NONFINITE) || status == GLUE_CAT(ARM_UPPER, _NO_CONVERGENCE)
+        || status == GLUE_CAT(ARM_UPPER, _BAD_ARGUMENT);
+}
+
 static void check_kinematics(int op, int status, const double in[], int n_in, const double out[], int n)
 {
     int i;
-    if (status < 0 || status > 4) {
+    if (!declared(status)) {
         fail("a status the header does not declare", op, status, in, n_in);
     }
     for (i = 0; i < n; ++i) {

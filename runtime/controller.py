@@ -16,7 +16,6 @@ only supplies the change, so its errors are still corrected by the measured defl
 """
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
@@ -25,15 +24,7 @@ import numpy as np
 from flexarm import conventions as cv
 from flexarm import tolerances as tol
 from flexarm.runtime.kinematics import Kinematics, NonFinite, Unreachable
-
-
-class Status(enum.IntEnum):
-    """Same values as `fa_status` in runtime/c/controller.h."""
-    CONVERGED = 0
-    MOVE = 1                 # a new joint command was issued; sense and step again
-    UNREACHABLE = 2
-    NONFINITE = 3
-    NO_CONVERGENCE = 4
+from flexarm.status import Status   # the one enumeration (C: fa_status), named here too
 
 
 def deflections(Z, strains, q, gravity):

@@ -153,3 +153,26 @@ def test_compiles_for_cortex_m4f(tmp_path, flags):
            "-o", str(tmp_path / "controller.o")]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     assert (tmp_path / "controller.o").stat().st_size > 0
+
+
+@pytest.mark.parametrize("name", ["feng2", "feng2_sim", "feng3"])
+def test_one_status_enumeration(tmp_path, name):
+    """controller.h's fa_status and a generated header's statuses, compiled side by side: every
+    name the kinematics declare has the value of the controller's name and of flexarm.status."""
+    from flexarm.status import KINEMATICS, Status as Shared
+    up = name.upper()
+    prints = "\n".join(f'    printf("{k} %d %d\\n", (int){up}_{k}, (int)FA_{k});' for k in KINEMATICS)
+    prints += "\n" + "\n".join(f'    printf("FA_{k} %d\\n", (int)FA_{k});' for k in Shared.__members__)
+    main = tmp_path / "status.c"
+    main.write_text(f'#include <stdio.h>\n#include "controller.h"\n#include "{name}.h"\n'
+                    f"int main(void) {{\n{prints}\n    return 0;\n}}\n")
+    exe = tmp_path / "status"
+    subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{C_DIR}",
+                    f"-I{GENERATED / name}", str(main), "-o", str(exe)], check=True, capture_output=True, text=True)
+    rows = [ln.split() for ln in subprocess.run([str(exe)], check=True, capture_output=True,
+                                                text=True).stdout.splitlines()]
+    for k, *vals in rows:
+        shared = int(Shared[k.removeprefix("FA_")])
+        assert [int(v) for v in vals] == [shared] * len(vals), (k, vals)
+    assert len(rows) == len(KINEMATICS) + len(Shared.__members__)
+    assert len(set(KINEMATICS)) == len({int(Shared[k]) for k in KINEMATICS})   # one name per code

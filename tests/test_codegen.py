@@ -73,7 +73,7 @@ def test_casadi_loader_and_status(tmp_path):
     assert int(status) == ir.STATUS["OK"]
     np.testing.assert_allclose(np.array(q).ravel(), [0.3, -0.5, 0.2], atol=1e-12)
     assert int(ik([500.0, 0, 0], [0] * 3, [0] * 3, 1)[1]) == ir.STATUS["UNREACHABLE"]
-    assert int(ik(pose, [0] * 3, [0] * 3, 2)[1]) == ir.STATUS["BAD_BRANCH"]
+    assert int(ik(pose, [0] * 3, [0] * 3, 2)[1]) == ir.STATUS["BAD_ARGUMENT"]
     assert int(ik([np.nan, 0, 0], [0] * 3, [0] * 3, 1)[1]) == ir.STATUS["NONFINITE"]
     assert int(ik(pose, [np.inf, 0, 0], [0] * 3, 1)[1]) == ir.STATUS["NONFINITE"]
     with pytest.raises(KeyError):

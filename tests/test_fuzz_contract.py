@@ -18,6 +18,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flexarm.runtime import embedded as E
+from flexarm.status import KINEMATICS, Status
+
+KINEMATICS_STATUSES = {int(Status[k]) for k in KINEMATICS}   # what a header declares
 
 THESIS = [a for a in E.find_arms() if a.name in ("feng3", "feng2")]
 SENTINEL = 12345.0
@@ -69,7 +72,7 @@ def test_kinematics_contract(libs, name, fn, precision):
     @given(st.lists(value, min_size=3 * arm.n, max_size=3 * arm.n), branch)
     def check(values, br):
         status, out = _call_kinematics(dll, arm, fn, precision, values, br)
-        assert status in (0, 1, 2, 3, 4)
+        assert status in KINEMATICS_STATUSES
         if status == 0:
             assert all(math.isfinite(v) for v in out), (values, br, out)
         else:
@@ -145,5 +148,5 @@ def test_every_non_finite_input_reads_nonfinite(libs, name, fn, precision):
                 values[slot] = bad
                 for br in ((1,) if fn == "fk" else (1, -1)):
                     status, out = _call_kinematics(dll, arm, fn, precision, values, br)
-                    assert status == 2, (fn, precision, slot, bad, base, status)
+                    assert status == Status.NONFINITE, (fn, precision, slot, bad, base, status)
                     assert all(v == SENTINEL for v in out)

@@ -17,6 +17,7 @@ import pytest
 
 from flexarm.derive.armfile import load_arm
 from flexarm.derive.codegen import arm_params
+from flexarm.status import Status as S
 from tests._kinematics_helpers import (COMMITTED, REPO, generate, ik_args, import_file,
                                        pose_error, wrap)
 
@@ -201,15 +202,15 @@ def test_statuses(built, dtype):
         z = np.zeros(n)
         far = [10 * sum(kin.LENGTHS), 0.0, 0.0]
         seed = np.full(n, 0.3)
-        expect_far = 1 if kin.IK_METHOD == "closed-form" else 4
+        expect_far = S.UNREACHABLE if kin.IK_METHOD == "closed-form" else S.NO_CONVERGENCE
         st, q = c.call_ik(far, z, z, 1, dtype, seed=seed)
         assert st == expect_far and np.all(q == seed.astype(dtype))    # outputs untouched
-        assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == 2
-        assert c.call_ik([1.0, 0, 0], z, z, 0, dtype, seed=seed)[0] == 3
-        assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == 2
+        assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == S.NONFINITE
+        assert c.call_ik([1.0, 0, 0], z, z, 0, dtype, seed=seed)[0] == S.BAD_ARGUMENT
+        assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == S.NONFINITE
         # finite but overflowing: never OK with inf/NaN outputs
         huge = np.finfo(dtype).max
-        assert c.call_fk(z, np.full(n, huge), z, dtype)[0] == 2     # y = -sum D_i overflows
+        assert c.call_fk(z, np.full(n, huge), z, dtype)[0] == S.NONFINITE  # y = -sum D_i overflows
         st, q = c.call_ik([huge, huge, 0.0], np.full(n, huge), z, 1, dtype, seed=seed)
         assert st != 0 and np.all(q == seed.astype(dtype))
 

@@ -76,10 +76,10 @@ int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
     int st = c->ik(c->target, zero, zero, c->branch, q_cmd);
-    if (st == 0) {
+    if (st == FA_OK) {
         return FA_CONVERGED;
     }
-    return st == 2 ? FA_NONFINITE : FA_UNREACHABLE;
+    return st == FA_NONFINITE ? FA_NONFINITE : FA_UNREACHABLE;
 }
 
 void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
@@ -126,7 +126,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     }
     FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T);
     st = c->fk(q_meas, c->D, c->T, c->pose);
-    if (st != 0) {
+    if (st != FA_OK) {
         return FA_NONFINITE;
     }
     c->error = pose_error(c->pose, c->target, c->orientation);
@@ -140,10 +140,10 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         return FA_NO_CONVERGENCE;
     }
     st = c->ik(c->target, c->D, c->T, c->branch, q_new);
-    if (st == 2) {
+    if (st == FA_NONFINITE) {
         return FA_NONFINITE;
     }
-    if (st != 0) {
+    if (st != FA_OK) {       /* UNREACHABLE, or a numeric IK's NO_CONVERGENCE: no command */
         return FA_UNREACHABLE;
     }
     copy(q_cmd, q_new, c->n);

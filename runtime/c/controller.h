@@ -30,14 +30,17 @@ typedef double fa_real;
 #define FA_NAME(x) x
 #endif
 
-/* Same values as flexarm.runtime.controller.Status. */
+/* The one status enumeration (flexarm/status.py, also flexarm.runtime.controller.Status): the
+ * generated kinematics return the same codes under their own prefix (<NAME>_OK = FA_OK, ...,
+ * checked by tests/test_c_controller.py), so the controller passes theirs on by name. */
 enum fa_status {
     FA_CONVERGED = 0,       /* pose within tolerance; q_cmd = the measured angles */
+    FA_OK = 0,              /* the kinematics' name of the same code: solved */
     FA_MOVE = 1,            /* new command in q_cmd: move, sense, call again */
     FA_UNREACHABLE = 2,     /* the target is outside the workspace for the current deflections */
-    FA_NONFINITE = 3,       /* NaN or inf in the sensor input (angles or strains) */
+    FA_NONFINITE = 3,       /* NaN or inf in the sensor input (angles or strains), or overflow */
     FA_NO_CONVERGENCE = 4,  /* max_iterations commands issued and still outside the tolerance */
-    FA_BAD_ARGUMENT = 5     /* n outside 1..FA_MAX_LINKS, missing function, bad branch */
+    FA_BAD_ARGUMENT = 5     /* n outside 1..FA_MAX_LINKS, missing function, branch not +1/-1 */
 };
 
 typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);

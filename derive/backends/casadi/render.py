@@ -55,7 +55,7 @@ def build_functions(mod: ir.Module) -> dict[str, ca.Function]:
                     finite = ca.logic_and(finite, ca.fabs(v[i]) < float("inf"))
             status = ca.if_else(finite, status, float(ir.STATUS["NONFINITE"]))
         if fn.branch is not None:
-            status = ca.if_else(ca.logic_or(b == 1, b == -1), status, float(ir.STATUS["BAD_BRANCH"]))
+            status = ca.if_else(ca.logic_or(b == 1, b == -1), status, float(ir.STATUS["BAD_ARGUMENT"]))
         if fn.name == "ik":
             nan = ca.SX(float("nan"))
             outs = [(g, ca.if_else(status == 0, v, ca.repmat(nan, v.shape[0], 1))) for g, v in outs]
