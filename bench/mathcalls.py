@@ -1,5 +1,6 @@
-"""The math-library calls a generated C function makes, read from its source, and the C of the
-benchmark floors: functions that make exactly those calls and nothing else.
+"""The math-library calls a generated C function makes, read from the IR it was printed from
+(flexarm.derive.ir), and the C of the benchmark floors: functions that make exactly those calls
+and nothing else.
 
 Two floors, because the closed form's calls are not independent: the IK's square root needs
 the wrist point's sincos, its elbow sincos needs two atan2s, and so on.
@@ -13,13 +14,15 @@ in the generated code as in the floors.
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
+from pathlib import Path
+
+import sympy as sp
+
+from flexarm.derive import ir
 
 MATH = ("sin", "cos", "atan2", "sqrt", "tan", "asin", "acos", "atan", "exp", "log", "pow",
         "hypot", "sinh", "cosh", "tanh")
-_CALL = re.compile(r"\b(" + "|".join(MATH) + r")f?\s*\(")
-_STATEMENT = re.compile(r"const\s+(?:double|float)\s+(\w+)\s*=\s*(.*?);", re.S)
 # How many argument values each call reads.
 ARITY = {"sincos": 1, "atan2": 2, "pow": 2, "hypot": 2}
 
@@ -55,74 +58,73 @@ class Calls:
         return ", ".join(f"{v} {k}" for k, v in sorted(self.counts.items()))
 
 
-def function_body(source: str, name: str) -> str:
-    m = re.search(rf"^\w[\w\s\*]*\b{re.escape(name)}\s*\([^)]*\)\s*\{{", source, re.M)
-    if not m:
-        raise KeyError(f"no definition of {name} in the source")
-    depth, i = 1, m.end()
-    while depth:
-        depth += {"{": 1, "}": -1}.get(source[i], 0)
-        i += 1
-    return source[m.end():i - 1]
+def _call(e):
+    """(kind, arguments) of the library call the C printer makes of `e`, else None: a named
+    function of MATH; a square root (exponent +-1/2: sqrt, or 1/sqrt); pow for the exponents
+    KinematicsCPrinter does not turn into products or a division (integers -1 and 2..4)."""
+    if isinstance(e, sp.Pow):
+        if e.exp in (sp.S.Half, -sp.S.Half):
+            return "sqrt", (e.base,)
+        if e.exp.is_Integer and (int(e.exp) == -1 or 1 < int(e.exp) <= 4):
+            return None
+        return "pow", (e.base, e.exp)
+    name = getattr(e.func, "__name__", "")
+    if isinstance(e, sp.Function) and name in MATH:
+        return name, tuple(e.args)
+    return None
 
 
-def _outer_calls(text: str):
-    """(fn, argument text, start, end) of the calls in text that are not inside another call."""
-    out, i = [], 0
-    while True:
-        m = _CALL.search(text, i)
-        if not m:
-            return out
-        depth, j = 1, m.end()
-        while depth:
-            depth += {"(": 1, ")": -1}.get(text[j], 0)
-            j += 1
-        out.append((m.group(1), " ".join(text[m.end():j - 1].split()), m.start(), j))
-        i = j
-
-
-def math_calls(source: str, name: str) -> Calls:
-    """The call graph of one generated function: its straight-line `const T t = expr;` body."""
-    body = function_body(source, name)
-    nodes: list[Node] = []
-    keys: dict = {}                  # (fn, arg) -> node index; sin/cos of one arg share a node
+def math_calls(fn, name: str | None = None) -> Calls:
+    """The call graph of one function of the IR (flexarm.derive.ir.Function, lowered and
+    scheduled: what the C backend prints statement by statement): each call with the calls whose
+    results flow into its arguments directly or through temporaries. sin and cos of one argument
+    are one sincos node (GCC merges them at -O2); a lone sin or cos stays what it is."""
+    nodes: list = []                 # [kind, arg, deps]
+    keys: dict = {}                  # (kind, args) -> node index; sin/cos of one arg share one
+    seen: dict = {}                  # sincos index -> {"sin", "cos"} the code uses
     temp_deps: dict = {}             # temporary -> calls flowing into it directly
 
-    def deps_of(text: str) -> frozenset:
-        found = set()
-        rest = text
-        for fn, arg, a, b in reversed(_outer_calls(text)):
-            found.add(node(fn, arg))
-            rest = rest[:a] + " " + rest[b:]
-        for ident in re.findall(r"\b[A-Za-z_]\w*\b", rest):
-            found |= temp_deps.get(ident, frozenset())
-        return frozenset(found)
+    def deps_of(e) -> frozenset:
+        if isinstance(e, sp.Symbol):
+            return temp_deps.get(e, frozenset())
+        call = _call(e)
+        if call is not None:
+            return frozenset({node(*call)})
+        return frozenset().union(*(deps_of(a) for a in e.args))
 
-    def node(fn: str, arg: str) -> int:
-        kind = "sincos" if fn in ("sin", "cos") else fn
-        key = (kind, arg)
+    def node(kind: str, args: tuple) -> int:
+        merged = "sincos" if kind in ("sin", "cos") else kind
+        key = (merged, args)
         if key not in keys:
-            deps = deps_of(arg)
+            deps = frozenset().union(*(deps_of(a) for a in args))
             keys[key] = len(nodes)
-            nodes.append(Node(kind, arg, deps))
+            nodes.append([merged, ", ".join(map(str, args)), deps])
+        if merged == "sincos":
+            seen.setdefault(keys[key], set()).add(kind)
         return keys[key]
 
-    for target, expr in _STATEMENT.findall(body):
-        temp_deps[target] = deps_of(expr)
-    return Calls(name, tuple(_split_lone(nodes, body)))
-
-
-def _split_lone(nodes: list, body: str) -> list:
-    """sincos nodes whose argument has only a sin or only a cos in the body become sin / cos."""
+    for st in fn.body:
+        if isinstance(st, ir.Guard):
+            deps_of(st.condition)
+        else:
+            temp_deps[st.target] = deps_of(st.expr)
+    for _, exprs in fn.outputs:
+        for e in exprs:
+            deps_of(e)
     out = []
-    for nd in nodes:
-        if nd.fn == "sincos":
-            has_sin = re.search(rf"\bsinf?\s*\(\s*{re.escape(nd.arg)}\s*\)", body) is not None
-            has_cos = re.search(rf"\bcosf?\s*\(\s*{re.escape(nd.arg)}\s*\)", body) is not None
-            if not (has_sin and has_cos):
-                nd = Node("sin" if has_sin else "cos", nd.arg, nd.deps)
-        out.append(nd)
-    return out
+    for i, (kind, arg, deps) in enumerate(nodes):
+        if kind == "sincos" and len(seen[i]) == 1:
+            kind = next(iter(seen[i]))
+        out.append(Node(kind, arg, deps))
+    return Calls(name or fn.name, tuple(out))
+
+
+def arm_ir(name: str, lengths) -> dict:
+    """The IR functions of a generated arm by name ('fk', 'ik' or 'jacobian'): the derivation
+    that wrote its C, for these link lengths."""
+    from flexarm.derive import codegen
+    mod = codegen.kinematics_module(name, lengths, header="")
+    return {f.name: f for f in mod.functions}
 
 
 def floor_arguments(calls: Calls) -> int:
@@ -225,16 +227,18 @@ int {symbol}(const double *a, double *out)
 REC = "fa_rec_"
 
 
-def recording_source(source: str, functions: list[str]) -> str:
-    """The generated C with every math-library call sent through a recorder (`recorder_c`) and
-    the named public functions renamed REC + name, to be compiled beside the original."""
-    out = _CALL.sub(lambda m: REC + m.group(0), source)
-    for name in functions:
-        out = re.sub(rf"\b{re.escape(name)}\b(?=\s*\()", REC + name, out)
+def recording_source(source: Path, functions: list[str]) -> str:
+    """A translation unit compiling the generated C file `source` with every math-library call
+    sent through a recorder (`recorder_c`) and the named public functions renamed REC + name, to
+    be linked beside the original: the preprocessor renames, after <math.h> has declared the
+    real functions (the generated file's own include of it is then skipped)."""
     decls = "".join(f"double {REC}{fn}({', '.join(['double'] * ARITY.get(fn, 1))});\n"
                     f"float {REC}{fn}f({', '.join(['float'] * ARITY.get(fn, 1))});\n"
                     for fn in MATH)
-    return decls + out
+    renames = [f"#define {fn}{f} {REC}{fn}{f}\n" for fn in MATH for f in ("", "f")]
+    renames += [f"#define {name} {REC}{name}\n" for name in functions]
+    return ("#include <math.h>\n" + decls + "".join(renames)
+            + f'#include "{Path(source).resolve().as_posix()}"\n')
 
 
 def recorder_c(arm: str, n_links: int) -> str:

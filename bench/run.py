@@ -6,7 +6,7 @@ For each arm with generated C, one shared library (bench/driver.c + the arm's C 
 the same functions + the floor, all at -O2) is loaded into this process and timed with
 clock_gettime over many calls on varying inputs; the numpy module is timed in the same process,
 per point of one vectorised call. The floor is a C function making only the math-library calls
-the generated function makes (read from its source by bench/mathcalls.py), chained as they are
+the generated function makes (read from the IR it was printed from, bench/mathcalls.py), chained as they are
 in its data flow, with the arguments the generated code passes them on the same cases (recorded
 by a copy of the C whose calls go through recorders), and called the way the generated function
 is. `inline` is the same calls inside the timing loop (no call boundary), `floor||` those
@@ -37,7 +37,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from mathcalls import (floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
+from mathcalls import (arm_ir, floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
                        recorded_rows, recorder_c, recording_source, thesis_calls)
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
@@ -49,8 +49,8 @@ D_PTR = ctypes.POINTER(ctypes.c_double)
 
 def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     cc = tool("gcc")
-    source = arm.source.read_text()
-    calls = {f: math_calls(source, f"{arm.name}_{f}") for f in ("fk", "ik")}
+    fns = arm_ir(arm.name, arm.lengths())
+    calls = {f: math_calls(fns[f], f"{arm.name}_{f}") for f in ("fk", "ik")}
     floor = out / f"{arm.name}_floor.c"
     thesis = thesis_calls(arm.n)
     if thesis is not None:
@@ -67,7 +67,7 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     # A copy of the generated C whose math calls record their arguments (for the floors' rows).
     names = [f"{arm.name}_{f}{v}" for f in ("fk", "ik") for v in ("", "_f")]
     recording = out / f"{arm.name}_recording.c"
-    recording.write_text(recording_source(source, names))
+    recording.write_text(recording_source(arm.source, names))
     recorder = out / f"{arm.name}_recorder.c"
     recorder.write_text(recorder_c(arm.name, arm.n))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"

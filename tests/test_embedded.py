@@ -219,10 +219,11 @@ sys.path.insert(0, str(REPO / "bench"))
 
 @needs("gcc")
 def test_floor_counts_the_calls_the_compiler_emits(tmp_path):
-    """bench/mathcalls.py reads the calls from the C text; the object code GCC makes of the same
-    text is the independent count (sin+cos of one argument become one sincos call)."""
-    from mathcalls import math_calls
+    """bench/mathcalls.py reads the calls from the IR; the object code GCC makes of the C printed
+    from it is the independent count (sin+cos of one argument become one sincos call)."""
+    from mathcalls import arm_ir, math_calls
     arm = next(a for a in THESIS if a.name == "feng3")
+    fns = arm_ir(arm.name, arm.lengths())
     obj = tmp_path / "k.o"
     E.run(["gcc", "-O2", "-std=c99", "-c", arm.source, "-o", obj])
     dump = E.run(["objdump", "-dr", "--no-show-raw-insn", obj]).stdout
@@ -231,33 +232,31 @@ def test_floor_counts_the_calls_the_compiler_emits(tmp_path):
         section = dump[dump.index(f"<{name}>:"):]
         section = section[:section.index("\n\n")]
         relocs = re.findall(r"R_X86_64_PLT32\s+(\w+)-0x4", section)
-        calls = math_calls(arm.source.read_text(), name).counts
+        calls = math_calls(fns[fn], name).counts
         for kind in ("sincos", "atan2", "sqrt"):
             assert calls.get(kind, 0) == relocs.count(kind), (name, kind, calls, relocs)
 
 
 def test_floor_chain_follows_the_data_flow():
+    import sympy as sp
     from mathcalls import Calls, floor_c, math_calls
-    src = """int f_ik(const double pose[3], double q[])
-{
-    {
-        const double t0 = pose[0];
-        const double t1 = sin(t0);
-        const double t2 = cos(t0);
-        const double t3 = sqrt(t1*t1 + 2.0);
-        const double t4 = atan2(t3, t2);
-        const double t5 = atan2(pose[1], pose[2]);
-        q[0] = t4 + t5;
-    }
-    return 0;
-}
-"""
-    c = math_calls(src, "f_ik")
+    from flexarm.derive import ir
+    p0, p1, p2 = pose = sp.symbols("p0 p1 p2", real=True)
+    t = sp.symbols("t0:6", real=True)
+    body = (ir.Assign(t[0], p0), ir.Assign(t[1], sp.sin(t[0])), ir.Assign(t[2], sp.cos(t[0])),
+            ir.Assign(t[3], sp.sqrt(t[1] ** 2 + 2)), ir.Assign(t[4], sp.atan2(t[3], t[2])),
+            ir.Assign(t[5], sp.atan2(p1, p2)))
+    fn = ir.Function("f_ik", (("pose", pose),), (("q", (t[4] + t[5],)),), body)
+    c = math_calls(fn)
     assert [n.fn for n in c.nodes] == ["sincos", "sqrt", "atan2", "atan2"]
     assert [sorted(n.deps) for n in c.nodes] == [[], [0], [0, 1], []]
-    assert isinstance(c, Calls) and c.edges == 3
+    assert isinstance(c, Calls) and c.edges == 3 and c.function == "f_ik"
     chained, free = floor_c(c, "fl", True), floor_c(c, "fl", False)
     assert "atan2(a[2] + r0 + r1, a[3])" in chained and "atan2(a[2], a[3])" in free
+    # a lone sin stays a sin; x**-1/2 is a sqrt call, x**2 and 1/x are none
+    lone = ir.Function("g", (("pose", pose),), (("q", (t[1] + t[2],)),),
+                       (ir.Assign(t[1], sp.sin(p0)), ir.Assign(t[2], 1 / sp.sqrt(p1) + p2 ** 2 + 1 / p2)))
+    assert [n.fn for n in math_calls(lone).nodes] == ["sin", "sqrt"]
 
 
 @needs("gcc")
