@@ -3,6 +3,11 @@
 Point mode (default): per target the pose the rigid-body command reaches on the flexible plant
 and the one the compensation loop reaches, with joint commands and iterations. Path mode: the
 targets are the corners of a straight-line path at uniform speed (thesis Fig. 16).
+
+The controller is the one `Controller.from_generated(name)` builds: generated/<name>/params.py
+when it was derived from this arm file (its sha256), else the same numbers made in memory by the
+code that writes params.py (experiment.params_for); the kinematics need a generated arm with
+the same link lengths.
 """
 from __future__ import annotations
 
