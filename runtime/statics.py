@@ -2,8 +2,9 @@
 
 The one implementation of the arm's statics (docs/adr/0003-plant-statics-and-controller.md). The plant
 (flexarm.sim.plant) builds a `StaticModel` from an arm file and the effect vocabulary and calls
-`equilibrium`; the predictive controller calls it with its nominal model and an estimated
-payload. Plain numpy, no sympy: numbers in, numbers out, vectorised over poses.
+`equilibrium`; the predictive controller calls it with the nominal model of the arm's generated
+params (flexarm.runtime.params.Params.static_model) and an estimated payload. Both take the
+beam's numbers (compliance, own weight, C33) from flexarm.derive.beam. Plain numpy, no sympy: numbers in, numbers out, vectorised over poses.
 
 Per link i (conventions.md): root angle phi_i, normal n_i, c_i = g . n_i. Everything beyond the
 tip of link i (links i+1.., lumped weights, the payload) loads that tip with the transverse force
@@ -20,7 +21,7 @@ C33 = integral W(l)^2 / EI dl; `cw` below holds that row.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,7 +70,6 @@ class Equilibrium:
     pose: np.ndarray             # (..., 3) x, y, phi
     iterations: int
     converged: np.ndarray        # (...) bool
-    extra: dict = field(default_factory=dict)
 
 
 def _cross(a, g):
