@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from flexarm.runtime import embedded as E
+from embedded import build as E
 from flexarm.status import KINEMATICS, Status
 
 KINEMATICS_STATUSES = {int(Status[k]) for k in KINEMATICS}   # what a header declares
