@@ -1,0 +1,277 @@
+"""Synthetic recordings with physics OUTSIDE the vocabulary, for `flexarm prove --open-world`.
+
+Each family is a term of the arm-file grammar (../shared/spec/arm-file.md, *Terms*) handed to the
+plant (flexarm.sim.plant), which solves it inside the quasi-static equilibrium: a joint-angle
+term that depends on torque is iterated with the deflections, a link-length term moves every
+lever arm beyond it, a gauge term adds to what the gauges read. Nothing here touches the
+diagnosis (a test checks the imports): the truth is the plant's, never the search's dictionary.
+
+    family               quantity      at        expression (q in deg, encoder)       depends on
+    transmission_error   joint_angle   joint j   A*sin(k*qj*pi/180 + ph), k in 1..3   qj
+    joint_coupling       joint_angle   joint j   A*sin(qi*pi/180 + ph), i != j        qi
+    nonlinear_stiffness  joint_angle   joint j   -c*tauj**3 (yields clockwise)        tauj
+    encoder_scale        joint_angle   joint j   s*qj                                 qj
+    thermal_expansion    link_length   link i    a*(temperature - T0)                 temperature
+    drift                joint_angle   joint j   d*(sample - s0)                      sample
+    gauge_thermal_drift  gauge         (i, g)    b*(temperature - T0) microstrain     temperature
+    gauge_zero_offset    gauge         (i, g)    constant microstrain                 (none)
+
+Sizes: a joint or link family's largest tool-point displacement over the recording's poses is
+3-10x the pose noise (log-uniform, like the concealed-effect proof); a gauge family's largest
+change of the reading is 3-10x the gauge noise (what it disturbs is the strain channel and, through
+the strains, the modelled deflection). The size is set on recording A and the same physics (the
+same terms) makes recording B of other poses, temperatures and noise: the held-out check.
+
+The recordings have what real ones have and no model does: encoder quantisation (0.01 deg),
+noise on x, y, phi and the gauges, CSV rounding; half of them declare that noise in a
+`# noise:` line (the true values), some carry an irrelevant `humidity` column, thermal families
+(and a quarter of the others, nulls included) a `temperature` column.
+"""
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from flexarm.derive.armfile import load_arm, loads_arm
+from flexarm.sim.plant import Plant
+
+NOISE_POSE = 0.005             # x, y, length units (in)
+NOISE_PHI_DEG = 0.02
+NOISE_STRAIN_UE = 2.0          # gauges, microstrain
+ENCODER_DEG = 0.01
+PAYLOADS = (0.0, 2.5, 5.0, 10.0, 15.0)
+T0 = 20.0                      # reference temperature of the thermal families
+TEMPERATURES = (12.0, 42.0)    # a recording's temperatures are uniform in this range
+VISIBLE = (3.0, 10.0)          # largest effect / noise of its channel, log-uniform
+
+# The second arm of the concealed-effect proof (flexarm.diagnose.generate.TWO_LINK; a test checks
+# that both are the same arm): a stiff aluminium link and a soft composite tube.
+TWO_LINK = """
+name: bench2
+units: {length: in, force: lbf, angle: deg}
+links:
+  - length: 24.0
+    EI: 610000.0
+    weight_per_length: 0.09
+    tip_weight: 1.5
+    gauges: [{at: 4.0, offset: 0.55}, {at: 16.0, offset: 0.55}]
+  - length: 26.0
+    EI: 120000.0
+    weight_per_length: 0.02
+    gauges: [{at: 4.0, offset: 0.45}, {at: 17.0, offset: 0.45}]
+"""
+RANGES = {3: [(-20, 110), (-150, -15), (-90, 90)], 2: [(-20, 110), (-150, -15)]}
+
+# family -> (where it acts, quantity, needs strains, needs temperature)
+FAMILIES = {
+    "transmission_error": ("joint", "joint_angle", False, False),
+    "joint_coupling": ("joint", "joint_angle", False, False),
+    "nonlinear_stiffness": ("joint", "joint_angle", False, False),
+    "encoder_scale": ("joint", "joint_angle", False, False),
+    "thermal_expansion": ("link", "link_length", False, True),
+    "drift": ("joint", "joint_angle", False, False),
+    "gauge_thermal_drift": ("gauge", "gauge", True, True),
+    "gauge_zero_offset": ("gauge", "gauge", True, False),
+}
+
+
+@dataclass
+class Recorded:
+    csv: str
+    n_poses: int
+    pose_rms_true: float      # RMS of the x, y noise actually added (what a perfect model leaves)
+
+
+@dataclass
+class OpenCase:
+    index: int
+    family: str | None        # None: a null recording, nothing concealed
+    arm_name: str
+    place: dict               # {"joint": j} | {"link": i} | {"link": i, "gauge": g}; {} for a null
+    variable: str | None      # the variable the truth depends on (q2, tau1, temperature, sample, ...)
+    term: dict | None         # the truth as an arm-file `effects:` entry
+    visible: float            # the truth's largest effect / noise of its channel
+    strains: bool
+    declared: bool            # recording carries a `# noise:` line
+    columns: tuple            # extra columns
+    a: Recorded = None
+    b: Recorded = None        # the held-out recording of the same arm and physics
+    notes: list = field(default_factory=list)
+
+    @property
+    def null(self) -> bool:
+        return self.family is None
+
+
+def arms():
+    root = Path(__file__).resolve().parents[1]
+    return {"feng3": load_arm(root / "arms" / "feng3.yaml"),
+            "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.generate_open)")}
+
+
+def with_terms(arm, entries, path="<generated truth>"):
+    """The arm with `entries` (arm-file `effects:` dicts) added, read by the arm-file reader."""
+    data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
+    data["effects"] = list(data.get("effects") or []) + list(entries)
+    return loads_arm(yaml.safe_dump(data, sort_keys=False), path)
+
+
+def _poses(rng, n, count):
+    lo, hi = np.array(RANGES[n], dtype=float).T
+    return rng.uniform(lo, hi, size=(count, n))
+
+
+def _expression(rng, family, place, n, N):
+    """(expression with a coefficient C to be sized, variable it depends on)."""
+    if family == "transmission_error":
+        j, k = place["joint"], int(rng.integers(1, 4))
+        return f"C*sin({k}*q{j}*pi/180 + {rng.uniform(0, 2 * math.pi):.3f})", f"q{j}"
+    if family == "joint_coupling":
+        j = place["joint"]
+        i = int(rng.choice([k for k in range(1, n + 1) if k != j]))
+        return f"C*sin(q{i}*pi/180 + {rng.uniform(0, 2 * math.pi):.3f})", f"q{i}"
+    if family == "nonlinear_stiffness":
+        return f"-C*tau{place['joint']}**3", f"tau{place['joint']}"
+    if family == "encoder_scale":
+        return f"C*q{place['joint']}", f"q{place['joint']}"
+    if family == "thermal_expansion":
+        return f"C*(temperature - {T0:g})", "temperature"
+    if family == "drift":
+        return f"C*(sample - {N // 2})", "sample"
+    if family == "gauge_thermal_drift":
+        return f"C*(temperature - {T0:g})", "temperature"
+    if family == "gauge_zero_offset":
+        return "C", None
+    raise ValueError(family)
+
+
+def _place(rng, family, n, gauged):
+    where = FAMILIES[family][0]
+    if where == "joint":
+        return {"joint": int(rng.integers(1, n + 1))}
+    if where == "link":
+        return {"link": int(rng.integers(1, n + 1))}
+    links = [i + 1 for i in range(n) if gauged[i]]
+    return {"link": int(rng.choice(links)), "gauge": int(rng.integers(1, 3))}
+
+
+def _entry(family, place, quantity, expression):
+    return {"effect": family, **place, "quantity": quantity, "expression": expression}
+
+
+def _solve(plant, q_deg, pay, variables):
+    return plant.solve(np.radians(q_deg), pay, variables)
+
+
+def _conditions(rng, n, count, payloads, temperature, humidity):
+    q = _poses(rng, n, count)
+    pay = rng.choice(payloads, size=count)
+    var = {"sample": np.arange(1.0, count + 1)}
+    if temperature:
+        var["temperature"] = np.round(rng.uniform(*TEMPERATURES, size=count), 1)
+    if humidity:
+        var["humidity"] = np.round(rng.uniform(25.0, 75.0, size=count), 1)
+    return q, pay, var
+
+
+def _visible(family, nominal_state, state):
+    """Largest change the term makes, over the noise of the channel it shows in."""
+    if FAMILIES[family][0] == "gauge":
+        d = (state.strains - nominal_state.strains) * 1e6
+        return float(np.nanmax(np.abs(d))) / NOISE_STRAIN_UE
+    d = np.hypot(*(state.pose[:, :2] - nominal_state.pose[:, :2]).T)
+    return float(np.max(d)) / NOISE_POSE
+
+
+def make_case(index: int, seed: int, family: str | None = None, *, declared: bool | None = None,
+              arm_set=None) -> OpenCase:
+    """Case `index` of a run with `seed`: `family` concealed (None: a null) in recording A, the
+    same physics in the held-out recording B. `declared`: whether both carry a `# noise:` line
+    (None: decided by the case's own random numbers)."""
+    rng = np.random.default_rng([seed, index, 11])
+    arm_set = arm_set or arms()
+    name = "feng3" if rng.random() < 0.7 else "bench2"
+    arm = arm_set[name]
+    n = len(arm.links)
+    nominal = Plant(arm)
+    needs_strain, needs_temp = (FAMILIES[family][2], FAMILIES[family][3]) if family else (False, False)
+    strains = needs_strain or rng.random() < 0.75
+    declared = bool(rng.random() < 0.5) if declared is None else bool(declared)
+    temperature = needs_temp or rng.random() < 0.25
+    humidity = rng.random() < 0.3
+    payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)
+    count_a, count_b = (int(rng.integers(40, 121)) for _ in range(2))
+    qa, pa, va = _conditions(rng, n, count_a, payloads, temperature, humidity)
+    qb, pb, vb = _conditions(rng, n, count_b, payloads, temperature, humidity)
+    columns = tuple(k for k in ("temperature", "humidity") if k in va)
+    case = OpenCase(index, family, name, {}, None, None, 0.0, strains, declared, columns)
+    truth_plant = nominal
+    if family:
+        place = _place(rng, family, n, nominal.has_gauges)
+        quantity = FAMILIES[family][1]
+        template, variable = _expression(rng, family, place, n, count_a)
+        # Size it: the visible size of a unit coefficient on A, scaled to the drawn visibility
+        # (one correction step for the torque-dependent term, which is not linear in C).
+        target = math.exp(rng.uniform(*np.log(VISIBLE)))
+        sign = 1.0 if family == "nonlinear_stiffness" else float(rng.choice([-1.0, 1.0]))
+        st0 = _solve(nominal, qa, pa, va)
+        coef = sign * _unit(family)
+        for _ in range(3):
+            entry = _entry(family, place, quantity, template.replace("C", f"{coef:.6g}", 1))
+            truth = with_terms(arm, [entry])
+            plant = Plant(truth)
+            seen = _visible(family, st0, _solve(plant, qa, pa, va))
+            if not seen > 0:
+                raise RuntimeError(f"case {index}: {family} at {place} is invisible")
+            if abs(seen / target - 1.0) < 0.02:
+                break
+            coef *= target / seen
+        case.place, case.variable, case.term, case.visible = place, variable, entry, seen
+        truth_plant = plant
+    case.a = _record(rng, truth_plant, qa, pa, va, strains, declared, columns, "A")
+    case.b = _record(rng, truth_plant, qb, pb, vb, strains, declared, columns, "B")
+    return case
+
+
+def _unit(family):
+    """A first guess of the coefficient, so that the sizing starts near the answer."""
+    return {"nonlinear_stiffness": 1e-9, "encoder_scale": 1e-3, "thermal_expansion": 1e-3,
+            "drift": 1e-3, "gauge_thermal_drift": 0.5, "gauge_zero_offset": 10.0}.get(family, 0.05)
+
+
+def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which) -> Recorded:
+    st = _solve(plant, q_deg, pay, var)
+    ok = np.asarray(st.converged, dtype=bool)
+    N = int(ok.sum())
+    q_rec = np.round(q_deg[ok] / ENCODER_DEG) * ENCODER_DEG
+    nx, ny = rng.normal(0, NOISE_POSE, N), rng.normal(0, NOISE_POSE, N)
+    x, y = st.pose[ok, 0] + nx, st.pose[ok, 1] + ny
+    phi = np.degrees(st.pose[ok, 2]) + rng.normal(0, NOISE_PHI_DEG, N)
+    eps = st.strains[ok] * 1e6 + rng.normal(0, NOISE_STRAIN_UE, st.strains[ok].shape)
+    # Recording order as the file gives it: the rows the plant could not solve are gone.
+    sample = var["sample"][ok]
+    extra = {k: var[k][ok] for k in columns}
+    out = io.StringIO()
+    out.write(f"# synthetic recording {which}: flexarm.diagnose.generate_open (physics outside the vocabulary)\n")
+    if declared:
+        out.write(f"# noise: x={NOISE_POSE:g}, y={NOISE_POSE:g}, phi={NOISE_PHI_DEG:g}"
+                  + (f", eps={NOISE_STRAIN_UE:g}" if strains else "") + "\n")
+    n = q_rec.shape[1]
+    cols = ["sample"] + [f"q{i + 1}" for i in range(n)]
+    if strains:
+        cols += [f"eps{i + 1}_{g + 1}" for i in range(n) for g in range(2)]
+    cols += ["payload", "x", "y", "phi", *columns]
+    out.write(",".join(cols) + "\n")
+    for r in range(N):
+        vals = [f"{sample[r]:g}"] + [f"{v:.2f}" for v in q_rec[r]]
+        if strains:
+            vals += [f"{v:.2f}" for v in eps[r].ravel()]
+        vals += [f"{pay[ok][r]:g}", f"{x[r]:.4f}", f"{y[r]:.4f}", f"{phi[r]:.4f}"]
+        vals += [f"{extra[k][r]:g}" for k in columns]
+        out.write(",".join(vals) + "\n")
+    return Recorded(out.getvalue(), N, float(np.sqrt(np.mean(np.concatenate([nx, ny]) ** 2))))
