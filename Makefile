@@ -38,8 +38,9 @@ check-drift: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py --out build/bench.json
 
+## Both proofs: concealed named effects, then physics outside the vocabulary (both tables, even if the first fails).
 prove: $(STAMP)
-	$(FLEXARM) prove
+	$(FLEXARM) prove; status=$$?; $(FLEXARM) prove --open-world || exit 1; exit $$status
 
 ## Cortex-M4F and ARM Linux cross builds (qemu vs host), sanitizers, a bounded fuzz run.
 EMBEDDED_FLAGS ?=

@@ -189,10 +189,10 @@ def _visible(family, nominal_state, state):
 
 
 def make_case(index: int, seed: int, family: str | None = None, *, declared: bool | None = None,
-              arm_set=None) -> OpenCase:
+              arm_set=None, size_scale: float = 1.0) -> OpenCase:
     """Case `index` of a run with `seed`: `family` concealed (None: a null) in recording A, the
     same physics in the held-out recording B. `declared`: whether both carry a `# noise:` line
-    (None: decided by the case's own random numbers)."""
+    (None: decided by the case's own random numbers). `size_scale` multiplies the visible size."""
     rng = np.random.default_rng([seed, index, 11])
     arm_set = arm_set or arms()
     name = "feng3" if rng.random() < 0.7 else "bench2"
@@ -217,7 +217,7 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
         template, variable = _expression(rng, family, place, n, count_a)
         # Size it: the visible size of a unit coefficient on A, scaled to the drawn visibility
         # (one correction step for the torque-dependent term, which is not linear in C).
-        target = math.exp(rng.uniform(*np.log(VISIBLE)))
+        target = size_scale * math.exp(rng.uniform(*np.log(VISIBLE)))
         sign = 1.0 if family == "nonlinear_stiffness" else float(rng.choice([-1.0, 1.0]))
         st0 = _solve(nominal, qa, pa, va)
         coef = sign * _unit(family)

@@ -107,7 +107,9 @@ def _label(e):
     return Candidate(e.effect, e.joint, e.link, e.gauge).label
 
 
-def _run_all(seed, cases, jobs, progress, size_scale=1.0):
+def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
+    """`run(seed, *case, size_scale)` for every case (default: this module's `run_case`)."""
+    run = run or run_case
     results = []
     bar = None
     if progress:
@@ -118,12 +120,12 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0):
             bar = None
     if jobs <= 1:
         for c in cases:
-            results.append(run_case(seed, *c, size_scale))
+            results.append(run(seed, *c, size_scale))
             if bar:
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run_case, seed, *c, size_scale) for c in cases]
+            futs = [ex.submit(run, seed, *c, size_scale) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:

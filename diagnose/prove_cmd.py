@@ -1,4 +1,5 @@
-"""`flexarm prove`: run the concealed-effect demonstration (flexarm.diagnose.prove) and print its table."""
+"""`flexarm prove`: run the concealed-effect demonstration (flexarm.diagnose.prove) and print its table;
+with `--open-world`, the demonstration on physics outside the vocabulary (flexarm.diagnose.prove_open)."""
 from __future__ import annotations
 
 import json
@@ -11,7 +12,8 @@ from flexarm.errors import InputError
 
 def add_arguments(p):
     p.add_argument("--cases", type=int, default=216, help="recordings with one effect concealed (default 216)")
-    p.add_argument("--nulls", type=int, default=60, help="recordings with nothing concealed (default 60)")
+    p.add_argument("--nulls", type=int, default=None,
+                   help="recordings with nothing concealed (default 60; with --open-world 40, half with a noise line)")
     p.add_argument("--corrupted", type=int, default=20, help="recordings with 3 corrupted rows (default 20)")
     p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
     p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
@@ -21,12 +23,19 @@ def add_arguments(p):
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     p.add_argument("--json", metavar="FILE", help="also write every case and the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--open-world", action="store_true",
+                   help="physics outside the vocabulary instead (flexarm.diagnose.generate_open), each case "
+                        "with a held-out second recording, and the PySINDy anchor")
+    p.add_argument("--per-family", type=int, default=15,
+                   help="with --open-world: cases per family of physics (default 15)")
 
 
 def run(args) -> int:
-    for name in ("cases", "nulls", "corrupted", "pairs", "aliased"):
+    if args.nulls is None:
+        args.nulls = 40 if args.open_world else 60
+    for name in ("cases", "nulls", "corrupted", "pairs", "aliased", "per_family"):
         if getattr(args, name) < 0:
-            raise InputError(f"--{name}: must not be negative")
+            raise InputError(f"--{name.replace('_', '-')}: must not be negative")
     if args.jobs < 1:
         raise InputError("--jobs: must be at least 1")
     out = None
@@ -35,13 +44,20 @@ def run(args) -> int:
             out = open(args.json, "w")     # before the run: a bad path should not cost minutes
         except OSError as exc:
             raise InputError(f"{args.json}: cannot write: {exc.strerror}") from None
-    cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
-    t0 = time.perf_counter()
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
-    results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
-    summary = summarise(results)
-    print(table(summary))
+    t0 = time.perf_counter()
+    if args.open_world:
+        from flexarm.diagnose import prove_open as O
+        cases = O.plan(args.per_family, args.nulls)
+        results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
+        summary = O.summarise(results)
+        print(O.table(summary))
+    else:
+        cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased)
+        results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
+        summary = summarise(results)
+        print(table(summary))
     print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
           + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
     if out is not None:
