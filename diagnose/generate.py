@@ -23,6 +23,9 @@ NOISE_POSE = 0.005             # x, y, length units
 NOISE_PHI_DEG = 0.02
 ENCODER_DEG = 0.01             # encoder resolution
 PAYLOADS = (0.0, 2.5, 5.0, 10.0, 15.0)
+POSES = (40, 120)              # poses of a recording (inclusive range)
+SPARSE_POSES = (20, 35)        # a sparse recording: fewer poses ...
+SPARSE_NOISE = 2.0             # ... and this many times the noise on x, y, phi and the gauges
 
 # A second, two-link arm unlike feng3: a stiffer aluminium link and a soft composite tube.
 TWO_LINK = """
@@ -118,11 +121,12 @@ def _one_side(rng, plant, joint, count, payloads):
 
 
 def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided: bool = False,
-              arm_set=None, size_scale: float = 1.0) -> Case:
+              arm_set=None, size_scale: float = 1.0, sparse: bool = False) -> Case:
     """Recording `index` of a run with `seed`, with the named effects concealed (none: null).
 
     `one_sided`: a backlash among the effects gets poses whose torque keeps one sign.
-    `size_scale` shrinks (or grows) every effect's size range, to find the detection limit."""
+    `size_scale` shrinks (or grows) every effect's size range, to find the detection limit.
+    `sparse`: SPARSE_POSES poses at SPARSE_NOISE times the noise (the same draws otherwise)."""
     effects = (effects,) if isinstance(effects, str) else tuple(e for e in (effects or ()) if e)
     rng = np.random.default_rng([seed, index])
     arm_set = arm_set or arms()
@@ -131,7 +135,9 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     n = len(arm.links)
     # A gauge gain is invisible without recorded strains; otherwise a quarter are pose-only.
     strains = "gauge_gain" in effects or rng.random() < 0.75
-    count = int(rng.integers(40, 121))
+    lo, hi = SPARSE_POSES if sparse else POSES
+    count = int(rng.integers(lo, hi + 1))
+    noise = SPARSE_NOISE if sparse else 1.0
     nominal = Plant(arm)
     payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)
     taken = set()
@@ -169,10 +175,10 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     pose, eps = st.pose[ok], st.strains[ok]
     N = len(q_deg)
     q_rec = np.round(q_deg / ENCODER_DEG) * ENCODER_DEG
-    x = pose[:, 0] + rng.normal(0, NOISE_POSE, N)
-    y = pose[:, 1] + rng.normal(0, NOISE_POSE, N)
-    phi = np.degrees(pose[:, 2]) + rng.normal(0, NOISE_PHI_DEG, N)
-    e = (eps + rng.normal(0, NOISE_STRAIN, eps.shape)) * 1e6
+    x = pose[:, 0] + rng.normal(0, noise * NOISE_POSE, N)
+    y = pose[:, 1] + rng.normal(0, noise * NOISE_POSE, N)
+    phi = np.degrees(pose[:, 2]) + rng.normal(0, noise * NOISE_PHI_DEG, N)
+    e = (eps + rng.normal(0, noise * NOISE_STRAIN, eps.shape)) * 1e6
     if corrupt:
         rows = rng.choice(N, size=corrupt, replace=False)
         for r in rows:

@@ -6,7 +6,9 @@ realistic noise, encoder quantisation) diagnosed blind, through the same CSV rea
 the right place came first, how often the truth was named as an alias of the first finding
 instead, how close the size was, and the RMS before and after; on null recordings (nothing
 concealed) the false-discovery rate; and on recordings with a few corrupted rows whether any
-confident wrong finding came out. Fixed seeds: the same table every run.
+confident wrong finding came out; per kind of case, how many recordings came back with a finding
+beyond the concealed effects, by its evidence grade (`--verbose` lists them). Fixed seeds: the
+same table every run.
 """
 from __future__ import annotations
 
@@ -22,6 +24,11 @@ from flexarm.diagnose import generate as G
 ACCEPT_RECOVERY = 0.90
 ACCEPT_SIZE = 0.30
 ACCEPT_FDR = 0.05
+# Recordings with a confident finding beyond the truth, at most this share per kind of case.
+ACCEPT_EXTRA = {"single": 0.02, "pair": 0.05, "sparse": 0.05}
+GRADES = ("very strong", "strong", "positive", "weak")     # flexarm.diagnose.diagnosis.strength
+CONFIDENT = GRADES[:2]                                      # below these a finding is tentative
+KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null")
 
 _ARMS = None
 
@@ -33,8 +40,10 @@ def _arm_set():
     return _ARMS
 
 
-def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased: int = 0):
-    """(index, kind, effects, corrupted rows) of every case; effects take turns."""
+def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased: int = 0, n_sparse: int = 0):
+    """(index, kind, effects, corrupted rows) of every case; effects take turns.
+
+    Kinds added later get the indices after the earlier ones: the earlier cases keep their draws."""
     E = G.EFFECTS
     out = [(i, "single", (E[i % len(E)],), 0) for i in range(n_cases)]
     k = n_cases
@@ -46,6 +55,8 @@ def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased:
             for i in range(n_pairs)]
     k += n_pairs
     out += [(k + i, "aliased", ("joint_backlash",), 0) for i in range(n_aliased)]
+    k += n_aliased
+    out += [(k + i, "sparse", (E[i % len(E)],), 0) for i in range(n_sparse)]
     return out
 
 
@@ -55,7 +66,7 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
     arms = _arm_set()
     t0 = time.perf_counter()
     case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms,
-                       size_scale=size_scale)
+                       size_scale=size_scale, sparse=kind == "sparse")
     arm = arms[case.arm_name]
     rec = parse_recording(case.csv, arm, path=f"case-{index}.csv")
     res = diagnose(arm, rec)
@@ -67,11 +78,12 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
            "effect": case.truth.effect if case.truth else None,
            "place": _place(case.truth) if case.truth else None,
            "findings": [(f["effect"], _place_of(f), f["value"]) for f in res.findings],
+           "extras": _extras(res.findings, case.truths),
            "aliases_first": res.findings[0]["aliases"] if res.findings else [],
            "rms_before": res.rms_before, "rms_after": res.rms_after, "flagged": len(res.flagged_lines),
            "explained": res.explained, "seconds": t}
     first = found[0] if found else None
-    if kind in ("single", "corrupted") and case.truth:
+    if kind in ("single", "corrupted", "sparse") and case.truth:
         truth = case.truth
         out["right_first"] = first == truths[0]
         out["as_alias"] = bool(found) and not out["right_first"] and _label(truth) in res.findings[0]["aliases"]
@@ -92,6 +104,20 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
         other = {"joint_backlash": f"joint_offset at joint {j}", "joint_offset": f"joint_backlash at joint {j}"}
         out["alias_named"] = bool(first in pair and other[first[0]] in res.findings[0]["aliases"])
     return out
+
+
+def _extras(findings, truths) -> list[dict]:
+    """Findings beyond the concealed effects: neither a truth nor a stand-in that names one as alias."""
+    names = {_label(e) for e in truths}
+    return [{"finding": _finding_label(f), "value": f["value"], "unit": f["unit"], "strength": f["strength"],
+             "tentative": bool(f.get("tentative")), "delta_ebic": f["delta_ebic"]}
+            for f in findings if _finding_label(f) not in names and not names & set(f["aliases"])]
+
+
+def _finding_label(f) -> str:
+    """A finding's name as Candidate.label spells it (an open-world term has no Candidate)."""
+    where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+    return f["effect"] + (" at " + where if where else "")
 
 
 def _place(e):
@@ -139,6 +165,7 @@ def summarise(results) -> dict:
     corrupted = [r for r in results if r["kind"] == "corrupted"]
     pairs = [r for r in results if r["kind"] == "pair"]
     aliased = [r for r in results if r["kind"] == "aliased"]
+    sparse = [r for r in results if r["kind"] == "sparse"]
     per = {}
     for e in G.EFFECTS:
         rs = [r for r in concealed if r["effect"] == e]
@@ -171,10 +198,31 @@ def summarise(results) -> dict:
            "pairs": len(pairs), "pairs_both_found": sum(r["both_found"] for r in pairs),
            "pairs_sizes_within": sum(r["both_found"] and max(r["size_errors"]) <= ACCEPT_SIZE for r in pairs),
            "aliased": len(aliased), "aliased_named": sum(r["alias_named"] for r in aliased),
+           "sparse": len(sparse), "sparse_right_first": sum(r["right_first"] for r in sparse),
            "seconds_per_case": float(np.mean([r["seconds"] for r in results])) if results else None}
+    beyond = beyond_truth(results)
     tot["accepted"] = bool(n and tot["recovery"] >= ACCEPT_RECOVERY and (tot["size_rate"] or 0) >= ACCEPT_RECOVERY
-                           and (not null or tot["fdr"] <= ACCEPT_FDR))
-    return {"per_effect": per, "total": tot}
+                           and (not null or tot["fdr"] <= ACCEPT_FDR)
+                           and all(b["confident_share"] <= ACCEPT_EXTRA[k] for k, b in beyond.items() if k in ACCEPT_EXTRA))
+    return {"per_effect": per, "total": tot, "beyond_truth": beyond}
+
+
+def beyond_truth(results) -> dict:
+    """Per kind of case: recordings with a finding beyond the concealed effects, by the grade of
+    the strongest such finding (a recording counts once, at its worst extra)."""
+    out = {}
+    for kind in KINDS:
+        rs = [r for r in results if r["kind"] == kind]
+        if not rs:
+            continue
+        grades = dict.fromkeys(GRADES, 0)
+        for r in rs:
+            if r["extras"]:
+                grades[min((e["strength"] for e in r["extras"]), key=GRADES.index)] += 1
+        confident = sum(grades[g] for g in CONFIDENT)
+        out[kind] = {"cases": len(rs), "with_extra": sum(grades.values()), "by_grade": grades,
+                     "confident": confident, "confident_share": confident / len(rs)}
+    return out
 
 
 def _median_abs(zs):
@@ -215,10 +263,47 @@ def table(summary) -> str:
     if tot["aliased"]:
         lines.append(f"backlash with the torque of one sign only (looks like an offset): the pair named as "
                      f"aliases in {tot['aliased_named']}/{tot['aliased']}")
+    if tot["sparse"]:
+        lines.append(f"sparse recordings ({G.SPARSE_POSES[0]}-{G.SPARSE_POSES[1]} poses, {G.SPARSE_NOISE:g} x the noise): "
+                     f"right effect first in {tot['sparse_right_first']}/{tot['sparse']}")
+    lines += _beyond_table(summary["beyond_truth"])
     lines.append("med|z|: median of |value - truth| / stderr (0.67 if the standard errors are honest)")
     lines.append(f"mean diagnosis time per case: {f(tot['seconds_per_case'])} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
+
+
+def _beyond_table(beyond) -> list[str]:
+    head = "".join(f"{g:>12}" for g in GRADES)
+    lines = ["", "recordings with a finding beyond the concealed effects, by the grade of the strongest one",
+             f"  {'kind':<10}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
+    for kind, b in beyond.items():
+        acc = f"  (acceptance <= {ACCEPT_EXTRA[kind]:.0%})" if kind in ACCEPT_EXTRA else ""
+        lines.append(f"  {kind:<10}{b['cases']:>6}{b['with_extra']:>5}" + "".join(f"{b['by_grade'][g]:>12}" for g in GRADES)
+                     + f"   {b['confident']}/{b['cases']} = {b['confident_share']:.1%}{acc}")
+    lines.append("")
+    return lines
+
+
+def listing(results) -> str:
+    """`--verbose`: every recording with a finding beyond the truth, with what was concealed."""
+    lines = []
+    for r in results:
+        if not r["extras"]:
+            continue
+        truth = "; ".join(f"{_label_of(e, p)} = {v:.4g}" for e, p, v in r["truths"]) or "nothing"
+        lines.append(f"case {r['index']} ({r['kind']}, {r['arm']}, {r['poses']} poses"
+                     f"{', strains' if r['strains'] else ''}): concealed {truth}")
+        found = "; ".join(f"{_label_of(e, p)} = {v:.4g}" for e, p, v in r["findings"])
+        lines.append(f"    found {found}")
+        for e in r["extras"]:
+            lines.append(f"    beyond the truth: {e['finding']} = {e['value']:.4g} {e['unit']} ({e['strength']}, "
+                         f"delta EBIC {e['delta_ebic']:.1f}{', tentative' if e['tentative'] else ''})")
+    return "\n".join(lines) if lines else "no recording came back with a finding beyond the concealed effects"
+
+
+def _label_of(effect, place) -> str:
+    return _finding_label({"effect": effect, **dict(place)})
 
 
 def _jsonable(v):
