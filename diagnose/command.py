@@ -18,16 +18,21 @@ def add_arguments(p):
     p.add_argument("recording", help="recording (CSV)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw residuals before and after against the explaining variable")
-    p.add_argument("--improved", metavar="FILE.yaml", help="write the arm file with the fitted effects")
+    p.add_argument("--improved", metavar="FILE.yaml",
+                   help="write the arm file with the fitted effects (the confident ones)")
+    p.add_argument("--improved-tentative", action="store_true",
+                   help="with --improved: also write the tentative findings (evidence below strong)")
 
 
 def run(args) -> int:
+    if args.improved_tentative and not args.improved:
+        raise InputError("--improved-tentative: needs --improved FILE.yaml")
     arm = load_arm(args.arm)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
     if args.improved:
         try:
-            write_improved(arm, res, args.improved)
+            write_improved(arm, res, args.improved, tentative=args.improved_tentative)
         except OSError as exc:
             raise InputError(f"{args.improved}: cannot write: {exc.strerror}") from None
     if args.plot:
@@ -40,7 +45,10 @@ def run(args) -> int:
     else:
         sys.stdout.write(report_text(res))
         if args.improved:
-            sys.stdout.write(f"improved model written to {args.improved}\n")
+            skipped = [f for f in res.findings if f["tentative"]] if not args.improved_tentative else []
+            sys.stdout.write(f"improved model written to {args.improved}"
+                             + (f" without the {len(skipped)} tentative finding(s) (--improved-tentative writes them)"
+                                if skipped else "") + "\n")
         elif res.findings:
             sys.stdout.write("(--improved FILE.yaml writes the arm file with these effects, for simulate and diagnose)\n")
     return 0

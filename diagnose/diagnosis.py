@@ -161,7 +161,10 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
              # A rival chosen later as an effect of its own is no longer an alternative.
              "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
              "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
-             "evidence": ev["text"], "strength": strength(step.fit.crit - step.prev.crit)}
+             "delta_ebic_final": float(-step.earned) if step.earned is not None else None,
+             "evidence": ev["text"], "strength": strength(_graded(step))}
+        # Below "strong" the data only lean towards the effect: a repair to check, not to make.
+        f["tentative"] = f["strength"] not in CONFIDENT
         findings.append(f)
     # Values of earlier findings move when later ones join: report the final joint fit.
     fin = search.final
@@ -177,6 +180,17 @@ def _result(search: SR.Search, notes, flagged_lines) -> Result:
     summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
                   flagged_lines, notes, evid, remaining)
+
+
+GRADES = ("very strong", "strong", "positive", "weak")
+CONFIDENT = GRADES[:2]
+
+
+def _graded(step) -> float:
+    """The smaller of what a finding gained when the search took it and what it earns against the
+    whole final model (flexarm.diagnose.prune), as an EBIC change."""
+    fwd = step.fit.crit - step.prev.crit
+    return fwd if step.earned is None else max(fwd, -step.earned)
 
 
 def strength(delta: float) -> str:

@@ -8,17 +8,23 @@ import yaml
 from flexarm.diagnose.diagnosis import Result
 
 
-def write_improved(arm, res: Result, path) -> None:
-    """The arm file plus the fitted effects, readable by `simulate` and `diagnose`."""
+def write_improved(arm, res: Result, path, tentative: bool = False) -> None:
+    """The arm file plus the fitted effects, readable by `simulate` and `diagnose`.
+
+    Tentative findings (evidence below "strong") only when asked: each is a repair the data
+    merely lean towards."""
     try:
         data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
     except yaml.YAMLError:
         data = {}
     effects = list(data.get("effects") or [])
     for f in res.findings:
+        if f["tentative"] and not tentative:
+            continue
         e = {"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
              "value": float(f"{f['value']:.6g}"), "unit": f["unit"], "stderr": float(f"{f['stderr']:.3g}"),
-             "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"}
+             "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"
+                     + (f" (tentative: {f['strength']} evidence only)" if f["tentative"] else "")}
         effects.append(e)
     data["effects"] = effects
     head = (f"# {arm.name} with the effects diagnosed from {Path(res.search.model.rec.path).name}\n"

@@ -20,14 +20,13 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from flexarm.diagnose import generate as G
+from flexarm.diagnose.diagnosis import CONFIDENT, GRADES
 
 ACCEPT_RECOVERY = 0.90
 ACCEPT_SIZE = 0.30
 ACCEPT_FDR = 0.05
 # Recordings with a confident finding beyond the truth, at most this share per kind of case.
 ACCEPT_EXTRA = {"single": 0.02, "pair": 0.05, "sparse": 0.05}
-GRADES = ("very strong", "strong", "positive", "weak")     # flexarm.diagnose.diagnosis.strength
-CONFIDENT = GRADES[:2]                                      # below these a finding is tentative
 KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null")
 
 _ARMS = None

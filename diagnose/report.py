@@ -16,17 +16,17 @@ def report_text(res: Result) -> str:
     for d in res.located:
         lines.append(f"  {d['coordinate']:<12} {_display(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
     lines.append("")
-    if res.findings:
+    pairs = list(zip(res.findings, s.steps))
+    sure = [(f, st) for f, st in pairs if not f["tentative"]]
+    maybe = [(f, st) for f, st in pairs if f["tentative"]]
+    if sure:
         lines.append("Findings (most important first):")
-        for f, st in zip(res.findings, s.steps):
-            where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
-            lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
-                         f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
-                         f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
-            lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
-            for a, why in st.aliases:
-                lines.append(f"      alias: {a.label}: {why}")
-    else:
+        lines += _listed(sure)
+    if maybe:
+        lines.append("Tentative findings (evidence below strong: the data only lean towards them; "
+                     "--improved writes them only with --improved-tentative):")
+        lines += _listed(maybe)
+    if not res.findings:
         lines.append("Findings: none.")
     for c, why in s.rejected:
         lines.append(f"  considered, not taken: {c.label}: {why}")
@@ -41,3 +41,16 @@ def report_text(res: Result) -> str:
     for score, c, _ in s.fitter.screen(s.nominal, s.fitter.cands)[:6]:
         lines.append(f"  {c.label:<34} {score:10.1f}")
     return "\n".join(lines) + "\n"
+
+
+def _listed(pairs) -> list[str]:
+    lines = []
+    for f, st in pairs:
+        where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
+                     f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
+                     f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
+        lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
+        for a, why in st.aliases:
+            lines.append(f"      alias: {a.label}: {why}")
+    return lines

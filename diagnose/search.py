@@ -34,6 +34,7 @@ class Step:
     aliases: list                 # [(Candidate, reason)]
     cv_prev: float
     cv_new: float
+    earned: float | None = None   # EBIC of the final model without this effect minus with it (prune)
 
 
 @dataclass
@@ -88,7 +89,8 @@ def run(model: RecordingModel) -> Search:
         aliases = _aliases(best, c, col, ranked, trials)
         steps.append(Step(best, cur, c, aliases, cv_cur["crit"], cv_new["crit"]))
         cur, cv_cur = best, cv_new
-    return Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead))
+    from flexarm.diagnose.prune import prune     # prune builds on this module's Search and held_out
+    return prune(Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead)))
 
 
 def _physical(fit: Fit) -> bool:

@@ -6,6 +6,14 @@ def _fmt(v):
     return f"{v:.4g}"
 
 
+def _describe(f) -> str:
+    s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+    s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
+    if f["aliases"]:
+        s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
+    return s
+
+
 def summary_text(search, findings, remaining, before, after, held, noise, located) -> str:
     arm = search.model.arm
     L = arm.units.get("length", "")
@@ -20,15 +28,13 @@ def summary_text(search, findings, remaining, before, after, held, noise, locate
         parts.append("The model explains this recording within its noise: no left-out effect improves "
                      "the fit by more than the extended BIC asks for.")
     if findings:
-        descr = []
-        for f in findings:
-            s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
-            s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
-            if f["aliases"]:
-                s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
-            descr.append(s)
-        lead = ("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(descr) + "."
-        parts.append(lead)
+        sure = [_describe(f) for f in findings if not f["tentative"]]
+        maybe = [_describe(f) for f in findings if f["tentative"]]
+        if sure:
+            parts.append(("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(sure) + ".")
+        if maybe:
+            parts.append(("Tentatively also" if sure else "The model may leave out") + " (the data only lean "
+                         "towards it; check it on another recording): " + "; and ".join(maybe) + ".")
         f0 = findings[0]
         parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
                      f"{f0['where']}.")

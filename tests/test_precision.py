@@ -1,0 +1,148 @@
+"""Precision of the diagnosis: no finding beyond what the recording shows (issue 16).
+
+Backward elimination takes out an effect the data do not need, wherever the forward search put
+it; a finding below "strong" evidence is tentative and stays out of --improved unless asked; the
+proof counts findings beyond the concealed effects per kind of case; sparse recordings have the
+poses and the noise they claim (checked against the plant, not the diagnosis)."""
+import copy
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from flexarm.data import SPEC_EXAMPLES
+from flexarm.derive.armfile import load_arm
+from flexarm.diagnose import generate as G
+from flexarm.diagnose import prove as P
+from flexarm.diagnose import search as SR
+from flexarm.diagnose.diagnosis import CONFIDENT, _result, diagnose
+from flexarm.diagnose.effects import Candidate
+from flexarm.diagnose.improved import write_improved
+from flexarm.diagnose.prune import prune
+from flexarm.diagnose.recording import load_recording
+
+JC = Candidate("joint_compliance", joint=1)     # what example_joint_compliance conceals
+
+
+@pytest.fixture(scope="module")
+def jc():
+    arm = load_arm(SPEC_EXAMPLES / "example_joint_compliance.arm.yaml")
+    rec = load_recording(SPEC_EXAMPLES / "example_joint_compliance.recording.csv", arm)
+    return arm, rec, diagnose(arm, rec)
+
+
+def _forced(res, order):
+    """A search whose forward steps were `order` (the effect the data need least forced in)."""
+    s = res.search
+    fitter, K = s.fitter, s.K
+    idle = fitter.screen(s.final, fitter.cands)[-1][1]       # the smallest chi-square drop at the fit
+    cands = [JC if c == "jc" else idle for c in order]
+    steps, prev = [], s.nominal
+    cv_prev = SR.held_out(fitter, prev)["crit"]
+    for k, c in enumerate(cands):
+        fit = fitter.fit(cands[:k + 1], K)
+        cv_new = SR.held_out(fitter, fit)["crit"]
+        steps.append(SR.Step(fit, prev, c, [], cv_prev, cv_new))
+        prev, cv_prev = fit, cv_new
+    forced = SR.Search(s.model, fitter, s.nominal, prev, steps, K, SR.held_out(fitter, prev), [], [])
+    return forced, idle
+
+
+@pytest.mark.parametrize("order", [("jc", "idle"), ("idle", "jc")])
+def test_backward_elimination_takes_out_what_the_data_do_not_need(jc, order):
+    _, _, res = jc
+    forced, idle = _forced(res, order)
+    pruned = prune(forced)
+    assert [st.cand for st in pruned.steps] == [JC]
+    assert pruned.final.cands == (JC,)
+    # Rebuilt from the nominal model: the kept finding's gain is its own, not the forced one's.
+    assert pruned.steps[0].prev is res.search.nominal
+    assert pruned.final.crit == pytest.approx(res.search.final.crit, abs=1e-6)
+    assert any(c == idle and "taken out again" in why for c, why in pruned.rejected)
+    # What the kept one earns against the final model is what it gained over the nominal one.
+    assert pruned.steps[0].earned == pytest.approx(res.search.nominal.crit - pruned.final.crit)
+
+
+def test_a_finding_below_strong_is_tentative_and_not_written_unless_asked(jc, tmp_path):
+    arm, _, res = jc
+    f = res.findings[0]
+    assert f["strength"] in CONFIDENT and f["tentative"] is False and f["delta_ebic_final"] < -10
+    weak = copy.copy(res)
+    weak.findings = [dict(f, strength="positive", tentative=True)]
+    write_improved(arm, weak, tmp_path / "a.yaml")
+    assert load_arm(tmp_path / "a.yaml").effects == ()
+    write_improved(arm, weak, tmp_path / "b.yaml", tentative=True)
+    assert [(e.effect, e.joint) for e in load_arm(tmp_path / "b.yaml").effects] == [("joint_compliance", 1)]
+    assert "tentative" in yaml.safe_load((tmp_path / "b.yaml").read_text())["effects"][-1]["note"]
+
+
+def test_tentative_findings_are_reported_apart(jc):
+    from flexarm.diagnose.report import report_text
+    _, _, res = jc
+    s = prune(_forced(res, ("jc", "idle"))[0])
+    # Grade the kept finding as if it had only just passed: the report and summary must say so.
+    s.steps[0].earned = 3.0
+    weak = _result(s, [], [])
+    assert weak.findings[0]["strength"] == "positive" and weak.findings[0]["tentative"] is True
+    text = report_text(weak)
+    assert "Tentative findings" in text and "Findings (most important first)" not in text
+    assert weak.summary.startswith("The model may leave out")
+
+
+def test_improved_tentative_needs_improved():
+    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose",
+                          str(SPEC_EXAMPLES / "example_null.arm.yaml"), str(SPEC_EXAMPLES / "example_null.recording.csv"),
+                          "--improved-tentative"], capture_output=True, text=True)
+    assert out.returncode == 2 and "--improved-tentative" in out.stderr and out.stdout == ""
+
+
+def test_beyond_truth_counts_each_recording_once_at_its_strongest_extra():
+    def r(kind, *grades):
+        return {"kind": kind, "extras": [{"strength": g} for g in grades]}
+    results = [r("single"), r("single", "weak", "strong"), r("single", "positive"),
+               r("pair", "very strong", "weak"), r("pair"), r("null")]
+    b = P.beyond_truth(results)
+    assert b["single"]["cases"] == 3 and b["single"]["with_extra"] == 2
+    assert b["single"]["by_grade"] == {"very strong": 0, "strong": 1, "positive": 1, "weak": 0}
+    assert b["single"]["confident"] == 1 and b["pair"]["confident"] == 1 and b["pair"]["cases"] == 2
+    assert b["null"]["with_extra"] == 0 and "sparse" not in b
+
+
+def test_a_stand_in_that_names_the_truth_is_not_beyond_it():
+    from flexarm.derive.armfile import Effect
+    truths = (Effect("joint_backlash", 0.2, joint=2),)
+    stand_in = {"effect": "joint_offset", "joint": 2, "value": 0.1, "unit": "deg", "strength": "very strong",
+                "delta_ebic": -50.0, "aliases": ["joint_backlash at joint 2"]}
+    extra = dict(stand_in, joint=1, aliases=[])
+    assert P._extras([stand_in], truths) == []
+    assert [e["finding"] for e in P._extras([stand_in, extra], truths)] == ["joint_offset at joint 1"]
+
+
+def test_sparse_recordings_have_fewer_poses_and_twice_the_noise():
+    from flexarm.sim.plant import Plant
+    arms = G.arms()
+    spread = {}
+    for sparse in (False, True):
+        dev = []
+        for k in range(6):
+            case = G.make_case(k, 5, (), arm_set=arms, sparse=sparse)
+            lo, hi = G.SPARSE_POSES if sparse else G.POSES
+            assert lo <= case.n_poses <= hi
+            arm = arms[case.arm_name]
+            rows = [l.split(",") for l in case.csv.splitlines() if l and not l.startswith("#")]
+            head, data = rows[0], np.array(rows[1:], dtype=float)
+            q = np.radians(data[:, [head.index(f"q{i + 1}") for i in range(len(arm.links))]])
+            pose = Plant(arm).solve(q, data[:, head.index("payload")]).pose
+            dev += list(data[:, head.index("x")] - pose[:, 0]) + list(data[:, head.index("y")] - pose[:, 1])
+        spread[sparse] = float(np.std(dev))
+    assert spread[False] == pytest.approx(G.NOISE_POSE, rel=0.25)
+    assert spread[True] == pytest.approx(G.SPARSE_NOISE * G.NOISE_POSE, rel=0.25)
+
+
+def test_plan_keeps_the_earlier_cases_when_sparse_ones_join():
+    a = P.plan(5, 2, 1, 2, 1)
+    b = P.plan(5, 2, 1, 2, 1, 3)
+    assert b[:len(a)] == a
+    assert [c[1] for c in b[len(a):]] == ["sparse"] * 3 and len({c[0] for c in b}) == len(b)
