@@ -179,7 +179,10 @@ def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Res
              # A rival chosen later as an effect of its own is no longer an alternative.
              "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
              "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
-             "evidence": ev["text"], "strength": strength(step.fit.crit - step.prev.crit)}
+             "delta_ebic_final": float(-step.earned) if step.earned is not None else None,
+             "evidence": ev["text"], "strength": strength(_graded(step))}
+        # Below "strong" the data only lean towards the effect: a repair to check, not to make.
+        f["tentative"] = f["strength"] not in CONFIDENT
         findings.append(f)
     # Values of earlier findings move when later ones join: report the final joint fit.
     fin = search.final
@@ -213,6 +216,9 @@ def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Res
         evid = [e for _, e in kept] + tevid
         for f in terms:
             f["strength"] = strength(f["delta_ebic"])
+        for f in findings:
+            f.setdefault("tentative", f["strength"] not in CONFIDENT)
+            f["tentative"] = f["tentative"] or f["strength"] not in CONFIDENT
         after = OR.still_left(search, osr)
         remaining = [(0.0, w, "", 0.0) for w in after["why"]]
         held_blocks = osr.cv_final["blocks"]
@@ -232,6 +238,17 @@ def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Res
     summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
                   flagged_lines, notes, evid, remaining)
+
+
+GRADES = ("very strong", "strong", "positive", "weak")
+CONFIDENT = GRADES[:2]
+
+
+def _graded(step) -> float:
+    """The smaller of what a finding gained when the search took it and what it earns against the
+    whole final model (flexarm.diagnose.prune), as an EBIC change."""
+    fwd = step.fit.crit - step.prev.crit
+    return fwd if step.earned is None else max(fwd, -step.earned)
 
 
 def strength(delta: float) -> str:
