@@ -102,8 +102,12 @@ def diagnose(arm, rec) -> Result:
     if search.model.rec.n < tol.OPEN_MIN_ROWS and not left["left"]:
         notes.append(f"{search.model.rec.n} poses: too few to test what the named effects leave for structure "
                      f"or to search terms beyond the vocabulary (that needs {tol.OPEN_MIN_ROWS}); no term is proposed")
-    if left["left"]:
-        N = search.model.rec.n
+    N = search.model.rec.n
+    if not left["left"] and search.steps and N >= tol.OPEN_MIN_ROWS:
+        # The named effects may stand in for a term (an offset for a weak periodic error): the
+        # dictionary competes with them, and the backward pass keeps whichever explains better.
+        osr = OS.run(search)
+    elif left["left"]:
         if N >= tol.OPEN_MIN_ROWS:
             osr = OS.run(search)
         else:

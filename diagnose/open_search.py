@@ -124,9 +124,11 @@ def run(search) -> OpenSearch:
         chosen = set(cur.cands)
         ranked = _screen(fitter, cur, [(lb, cs) for lb, cs in pool if not set(cs) & chosen])
         trials = []
+        m = len(_moves(cur.cands))
+        pen = 2.0 * tol.EBIC_GAMMA * (S._log_binom(K, m + 1) - S._log_binom(K, m))
         for gain, label, cs, coef in ranked[:tol.OPEN_SCREEN_KEEP]:
-            if gain <= 0:
-                break
+            if gain - pen <= tol.OPEN_MIN_GAIN:
+                break          # linearised, it cannot pay for its place in the pool: no full fit
             f = fitter.fit([*cur.cands, *cs], K, x0=[*scaled(cur, fitter), *coef])
             if not _physical(f):
                 # A named effect that stood in for this term turns unphysical beside it (a joint
@@ -144,7 +146,10 @@ def run(search) -> OpenSearch:
         if not ok:
             break
         best, label, cs = min(ok, key=lambda t: t[0].crit)
-        if not best.crit < cur.crit:
+        if not best.crit < cur.crit - tol.OPEN_MIN_GAIN:
+            if best.crit < cur.crit:
+                out.rejected.append((label, f"improves the extended BIC by only {cur.crit - best.crit:.1f} "
+                                            f"(a term must earn {tol.OPEN_MIN_GAIN:g}: very strong evidence)"))
             break
         cv_new = held_out(fitter, best)
         if not cv_new["crit"] < cv_cur["crit"]:

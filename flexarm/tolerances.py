@@ -81,5 +81,6 @@ NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is 
 NOISE_SUSPICIOUS_RATIO = 0.5   # RMS below this share of the declared noise: the declaration is suspicious
 OPEN_MIN_ROWS = 20             # fewer poses cannot support a dictionary of candidate terms
 MAX_TERMS = 2                  # at most this many terms are added to explain one recording
-OPEN_SCREEN_KEEP = 6           # groups kept after linearised screening for full fits
+OPEN_SCREEN_KEEP = 4           # groups kept after linearised screening for full fits
+OPEN_MIN_GAIN = 10.0           # a term (or an effect chosen with terms) must improve the extended BIC by this much: very strong evidence, for a dictionary this large is a repair to make
 
