@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
+from scipy.special import gammaincc     # chi-square survival, without scipy.stats' import cost
 
 from flexarm import tolerances as tol
 
@@ -111,7 +111,7 @@ def declared_check(blocks: dict, noise: dict | None) -> list[dict]:
             continue
         chi2 = float(np.sum(z * z))
         ratio = math.sqrt(chi2 / z.size)
-        p = float(stats.chi2.sf(chi2, z.size))
+        p = float(gammaincc(z.size / 2.0, chi2 / 2.0))
         out.append({"block": b, "ratio": ratio, "p": p,
                     "excess": bool(p < tol.NOISE_EXCESS_P and ratio > tol.NOISE_EXCESS_RATIO),
                     "suspicious": bool(ratio < tol.NOISE_SUSPICIOUS_RATIO)})
