@@ -1,0 +1,164 @@
+"""Physics outside the vocabulary (spec diagnosis.md, *open world*): the structure test, the term
+search, its findings, the improved model checked on a second recording, and bad input."""
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm.derive.armfile import load_arm, loads_arm
+from flexarm.diagnose import structure as ST
+from flexarm.diagnose.diagnosis import diagnose
+from flexarm.diagnose.improved import write_improved
+from flexarm.diagnose.recording import parse_recording
+from flexarm.sim.plant import Plant
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+FENG3 = ROOT / "arms" / "feng3.yaml"
+
+
+def _recording(truth_arm, seed, N=80, strains=False, declared=False, temperature=None):
+    """A recording made by the plant with the truth's physics, noise 0.005 in / 0.02 deg / 2 ue."""
+    rng = np.random.default_rng(seed)
+    qd = rng.uniform([-20, -150, -90], [110, -15, 90], size=(N, 3))
+    pay = rng.choice([0.0, 5.0, 10.0, 15.0], size=N)
+    temp = 18 + 14 * rng.random(N) if temperature is None else temperature(rng, N)
+    st = Plant(truth_arm).solve(np.radians(qd), pay, {"sample": np.arange(1.0, N + 1), "temperature": temp})
+    head = ["sample", "q1", "q2", "q3"] + ([f"eps{i}_{g}" for i in (1, 2, 3) for g in (1, 2)] if strains else [])
+    head += ["payload", "temperature", "x", "y", "phi"]
+    rows = (["# noise: x=0.005, y=0.005, phi=0.02, eps=2.0"] if declared else []) + [",".join(head)]
+    for k in range(N):
+        e = list((st.strains[k].ravel() + rng.normal(0, 2e-6, 6)) * 1e6) if strains else []
+        vals = [k + 1, *np.round(qd[k] / 0.01) * 0.01, *e, pay[k], temp[k],
+                st.pose[k, 0] + rng.normal(0, 0.005), st.pose[k, 1] + rng.normal(0, 0.005),
+                np.degrees(st.pose[k, 2]) + rng.normal(0, 0.02)]
+        rows.append(",".join(f"{v:.5f}" for v in vals))
+    return "\n".join(rows) + "\n"
+
+
+def _truth(entry: str):
+    return loads_arm(FENG3.read_text() + "effects:\n  - " + entry + "\n", "feng3 truth")
+
+
+# --------------------------------------------------------------------------- structure test
+
+def test_smoother_test_is_calibrated_on_noise_and_sees_a_smooth_function():
+    rng = np.random.default_rng(0)
+    N = 90
+    v = {"q1": rng.uniform(-20, 110, N), "q2": rng.uniform(-150, -15, N), "sample": np.arange(N, dtype=float)}
+    ps = [ST.smoother_test({"xy": rng.normal(size=(N, 2))}, v, seed=s)["p"] for s in range(40)]
+    assert np.mean(np.array(ps) < 0.05) <= 0.15          # about 5 % under pure noise
+    r = rng.normal(size=(N, 2)) + 1.5 * np.sin(np.radians(3 * v["q2"]))[:, None]
+    res = ST.smoother_test({"xy": r}, v)
+    assert res["p"] < 0.01 and res["variable"] == "q2"
+
+
+def test_declared_noise_excess_and_suspicious():
+    rng = np.random.default_rng(1)
+    r = rng.normal(0, 0.005, size=(100, 2))
+    ok = ST.declared_check({"xy": r}, {"x": 0.005, "y": 0.005})[0]
+    assert not ok["excess"] and not ok["suspicious"]
+    assert ST.declared_check({"xy": 2 * r}, {"x": 0.005, "y": 0.005})[0]["excess"]
+    assert ST.declared_check({"xy": 0.3 * r}, {"x": 0.005, "y": 0.005})[0]["suspicious"]
+
+
+# --------------------------------------------------------------------------- the search
+
+def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recording(tmp_path):
+    truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
+    arm = load_arm(FENG3)
+    res = diagnose(arm, parse_recording(_recording(truth, 1), arm, path="a.csv"))
+    assert res.explained
+    terms = [f for f in res.findings if "quantity" in f]
+    assert len(terms) == 1 and len(res.findings) == 1
+    f = terms[0]
+    assert (f["effect"], f["joint"], f["quantity"], f["depends_on"]) == ("transmission_error", 2, "joint_angle", ["q2"])
+    amp = float(f["expression"].split("*")[0])
+    assert amp == pytest.approx(0.3, rel=0.05) and "3*pi/180*q2" in f["expression"]
+    assert res.rms_after["pose"] < 0.0065 < res.rms_before["pose"] / 5
+    # The check a user makes: the improved arm file on another recording of the same arm.
+    improved = tmp_path / "improved.yaml"
+    write_improved(arm, res, improved)
+    arm2 = load_arm(improved)
+    assert len(arm2.terms) == 1 and arm2.terms[0].variables == ("q2",)
+    res2 = diagnose(arm2, parse_recording(_recording(truth, 2), arm2, path="b.csv"))
+    assert res2.rms_before["pose"] < 1.5 * 0.0055 and not [g for g in res2.findings if g.get("quantity")]
+    assert any("part of the nominal model" in n for n in res2.notes)
+
+
+def test_thermal_expansion_follows_an_extra_column():
+    truth = _truth('{effect: th, link: 1, quantity: link_length, expression: "0.004*(temperature - 20)"}')
+    arm = load_arm(FENG3)
+    res = diagnose(arm, parse_recording(_recording(truth, 3, declared=True), arm, path="a.csv"))
+    f = [f for f in res.findings if "quantity" in f]
+    assert f and (f[0]["effect"], f[0]["link"], f[0]["depends_on"]) == ("thermal_expansion", 1, ["temperature"])
+    slope, ref = f[0]["expression"].split("*(temperature - ")
+    assert float(slope) == pytest.approx(0.004, rel=0.15) and float(ref.rstrip(")")) == pytest.approx(20, abs=2.0)
+
+
+def test_a_named_effect_stays_named():
+    """A joint offset is not turned into a term: the vocabulary's explanation wins."""
+    truth = loads_arm(FENG3.read_text() + "effects:\n  - {effect: joint_offset, joint: 2, value: 0.3}\n", "t")
+    arm = load_arm(FENG3)
+    res = diagnose(arm, parse_recording(_recording(truth, 4), arm, path="a.csv"))
+    assert [(f["effect"], f.get("joint")) for f in res.findings] == [("joint_offset", 2)]
+    assert res.findings[0]["depends_on"] == []
+
+
+def test_nulls_raise_no_alarm_with_or_without_a_noise_line():
+    """No finding on nothing; "not explained" is a test at p < 0.01, so one of a few may say so
+    by chance (the rate over many nulls is `flexarm prove --open-world`'s)."""
+    arm = load_arm(FENG3)
+    results = [diagnose(arm, parse_recording(_recording(arm, seed, declared=seed % 2 == 0), arm, path="n.csv"))
+               for seed in (5, 6, 7, 8)]
+    assert not any(r.findings for r in results)
+    assert sum(not r.explained for r in results) <= 1
+
+
+def test_few_poses_propose_no_term():
+    truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
+    arm = load_arm(FENG3)
+    res = diagnose(arm, parse_recording(_recording(truth, 7, N=12), arm, path="s.csv"))
+    assert not [f for f in res.findings if "quantity" in f]
+    assert any("too few" in n for n in res.notes)
+
+
+# --------------------------------------------------------------------------- command line
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "flexarm.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_cli_json_of_a_term_and_bad_input(tmp_path):
+    truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
+    rec = tmp_path / "a.csv"
+    rec.write_text(_recording(truth, 1))
+    out = _cli("diagnose", FENG3, rec, "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    f = [f for f in d["findings"] if "quantity" in f][0]
+    assert set(f) >= {"effect", "joint", "quantity", "expression", "depends_on", "interpretation"}
+    # a malformed noise line: exit 2, file and line, nothing on stdout
+    bad = tmp_path / "bad.csv"
+    bad.write_text("# noise: x=0.005, y=oops\n" + _recording(truth, 1))
+    out = _cli("diagnose", FENG3, bad, "--json")
+    assert out.returncode == 2 and out.stdout == "" and out.stderr.count("\n") == 1
+    assert f"{bad}:1:" in out.stderr and "y=oops" in out.stderr
+    # a term that needs a column the recording lacks: exit 2 naming the arm file's line and field
+    arm = tmp_path / "arm.yaml"
+    arm.write_text(FENG3.read_text() + "effects:\n  - {effect: th, link: 1, quantity: link_length, "
+                   "expression: \"0.004*(humidity - 20)\"}\n")
+    improved = tmp_path / "out.yaml"
+    out = _cli("diagnose", arm, rec, "--improved", improved)
+    assert out.returncode == 2 and "effects[0].expression" in out.stderr and "humidity" in out.stderr
+    assert not improved.exists()
+    # an unknown function or variable in a term
+    arm.write_text(FENG3.read_text() + "effects:\n  - {effect: th, link: 1, quantity: link_length, "
+                   "expression: \"erf(q1)\"}\n")
+    out = _cli("simulate", arm, "--target", "40", "20", "0")
+    assert out.returncode == 2 and ":" in out.stderr and "erf" in out.stderr and "Traceback" not in out.stderr
