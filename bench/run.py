@@ -325,6 +325,55 @@ def time_diagnose(limit: int) -> dict:
     return out
 
 
+def open_world_recording(out: Path, N: int = 100) -> tuple[Path, Path]:
+    """A 100-pose feng3 recording with a transmission error outside the vocabulary (made by the
+    plant with the error as a term), for the open search's time in a fresh process."""
+    import numpy as np
+    from flexarm.derive.armfile import loads_arm
+    from flexarm.sim.plant import Plant
+    base = (REPO / "arms" / "feng3.yaml").read_text()
+    truth = loads_arm(base + 'effects:\n  - {effect: te, joint: 2, quantity: joint_angle, '
+                             'expression: "0.3*sin(3*q2*pi/180 + 0.4)"}\n', "bench truth")
+    rng = np.random.default_rng(11)
+    qd = rng.uniform([-20, -150, -90], [110, -15, 90], size=(N, 3))
+    pay = rng.choice([0.0, 5.0, 10.0, 15.0], size=N)
+    st = Plant(truth).solve(np.radians(qd), pay)
+    rows = ["# noise: x=0.005, y=0.005, phi=0.02, eps=2.0",
+            "sample,q1,q2,q3," + ",".join(f"eps{i}_{g}" for i in (1, 2, 3) for g in (1, 2)) + ",payload,x,y,phi"]
+    for k in range(N):
+        e = (st.strains[k].ravel() + rng.normal(0, 2e-6, 6)) * 1e6
+        vals = [k + 1, *np.round(qd[k], 2), *e, pay[k], st.pose[k, 0] + rng.normal(0, 0.005),
+                st.pose[k, 1] + rng.normal(0, 0.005), np.degrees(st.pose[k, 2]) + rng.normal(0, 0.02)]
+        rows.append(",".join(f"{v:.5f}" for v in vals))
+    out.mkdir(parents=True, exist_ok=True)
+    rec = out / "open_world_100.recording.csv"
+    rec.write_text("\n".join(rows) + "\n")
+    return REPO / "arms" / "feng3.yaml", rec
+
+
+def time_open_world(out: Path, repeats: int = 3) -> dict:
+    """Wall time of `flexarm diagnose` (fresh process) on a 100-pose recording whose mismatch is
+    outside the vocabulary, so the open search runs; best of `repeats`, and whether it found the term."""
+    import resource
+    arm, rec = open_world_recording(out)
+    best, cpu, found = None, None, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(arm), str(rec), "--json"],
+                              capture_output=True, text=True, cwd=REPO)
+        dt = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            return {"failed": proc.stderr.strip()[-300:]}
+        best = dt if best is None else min(best, dt)
+        c = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+        cpu = c if cpu is None else min(cpu, c)
+        found = [f["effect"] for f in json.loads(proc.stdout)["findings"]]
+    # CPU time beside wall time: on a shared machine the wall time also counts the others' jobs.
+    return {"seconds": round(best, 3), "cpu_seconds": round(cpu, 3), "findings": found, "limit_s": 3.0}
+
+
 def print_table(name: str, r: dict):
     print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
     print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor':>7s} {'inline':>7s} "
@@ -399,6 +448,9 @@ def main(argv=None) -> int:
     if not args.no_diagnose:
         results["diagnose_s"] = time_diagnose(limit=2 if args.quick else 20)
         print(f"flexarm diagnose (s per recording): {results['diagnose_s']}")
+        results["open_world_100"] = time_open_world(Path(args.out).parent / "bench_open_world")
+        print(f"flexarm diagnose, 100 poses, open search (s, fresh process, best of 3; issue 11 asks <= 3 s): "
+              f"{results['open_world_100']}")
     out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(f"\nbench: written {out}")
     return 0
