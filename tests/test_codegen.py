@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import subprocess
 import sys
 
@@ -13,7 +14,9 @@ from flexarm.derive import codegen, ir
 from flexarm.derive import kinematics as K
 from tests._kinematics_helpers import COMMITTED, REPO, generate, import_file, pose_error
 
-COMMENT = {".py": "#", ".casadi": "#", ".c": "/*", ".h": "/*"}
+COMMENT = {".py": "#", ".c": "/*", ".h": "/*", ".txt": "#"}
+# CasADi's own file format (read by casadi.Function.load) and the manifest carry no comment
+UNSTAMPED = (".casadi", ".json")
 
 
 def test_derive_twice_gives_identical_bytes(tmp_path):
@@ -32,12 +35,74 @@ def test_every_file_starts_with_the_hashes_and_names_no_absolute_path(tmp_path):
     for name, data in files.items():
         text = data.decode()
         suffix = "." + name.rsplit(".", 1)[1]
+        if suffix in UNSTAMPED:
+            continue
         assert text.startswith(COMMENT[suffix]), name
         head = text[:600]
         assert f"arm file sha256: {arm_hash}" in head, name
         assert f"derivation sha256: {codegen.derivation_hash()}" in head, name
         for forbidden in (str(REPO), str(tmp_path), "/home/", "/tmp/"):
             assert forbidden not in text, (name, forbidden)
+
+
+def test_manifest_lists_every_file_with_its_hash(tmp_path):
+    arm = REPO / "arms" / "feng3.yaml"
+    out, files = codegen.derive(arm, tmp_path)
+    man = json.loads(files[codegen.MANIFEST])
+    assert man["arm_file_sha256"] == hashlib.sha256(arm.read_bytes()).hexdigest()
+    assert man["derivation_sha256"] == codegen.derivation_hash()
+    assert set(man["files"]) == set(files) - {codegen.MANIFEST}
+    for name, digest in man["files"].items():
+        assert hashlib.sha256(files[name]).hexdigest() == digest, name
+    for name in ("fk.casadi", "ik.casadi", "CMakeLists.txt"):
+        assert name in man["files"]
+
+
+@pytest.mark.parametrize("name", COMMITTED + ("feng2_sim",))
+def test_casadi_own_loader_reads_every_committed_function(name):
+    """`casadi.Function.load`, in a plain interpreter (no flexarm import), as a CasADi user would."""
+    code = ("import casadi, json, sys\n"
+            f"folder = 'generated/{name}'\n"
+            "names = [f for f in json.load(open(folder + '/manifest.json'))['files'] if f.endswith('.casadi')]\n"
+            "print(' '.join(casadi.Function.load(folder + '/' + f).name() for f in names))\n")
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["fk", "ik"]
+
+
+def test_fk_composes_in_an_opti_problem_and_its_jacobian_is_right():
+    """fk as a building block of a user's optimisation: IPOPT finds the joint angles of a pose
+    for given deflections (checked by numpy FK), and CasADi's Jacobian of fk matches finite
+    differences of the numpy FK (flexarm.conventions, independent of the derivation)."""
+    import casadi as ca
+    from flexarm import conventions as cv
+    cas = import_file(REPO / "generated" / "feng3" / "casadi_functions.py", "feng3_cas_opti")
+    fk = cas.load("fk")
+    lengths = (30.0, 20.0, 5.0)
+    D, T = np.array([0.2, 0.1, 0.01]), np.array([0.01, 0.008, 0.002])
+    target = np.array(cv.forward([0.4, -0.9, 0.3], D, T, lengths))
+    opti = ca.Opti()
+    q = opti.variable(3)
+    guess = np.array([0.0, -0.5, 0.0])
+    opti.minimize(ca.sumsqr(q - guess))                         # least change, as the numeric IK
+    opti.subject_to(fk(q, D, T) == target)
+    opti.subject_to(opti.bounded(-np.pi, q, np.pi))
+    opti.subject_to(q[1] <= 0)                                  # the elbow-down branch
+    opti.set_initial(q, guess)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "tol": 1e-12})
+    qs = np.array(opti.solve().value(q)).ravel()
+    np.testing.assert_allclose(cv.forward(qs, D, T, lengths), target, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(qs, [0.4, -0.9, 0.3], rtol=0, atol=1e-6)
+
+    qsym = ca.SX.sym("q", 3)
+    jac = ca.Function("J", [qsym], [ca.jacobian(fk(qsym, D, T), qsym)])
+    q0 = np.array([0.3, -0.5, 0.2])
+    J = np.array(jac(q0))
+    h = 1e-6
+    fd = np.column_stack([(np.array(cv.forward(q0 + h * e, D, T, lengths))
+                           - np.array(cv.forward(q0 - h * e, D, T, lengths))) / (2 * h)
+                          for e in np.eye(3)])
+    np.testing.assert_allclose(J, fd, rtol=0, atol=1e-6)
 
 
 def test_guards_precede_the_square_root():
@@ -109,8 +174,11 @@ def test_check_reports_drift_and_extra_files(tmp_path):
     (out / "kinematics.py").write_bytes(b"# edited\n")
     (out / "stale.c").write_text("/* old */\n")
     assert codegen.drift(out, files) == ["differs: kinematics.py", "extra: stale.c"]
+    assert codegen.stale_reasons(out, files) == [
+        "kinematics.py was edited after the derivation (its sha256 is not the manifest's)"]
     codegen.write(out, files)
     assert codegen.drift(out, files) == []
+    assert codegen.stale_reasons(out, files) == []
 
 
 def test_too_many_links_is_an_input_error(tmp_path):

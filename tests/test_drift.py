@@ -37,3 +37,6 @@ def test_check_fails_on_drift(tmp_path):
     (out / "feng2" / "feng2.c").write_text("/* hand edit */\n")
     res = run("--check")
     assert res.returncode == 1 and "differs: feng2.c" in res.stderr
+    # the committed manifest tells why: a hand edit, not a changed arm file or generator
+    assert "why: feng2.c was edited after the derivation" in res.stderr
+    assert "arm file" not in res.stderr.split("why:", 1)[1]

@@ -153,4 +153,6 @@ def render(mod: ir.Module) -> dict[str, str]:
         f"{mod.name}.h": env.get_template("arm.h.j2").render(ctx),
         f"{mod.name}.c": env.get_template("arm.c.j2").render(ctx),
         f"{mod.name}_constants.h": env.get_template("constants.h.j2").render(ctx),
+        "CMakeLists.txt": env.get_template("CMakeLists.txt.j2").render(
+            {**ctx, "header": comment_lines(mod.header, "#")}),
     }

@@ -1,6 +1,7 @@
-"""Build the CasADi Functions from the IR, serialize them, and keep CasADi's own C."""
+"""Build the CasADi Functions from the IR, save them, and keep CasADi's own C."""
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -85,10 +86,19 @@ def _numeric_ik(mod: ir.Module, fk: ca.Function) -> ca.Function:
     return ca.Function("ik", [P, Dm, Tm, S], [sol["x"]], ["pose", "D", "T", "seed"], ["q"])
 
 
-def render(mod: ir.Module) -> dict[str, str]:
+def saved(f: ca.Function) -> bytes:
+    """The bytes `Function.save` writes: the file format of CasADi's own `Function.load` (Python,
+    C++, MATLAB), so the file carries no header of ours (the hashes are in the manifest)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "f.casadi"
+        f.save(str(path))
+        return path.read_bytes()
+
+
+def render(mod: ir.Module) -> dict[str, str | bytes]:
     fns = build_functions(mod)
     head = comment_lines(mod.header, "#")
-    files = {f"{name}.casadi": head + "\n" + f.serialize() + "\n" for name, f in sorted(fns.items())}
+    files: dict[str, str | bytes] = {f"{name}.casadi": saved(f) for name, f in sorted(fns.items())}
     # CasADi's C of the same graphs (not of the numeric IK: IPOPT is no C99 target).
     cg = ca.CodeGenerator(f"{mod.name}_casadi.c", {"prefix": f"{mod.name}_casadi_"})
     for name, f in sorted(fns.items()):
