@@ -21,6 +21,7 @@ from flexarm.errors import InputError, located
 from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
+EI_PLACEHOLDER = "FILL IN:"      # what `flexarm import-urdf` writes where URDF has no stiffness
 
 TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description"}
 TOP_REQUIRED = {"name", "links"}
@@ -402,6 +403,10 @@ def gauge_condition(gauges, length: float, EI: Profile | None) -> float:
 def _link(node: _Node, where: str) -> Link:
     f = _fields(node, where, LINK_FIELDS, {"length"})
     length = _num(f["length"], f"{where}.length", positive=True)
+    if "EI" in f and isinstance(f["EI"].value, str) and f["EI"].value.startswith(EI_PLACEHOLDER):
+        raise _Err(f["EI"].line, f"{where}.EI", "not filled in: URDF carries no stiffness, so "
+                   "`flexarm import-urdf` left this placeholder; give the link's bending stiffness "
+                   "(a number, an expression in l, or segments) or its identified Z constants")
     EI = _profile(f["EI"], f"{where}.EI", length, positive=True) if "EI" in f else None
     weight = (_profile(f["weight_per_length"], f"{where}.weight_per_length", length, positive=False)
               if "weight_per_length" in f else Profile((Segment(0.0, length, "0", sp.Integer(0)),)))

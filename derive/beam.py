@@ -25,12 +25,14 @@ import ctypes
 import functools
 import math
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
 from scipy import integrate as spi
 
+from flexarm import progress
 from flexarm import tolerances as tol
 from flexarm.derive.expr import l
 
@@ -286,12 +288,13 @@ class _Timeout(BaseException):
     """A BaseException, so that no `except Exception` inside SymPy swallows it."""
 
 
-def _with_timeout(fn, seconds):
+def _with_timeout(fn, seconds, label=""):
     """Run fn() with a wall-clock bound, in any thread.
 
     fn runs in a worker thread; past the bound the waiting thread raises _Timeout in it (SymPy
     is pure Python, so it stops at its next bytecode) and, should it not stop, abandons it (a
-    daemon thread) rather than wait: the caller never hangs.
+    daemon thread) rather than wait: the caller never hangs. While it waits, a terminal shows
+    the time spent against the bound (flexarm.progress).
     """
     box = {}
 
@@ -305,7 +308,12 @@ def _with_timeout(fn, seconds):
 
     worker = threading.Thread(target=work, name="flexarm-symbolic", daemon=True)
     worker.start()
-    worker.join(seconds)
+    deadline = time.monotonic() + seconds
+    with progress.bar(seconds, f"{label}closed form (SymPy)", unit="s",
+                      bar_format="{desc}: {bar} {n:.1f}/{total:g} s (then quadrature)") as shown:
+        while worker.is_alive() and (left := deadline - time.monotonic()) > 0:
+            worker.join(min(left, tol.PROGRESS_POLL_S))
+            shown.update(seconds - max(deadline - time.monotonic(), 0.0) - shown.n)
     for _ in range(tol.SYMBOLIC_STOP_ATTEMPTS):
         if not worker.is_alive():
             break
@@ -343,7 +351,7 @@ def _scalar_function(profile):
     return f
 
 
-def _numeric(link):
+def _numeric(link, label=""):
     """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks."""
     L = link.length
     ei, G = _scalar_function(link.EI), _scalar_function(link.weight)
@@ -358,28 +366,30 @@ def _numeric(link):
     def W(x):
         return quad(lambda s: G(s) * (x - s), 0.0, x) if x > 0 else 0.0
 
-    def integral(f):
-        return sum(quad(f, a, b) for a, b in zip(brk[:-1], brk[1:]))
-
-    I0 = integral(lambda x: 1.0 / ei(x))
-    I1 = integral(lambda x: x / ei(x))
-    I2 = integral(lambda x: x * x / ei(x))
-    if link.weight.is_zero:
-        IW0 = IW1 = 0.0
-    else:
-        IW0 = integral(lambda x: W(x) / ei(x))
-        IW1 = integral(lambda x: x * W(x) / ei(x))
-    C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
-    S = None
-    if link.gauges:
-        S = np.array([[g.offset / ei(g.at) * v for v in (g.at, 1.0, W(g.at))] for g in link.gauges])
+    integrands = [lambda x: 1.0 / ei(x), lambda x: x / ei(x), lambda x: x * x / ei(x)]
+    if not link.weight.is_zero:       # the weight's integrals hold a quadrature inside: the slow ones
+        integrands += [lambda x: W(x) / ei(x), lambda x: x * W(x) / ei(x)]
+    values = []
+    with progress.bar(len(integrands) + bool(link.gauges), f"{label}quadrature",
+                      unit="integral") as shown:
+        for f in integrands:
+            values.append(sum(quad(f, a, b) for a, b in zip(brk[:-1], brk[1:])))
+            shown.update()
+        I0, I1, I2, IW0, IW1 = values + [0.0] * (5 - len(values))
+        C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
+        S = None
+        if link.gauges:
+            S = np.array([[g.offset / ei(g.at) * v for v in (g.at, 1.0, W(g.at))] for g in link.gauges])
+            shown.update()
     return C, S
 
 
 # --------------------------------------------------------------------------- per link
 
-def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False) -> LinkBeam:
-    """Compliance, gauge sensitivity and Z constants of one `armfile.Link`."""
+def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False,
+              label: str = "") -> LinkBeam:
+    """Compliance, gauge sensitivity and Z constants of one `armfile.Link` (`label`, e.g.
+    "link 2: ", names it on a progress bar)."""
     notes = []
     if link.EI is None:
         Z = tuple(link.Z) if link.Z is not None else None
@@ -397,7 +407,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
                       np.array([[_to_float(v) for v in sym.sensitivity.row(r)] for r in range(2)]))
                 Zn = None if sym.Z is None else tuple(_to_float(z) for z in sym.Z)
                 return Cn, Sn, Zn
-            C, S, Zd = _with_timeout(run, timeout)
+            C, S, Zd = _with_timeout(run, timeout, label)
         except _Timeout:
             notes.append(f"SymPy found no closed form within {timeout:g} s: adaptive quadrature used")
             method = "numeric"
@@ -406,7 +416,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
             method = "numeric"
     if C is None:
         method = "numeric"
-        C, S = _numeric(link)
+        C, S = _numeric(link, label)
     if Zd is None and S is not None:
         Zd = tuple(float(z) for z in z_from(C, S))
     if link.Z is not None:
@@ -418,7 +428,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
 
 
 def arm_beams(arm, **kw) -> list[LinkBeam]:
-    return [link_beam(k, **kw) for k in arm.links]
+    return [link_beam(k, label=f"{arm.name} link {i}: ", **kw) for i, k in enumerate(arm.links, 1)]
 
 
 # --------------------------------------------------------------------------- closed forms

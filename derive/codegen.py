@@ -86,8 +86,8 @@ def arm_params(arm) -> dict:
          "compliance": [], "has_compliance": [], "sensitivity": [], "has_sensitivity": [],
          "n_gauges": [], "gauge_at": [], "gauge_offset": [], "weight": [], "tip_weight": [],
          "gravity": [float(g) for g in arm.gravity], "payload": float(arm.payload or 0.0), "n": n}
-    for link in arm.links:
-        b = link_beam(link)
+    for i, link in enumerate(arm.links, 1):
+        b = link_beam(link, label=f"{arm.name} link {i}: ")
         z = b.Z if b.Z is not None else link.Z
         p["has_Z"].append(int(z is not None))
         p["Z"].append([float(v) for v in (z if z is not None else [0.0] * 6)])

@@ -9,6 +9,11 @@ MAX_EXPRESSION_DEPTH = 60
 MAX_YAML_DEPTH = 20            # arm files nest four levels; deeper is a mistake (or an attack on the reader)
 MAX_YAML_NODES = 100000        # values in one arm file, counting what aliases expand to
 
+# URDF import (flexarm import-urdf)
+URDF_PARALLEL_DEG = 1e-3       # joint axes this close count as parallel, a plane this close to vertical (or horizontal) as such (rpy="1.5708" is 2e-4 deg off)
+URDF_COM_REL = 1e-6            # a centre of mass within this share of the link's length of its middle (its line) is there
+URDF_MIN_LENGTH_M = 1e-9       # two joints closer than this in the plane are at one place
+
 # Beam model
 SYMBOLIC_TIMEOUT_S = 8.0       # per link: past this, Castigliano integrals fall back to quadrature
 QUAD_EPSREL = 1e-12            # numeric fallback's relative tolerance
@@ -16,6 +21,8 @@ QUAD_EPSABS = 0.0
 QUAD_LIMIT = 200               # subintervals scipy.quad may split one piece into
 SYMBOLIC_STOP_ATTEMPTS = 20    # times a timed-out derivation is asked to stop before it is abandoned
 SYMBOLIC_STOP_WAIT_S = 0.05    # wait after each ask
+PROGRESS_DELAY_S = 0.5         # work shorter than this shows no progress bar (flexarm.progress)
+PROGRESS_POLL_S = 0.1          # how often the bar of a symbolic attempt under its timeout moves
 
 # Identification from calibration loadings (flexarm.derive.identify, thesis ch. III)
 CALIB_RANK_REL = 1e-10         # singular values of the column-scaled design below this share of the largest count as zero

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -111,13 +110,8 @@ def _label(e):
 
 def _run_all(seed, cases, jobs, progress, size_scale=1.0):
     results = []
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(cases), desc="prove", unit="case", file=sys.stderr)
-        except ImportError:
-            bar = None
+    from flexarm.progress import bar as progress_bar
+    bar = progress_bar(len(cases), "prove", unit="case", quiet=not progress)
     if jobs <= 1:
         for c in cases:
             results.append(run_case(seed, *c, size_scale))

@@ -54,6 +54,10 @@ def run(args) -> int:
     if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError("--steps must be >= 1 and --duration > 0")
     targets = _targets(args, len(arm.links))
+    for i, link in enumerate(arm.links):       # the loop turns two strains per link into deflections
+        if not link.gauges and link.Z is None:
+            raise InputError(f"{args.arm}: links[{i}].gauges: missing: the compensation loop reads "
+                             "two strain gauges per link (or identified Z constants)")
     try:
         setup = ex.Setup.of(arm, branch=args.branch)
     except ModuleNotFoundError as exc:
