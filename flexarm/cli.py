@@ -18,7 +18,7 @@ COMMANDS = {
     "zconstants": ("flexarm.derive.zconstants_cmd", "Z1..Z6 and compliances of every link of an arm file"),
     "identify": ("flexarm.derive.identify", "fit Z1..Z6 by least squares from calibration loadings (thesis ch. III)"),
     "derive": ("flexarm.derive.codegen", "derive kinematics and write generated/<name>/ (Python, CasADi, C)"),
-    "import-urdf": ("flexarm.derive.urdf_import", "an arm file from a planar serial chain in URDF (lengths, weights; EI to fill)"),
+    "import-urdf": ("flexarm.derive.urdf_import_cmd", "an arm file from a planar serial chain in URDF (lengths, weights; EI to fill)"),
     "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
     "diagnose": ("flexarm.diagnose.command", "find, name and fit the physics a recording shows the model left out"),
     "prove": ("flexarm.diagnose.prove_cmd", "concealed-effect demonstration of the diagnosis"),

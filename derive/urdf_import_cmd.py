@@ -1,0 +1,57 @@
+"""`flexarm import-urdf ROBOT.urdf [--units in|m] [--out ARM.yaml] [--EI VALUE] [--gauges H1 H2 U]`:
+write an arm file for a planar serial chain in URDF (flexarm.derive.urdf_import does the work)."""
+from __future__ import annotations
+
+import math
+import re
+import sys
+from pathlib import Path
+
+from flexarm.derive.armfile import loads_arm
+from flexarm.derive.urdf_import import UNITS, import_urdf
+from flexarm.errors import InputError
+
+
+def add_arguments(ap):
+    ap.add_argument("urdf", help="URDF file of a planar serial arm")
+    ap.add_argument("--units", choices=sorted(UNITS), default="in",
+                    help="units of the arm file: in (inch, lbf) or m (metre, N); default in")
+    ap.add_argument("--out", metavar="ARM.yaml", help="write the arm file here (default: stdout)")
+    ap.add_argument("--EI", metavar="VALUE", help="bending stiffness of every link, in the arm "
+                    "file's units (lbf*in^2 or N*m^2); without it each EI is a placeholder to fill")
+    ap.add_argument("--gauges", nargs=3, type=float, metavar=("H1", "H2", "U"),
+                    help="two strain gauges on every link (URDF has none), at H1*L and H2*L from "
+                         "its free end, U from the neutral surface (length unit of the file)")
+    ap.add_argument("--name", help="arm name (default: the robot's name, made [a-z0-9_-])")
+
+
+def run(args) -> int:
+    EI = None
+    if args.EI is not None:
+        try:
+            EI = float(args.EI)
+        except ValueError:
+            raise InputError(f"--EI: expected a number, got {args.EI!r}") from None
+        if not (math.isfinite(EI) and EI > 0):
+            raise InputError(f"--EI: must be a positive number, got {args.EI}")
+    if args.name is not None and not re.fullmatch(r"[a-z0-9_-]+", args.name):
+        raise InputError(f"--name: must match [a-z0-9_-]+, got {args.name!r}")
+    if args.gauges is not None:
+        h1, h2, u = args.gauges
+        if not (0 <= h1 <= 1 and 0 <= h2 <= 1 and h1 != h2 and math.isfinite(u) and u != 0):
+            raise InputError(f"--gauges: H1, H2 must be two different fractions in [0, 1] and U a "
+                             f"nonzero offset, got {h1:g} {h2:g} {u:g}")
+    text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges)
+    if EI is not None:                          # what was written reads back as an arm file
+        loads_arm(text, args.out or "<import-urdf output>")
+    for n in notes + [f"link {i}: {n}" for i, k in enumerate(links, 1) for n in k.notes]:
+        print(f"flexarm import-urdf: note: {n}", file=sys.stderr)
+    if args.out:
+        try:
+            Path(args.out).write_text(text)
+        except OSError as exc:
+            raise InputError(f"{args.out}: cannot write: {exc.strerror}") from None
+        print(f"{args.out}: {len(links)} links from {Path(args.urdf).name}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
