@@ -139,6 +139,17 @@ def test_with_ei_it_derives_and_simulates_as_feng3(tmp_path, capsys):
         assert dev_mine == pytest.approx(dev_ref, rel=0.01)
 
 
+def test_without_gauges_simulate_says_what_is_missing(tmp_path, capsys):
+    src = tmp_path / "table_ix.urdf"
+    src.write_text(chain_urdf(table_ix_links()))
+    out = tmp_path / "t9.yaml"
+    assert _cli(capsys, src, "--EI", "490873.85", "--out", out).returncode == 0
+    from flexarm.cli import main
+    assert main(["simulate", str(out), "--target", "40", "20", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "t9.yaml: links[0].gauges: missing" in err[0], err
+
+
 def test_joint_map_agrees_with_yourdfpy_forward_kinematics(tmp_path):
     """Offsets at zero (rpy, bent origins), an axis the other way, links stacked along the axis:
     the tool point from yourdfpy's scene graph at random angles is flexarm's FK of the mapped ones."""
