@@ -51,12 +51,17 @@ def derivation_hash() -> str:
     return h.hexdigest()
 
 
+def arm_file_sha256(arm) -> str:
+    """What generated/<name>/params.py (and manifest.json) record of the arm file."""
+    return hashlib.sha256(arm.source_bytes).hexdigest()
+
+
 def provenance(arm, arm_path: Path) -> dict:
     """What a generated folder was made from (the manifest's and the headers' fields)."""
     import casadi
     import sympy
     return {"arm": arm.name, "arm_file": arm_path.name,
-            "arm_file_sha256": _sha256(arm.source_bytes), "derivation_sha256": derivation_hash(),
+            "arm_file_sha256": arm_file_sha256(arm), "derivation_sha256": derivation_hash(),
             "sympy": sympy.__version__, "casadi": casadi.__version__}
 
 
@@ -79,18 +84,20 @@ def manifest(prov: dict, files: dict[str, bytes]) -> bytes:
 
 
 def arm_params(arm) -> dict:
-    """Numbers a controller needs besides the kinematics: lengths, Z, compliances, gauges."""
+    """Numbers a controller and its statics need besides the kinematics (flexarm.derive.beam):
+    lengths, Z, compliances, gauges, own weights. The one computation of them: the C and the
+    Python backend print this dict, and a simulation of an arm not derived uses it as it is."""
     from flexarm.derive.beam import link_beam
     n = len(arm.links)
     p = {"length": [float(k.length) for k in arm.links], "Z": [], "has_Z": [],
          "compliance": [], "has_compliance": [], "sensitivity": [], "has_sensitivity": [],
-         "n_gauges": [], "gauge_at": [], "gauge_offset": [], "weight": [], "tip_weight": [],
-         "gravity": [float(g) for g in arm.gravity], "payload": float(arm.payload or 0.0), "n": n}
+         "n_gauges": [], "gauge_at": [], "gauge_offset": [], "weight": [], "moment": [], "c33": [],
+         "tip_weight": [], "gravity": [float(g) for g in arm.gravity],
+         "payload": float(arm.payload or 0.0), "n": n}
     for i, link in enumerate(arm.links, 1):
         b = link_beam(link, label=f"{arm.name} link {i}: ")
-        z = b.Z if b.Z is not None else link.Z
-        p["has_Z"].append(int(z is not None))
-        p["Z"].append([float(v) for v in (z if z is not None else [0.0] * 6)])
+        p["has_Z"].append(int(b.Z is not None))
+        p["Z"].append([float(v) for v in (b.Z if b.Z is not None else [0.0] * 6)])
         for key, val in (("compliance", b.compliance), ("sensitivity", b.sensitivity)):
             p["has_" + key].append(int(val is not None))
             p[key].append(np.zeros((2, 3)).tolist() if val is None
@@ -102,20 +109,15 @@ def arm_params(arm) -> dict:
         p["n_gauges"].append(len(g))
         p["gauge_at"].append([float(x.at) for x in g] + [0.0] * (MAX_GAUGES - len(g)))
         p["gauge_offset"].append([float(x.offset) for x in g] + [0.0] * (MAX_GAUGES - len(g)))
-        p["weight"].append(_link_weight(link))
+        p["weight"].append(float(b.weight))
+        p["moment"].append(float(b.moment))
+        p["c33"].append(float(b.c33 or 0.0))
         p["tip_weight"].append(float(link.tip_weight or 0.0))
     return p
 
 
-def _link_weight(link) -> float:
-    """Total own weight of a link: the integral of G(l) over its segments."""
-    import sympy as sp
-    from flexarm.derive.expr import l
-    return float(sum(sp.integrate(seg.expr, (l, seg.start, seg.end)) for seg in link.weight.segments))
-
-
 def kinematics_module(name: str, lengths, header: str, params: dict | None = None,
-                      t0: float | None = None) -> ir.Module:
+                      t0: float | None = None, arm_sha256: str = "") -> ir.Module:
     """The IR of an arm given by its link lengths (what tests use for random arms)."""
     t0 = time.perf_counter() if t0 is None else t0
     n = len(lengths)
@@ -128,7 +130,7 @@ def kinematics_module(name: str, lengths, header: str, params: dict | None = Non
     lowered = tuple(ir.schedule(ir.substitute(f, numbers)) for f in _lowered(n))
     constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
-                     header=header, params=params or default_params(lengths))
+                     header=header, params=params or default_params(lengths), arm_sha256=arm_sha256)
 
 
 @functools.cache
@@ -147,12 +149,14 @@ def default_params(lengths) -> dict:
             "compliance": [z2x3] * n, "has_compliance": [0] * n,
             "sensitivity": [z2x3] * n, "has_sensitivity": [0] * n, "n_gauges": [0] * n,
             "gauge_at": [[0.0, 0.0]] * n, "gauge_offset": [[0.0, 0.0]] * n,
-            "weight": [0.0] * n, "tip_weight": [0.0] * n, "gravity": [0.0, -1.0],
+            "weight": [0.0] * n, "moment": [0.0] * n, "c33": [0.0] * n, "tip_weight": [0.0] * n,
+            "gravity": [0.0, -1.0],
             "payload": 0.0, "n": n}
 
 
 def build_module(arm, prov: dict, t0: float) -> ir.Module:
-    return kinematics_module(arm.name, arm.lengths, _header(prov), arm_params(arm), t0)
+    return kinematics_module(arm.name, arm.lengths, _header(prov), arm_params(arm), t0,
+                             prov["arm_file_sha256"])
 
 
 def render_all(mod: ir.Module, t0: float | None = None) -> dict[str, bytes]:
@@ -264,18 +268,8 @@ def _hint_package_list(out_dir: Path):
               file=sys.stderr)
 
 
-def derive_main(argv=None) -> int:
-    """Stand-alone entry (the `flexarm` command routes to add_arguments/run instead)."""
-    from flexarm.cli import main
-    return main(["derive", *(sys.argv[1:] if argv is None else argv)])
-
-
 def _shown(p: Path) -> str:
     try:
         return p.resolve().relative_to(Path.cwd().resolve()).as_posix()
     except ValueError:
         return str(p)
-
-
-if __name__ == "__main__":
-    sys.exit(derive_main())
