@@ -11,7 +11,7 @@ import pytest
 
 from flexarm import conventions as cv
 from flexarm.derive.armfile import load_arm
-from flexarm.runtime.controller import Status
+from flexarm.status import Status
 from flexarm.sim.experiment import Setup
 from tests._kinematics_helpers import REPO, rigid_ik
 from tests.test_drift import DERIVED
@@ -90,7 +90,7 @@ def test_consumer_ik_against_the_textbook_ik(consumer, precision, atol):
             assert row[:2] == ["ik", "0"], row
             np.testing.assert_allclose([float(v) for v in row[2:]], rigid_ik(p, lengths, b),
                                        rtol=0, atol=atol)
-    assert out[-2][1] == "1" and out[-1][1] == "2"          # FENG3_UNREACHABLE, FENG3_NONFINITE
+    assert int(out[-2][1]) == Status.UNREACHABLE and int(out[-1][1]) == Status.NONFINITE
 
 
 @pytest.mark.parametrize("precision, atol", [("double", SAME), ("float", FLOAT)])

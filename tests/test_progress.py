@@ -23,7 +23,7 @@ links:
 """
 ZCONSTANTS = ["zconstants", "t.yaml", "--timeout", "1.5"]
 PROVE = ["prove", "--cases", "2", "--nulls", "1", "--corrupted", "0", "--pairs", "0",
-         "--aliased", "0", "--jobs", "1"]
+         "--aliased", "0", "--sparse", "0", "--jobs", "1"]
 
 
 def _on_terminal(args, cwd) -> str:
