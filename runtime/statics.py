@@ -18,6 +18,19 @@ W_j * root_j + A_j * t_j + B_j * n_j, with A_j = integral G (L - l) dl and
 B_j = integral G(l) y(l) dl, the weight-weighted sag. B_j is the displacement work-conjugate to
 the self-weight share c (Maxwell-Betti), so B_j = (C13, C23, C33) . (Ft, M0, c) with
 C33 = integral W(l)^2 / EI dl; `cw` below holds that row.
+
+Second order (`StaticModel.grids` set, the arm file's `statics: second-order`): each link is an
+inextensible elastica on its collocation nodes (flexarm.derive.beamgrid). In the link's root
+frame (t, n), with theta(s) the clockwise tangent angle at arc length s from the root,
+
+    x(s) = int_0^s cos theta,  y(s) = int_0^s sin theta,  theta(s) = int_0^s M / EI,
+    M(s) = (x_L - x) Ft - (y_L - y) Fa + M0 + int_s^L G(r) [(x(r) - x) c - (y(r) - y) a] dr,
+
+M the sagging moment, Fa = W_beyond * a the axial tip force, a = g . t (tension > 0): the axial
+term is the beam-column effect, x_L < L the foreshortened chord. Each pass of the fixed point
+below takes one pass of this iteration too, so both converge together. The link's own weight
+sits on the same shape (its first moment int G (x t + y n) ds), and the gauges read the
+moment there: eps = U M(H) / EI(H).
 """
 from __future__ import annotations
 
@@ -47,6 +60,7 @@ class StaticModel:
     # function of the joint torques (..., n) giving (..., n), iterated with the equilibrium.
     joint_term: object = None             # rad added to the true joint angle
     length_term: object = None            # added to the kinematic lengths
+    grids: tuple = None          # (n,) LinkGrid: second-order statics; None: linear (the thesis')
 
     def __post_init__(self):
         n = len(self.lengths)
@@ -74,7 +88,46 @@ class Equilibrium:
     pose: np.ndarray             # (..., 3) x, y, phi
     iterations: int
     converged: np.ndarray        # (...) bool
-    lengths: np.ndarray = None   # (..., n) the kinematic lengths the pose was solved with
+    lengths: np.ndarray = None   # (..., n) the chords the pose was solved with: the kinematic
+                                 # lengths, less each bent link's foreshortening (second order)
+    strains: np.ndarray = None   # (..., n, 2) second order: the gauges' true strains (linear: None)
+
+
+@dataclass(frozen=True)
+class LinkGrid:
+    """One link on its collocation nodes (built by flexarm.derive.beamgrid, numbers only)."""
+    length: float                # the beam's own length
+    Q: np.ndarray                # (N, N) cumulative integral from the root
+    EI: np.ndarray               # (N,)
+    G: np.ndarray                # (N,)
+    gauge_rows: np.ndarray       # (g, N) interpolation at the gauges
+    gauge_factor: np.ndarray     # (g,) U / EI(H)
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.Q[-1]
+
+    @property
+    def beyond_G(self) -> np.ndarray:
+        """int_s^L G on the nodes: the weight beyond each section."""
+        return self.weights @ self.G - self.Q @ self.G
+
+
+def _elastica_pass(grid: LinkGrid, x, y, Ft, Fa, M0, c, a):
+    """One pass of the link's elastica: shape (x, y) on the nodes (..., N) -> moment -> theta
+    -> new shape. Returns the moment of the shape given, the new theta and the new shape."""
+    QT, G, w = grid.Q.T, grid.G, grid.weights
+    Gxy = np.stack([G * x, G * y])
+    I = (Gxy @ w)[..., None] - Gxy @ QT                       # int_s^L G (x, y), on the nodes
+    Gc = grid.beyond_G
+    ex = lambda v: np.asarray(v)[..., None]
+    M = ((x[..., -1:] - x) * ex(Ft) - (y[..., -1:] - y) * ex(Fa) + ex(M0)
+         + ex(c) * (I[0] - x * Gc) - ex(a) * (I[1] - y * Gc))
+    theta = (M / grid.EI) @ QT
+    xy = np.stack([np.cos(theta), np.sin(theta)]) @ QT
+    return M, theta, xy[0], xy[1]
+
+
 
 
 def _cross(a, g):
@@ -114,6 +167,15 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     D = np.zeros(shape + (n,))
     dth = np.zeros(shape + (n,))
     B = np.zeros(shape + (n,))
+    short = np.zeros(shape + (n,))                # foreshortening of each bent link's chord
+    A = np.broadcast_to(model.moment, shape + (n,))
+    grids = model.grids
+    shapes = strains = None
+    if grids is not None:
+        # each link's shape on its nodes, straight to begin with: (x, y) = (s, 0)
+        shapes = [[np.broadcast_to(gr.Q @ np.ones(len(gr.EI)), shape + (len(gr.EI),)),
+                   np.zeros(shape + (len(gr.EI),))] for gr in grids]
+        strains = np.full(shape + (n, 2), np.nan)
     q_true = q + model.joint_offset
     if jterm is not None:
         q_true = q_true + jterm(tau)
@@ -125,39 +187,58 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         t = cv.link_tangent(phi)
         nrm = cv.link_normal(phi)
         c = nrm @ g                               # conventions.transverse_share, n computed once
-        step = L[..., None] * t + D[..., None] * nrm
+        step = (L - short)[..., None] * t + D[..., None] * nrm
         tips = np.cumsum(step, axis=-2)
         roots = tips - step
-        own = Wt[:, None] * roots + model.moment[:, None] * t + B[..., None] * nrm
+        own = Wt[:, None] * roots + A[..., None] * t + B[..., None] * nrm
         from_root = _suffix_sum(own + tw[..., None] * tips, -2)
         beyond = from_root - own
         Ft = Wb * c
         M0 = -_cross(beyond - Wb[..., None] * tips, g)
         tau = -_cross(from_root - Wsum[..., None] * roots, g)
         loads = np.stack([Ft, M0, c], axis=-1)
-        lin = (K @ loads[..., None])[..., 0]
-        D_new = lin[..., 0] + model.shear * L * Wb * c + shear_A * c
-        dth_new = lin[..., 1]
-        B = lin[..., 2]
+        if grids is None:
+            lin = (K @ loads[..., None])[..., 0]
+            D_new, dth_new, B, short_new = lin[..., 0], lin[..., 1], lin[..., 2], short
+        else:
+            a = t @ g                                 # axial share of gravity, tension > 0
+            D_new, dth_new, short_new, A, B = _links_second_order(grids, shapes, strains, Ft, Wb * a, M0, c, a)
+        D_new = D_new + model.shear * L * Wb * c + shear_A * c
         q_new = q + model.joint_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
         if jterm is not None:
             q_new = q_new + jterm(tau)
-        change = np.maximum(np.max(np.abs(D_new - D), axis=-1) / scale,
+        change = np.maximum(np.max(np.maximum(np.abs(D_new - D), np.abs(short_new - short)), axis=-1) / scale,
                             np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
                                        np.max(np.abs(q_new - q_true), axis=-1)))
         if lterm is not None:
             L_new = model.lengths + lterm(tau)
             change = np.maximum(change, np.max(np.abs(L_new - L), axis=-1) / scale)
             L = L_new
-        D, dth, q_true = D_new, dth_new, q_new
+        D, dth, q_true, short = D_new, dth_new, q_new, short_new
         converged = change <= tolerance
         if np.all(converged | ~np.isfinite(change)):
             break
     # The final geometry with the converged deflections (the loads above lag one step).
-    points = cv.joint_points(q_true, D, dth, L)
-    x, y, phi_e = cv.forward(q_true, D, dth, L)
+    chord = L - short
+    points = cv.joint_points(q_true, D, dth, chord)
+    x, y, phi_e = cv.forward(q_true, D, dth, chord)
     pose = np.stack([x, y, phi_e], axis=-1)
     return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged,
-                       lengths=np.broadcast_to(L, shape + (n,)))
+                       lengths=np.broadcast_to(chord, shape + (n,)), strains=strains)
+
+
+def _links_second_order(grids, shapes, strains, Ft, Fa, M0, c, a):
+    """One elastica pass of every link (shapes and strains updated in place); the tip
+    deflection, rotation, foreshortening and the own weight's first moment (t, n) of each."""
+    out = np.empty((5,) + Ft.shape)
+    for i, gr in enumerate(grids):
+        x, y = shapes[i]
+        M, theta, x, y = _elastica_pass(gr, x, y, Ft[..., i], Fa[..., i], M0[..., i], c[..., i], a[..., i])
+        shapes[i] = [x, y]
+        w = gr.weights * gr.G
+        out[:, ..., i] = (y[..., -1], theta[..., -1], gr.length - x[..., -1], x @ w, y @ w)
+        k = len(gr.gauge_factor)
+        strains[..., i, :k] = gr.gauge_factor * (M @ gr.gauge_rows.T)
+    return tuple(out)
