@@ -133,3 +133,11 @@ register(EffectKind(
     "gravity_tilt", (), "deg", "true gravity is the arm file's rotated counter-clockwise by value",
     angle=True, depends_on=_outboard_angles, explaining=lambda p: "link 1 angle",
     words="apparent gravity tilt", scale=lambda ctx, p: 0.1, proof_size=(0.5, 3.0, True, None)))
+register(EffectKind(
+    "second_order", (), "fraction", "the links bend as elastica (the axial load on their own bending, "
+    "the chord shortened by the bend), which a linear model leaves out: the share of that "
+    "second-order effect (1 = all of it, as `statics: second-order` computes it)",
+    positive=True, depends_on=lambda p, n: [f"q{j}" for j in range(1, n + 1)] + ["payload"],
+    explaining=lambda p: "payload", words="apparent share of second-order statics",
+    scale=lambda ctx, p: 0.1))
+

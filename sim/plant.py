@@ -301,9 +301,13 @@ class Plant:
                 offset[..., i, g] += coef * fn(with_tau) * MICRO
             read = read + offset
         read = np.where(self.has_gauges[:, None], read, np.nan)
-        return State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
-                     eq.loads, eq.tau, eq.points, eq.pose, eq.iterations, eq.converged,
-                     np.asarray(payload, dtype=float), eq.lengths, offset)
+        st = State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
+                   eq.loads, eq.tau, eq.points, eq.pose, eq.iterations, eq.converged,
+                   np.asarray(payload, dtype=float), eq.lengths, offset)
+        for name in REGISTRY:
+            if name in SOLVES:
+                st = SOLVES[name](self, st, getattr(self.physics, name), q_encoder, payload, variables)
+        return st
 
 
 def _term_values(q, payload, variables) -> dict:
@@ -371,3 +375,30 @@ STATICS = {
 READINGS = {
     "gauge_gain": lambda read, v: read * (1.0 + v),
 }
+
+
+def _second_order_share(plant, st: State, share: float, q, payload, variables) -> State:
+    """A linear plant plus `share` of what second-order statics change (the diagnosis' effect
+    `second_order`: 1 is the plant with `statics: second-order`)."""
+    if not share or plant.statics != "linear":
+        return st
+    vals = dict(plant.physics.values)
+    vals["second_order"] = 0.0
+    other = plant.with_statics("second-order").with_physics(Physics(vals, plant.n, plant.physics.terms))
+    s2 = other.solve(q, payload, variables)
+
+    def mix(a, b):
+        return a + share * (b - a)
+    return State(mix(st.q_true, s2.q_true), mix(st.D, s2.D), mix(st.dth, s2.dth), mix(st.strains, s2.strains),
+                 mix(st.strains_true, s2.strains_true), mix(st.loads, s2.loads), mix(st.tau, s2.tau),
+                 mix(st.points, s2.points), mix(st.pose, s2.pose), max(st.iterations, s2.iterations),
+                 np.asarray(st.converged) & np.asarray(s2.converged), st.payload,
+                 mix(st.lengths, s2.lengths), st.gauge_offset)
+
+
+# Effects that change the whole solution rather than a number of the statics: effect ->
+# f(plant, state, value, q, payload, variables) -> state.
+SOLVES = {
+    "second_order": _second_order_share,
+}
+
