@@ -234,6 +234,8 @@ def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Res
     held = _rms(held_blocks)
     noise = _noise(fin)
     if left is not None:
+        if left.get("weak"):
+            notes.append(left["weak"])
         for d in left["declared"]:
             if d["suspicious"]:
                 notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "

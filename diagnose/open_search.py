@@ -50,13 +50,17 @@ def leftover(model, fit, search=None) -> dict:
     if corr:
         z, coord, var, r = corr[0]
         why.append(f"the {coord} residual follows {var} (r = {r:.2f})")
-    if sm["p"] < tol.STRUCTURE_P:
+    weak = None
+    if sm["p"] < tol.STRUCTURE_P and sm["share"] >= tol.STRUCTURE_MIN_SHARE:
         why.append(f"neighbouring poses in {sm['variable']} predict {sm['share']:.0%} of the residual "
-                   f"(p = {sm['p']:.3g}, permutation test)")
+                   f"(p = {sm['p']:.3g}, sign-flip test)")
+    elif sm["p"] < tol.STRUCTURE_P:
+        weak = (f"neighbouring poses in {sm['variable']} share {sm['share']:.0%} of what is left (p = {sm['p']:.3g}): "
+                f"structure below {tol.STRUCTURE_MIN_SHARE:.0%} of the residual, not modelled")
     for d in dec:
         if d["excess"]:
             why.append(f"the {d['block']} residual is {d['ratio']:.2f} times the declared noise (p = {d['p']:.2g})")
-    return {"left": bool(why), "why": why, "smoother": sm, "declared": dec, "correlation": corr}
+    return {"left": bool(why), "why": why, "smoother": sm, "declared": dec, "correlation": corr, "weak": weak}
 
 
 @dataclass

@@ -77,13 +77,18 @@ def smoother_test(blocks: dict, variables: dict, *, k: int = tol.STRUCTURE_NEIGH
     total = float(np.sum(z * z))
 
     def shares(zz):
-        pred = zz[idx].mean(axis=2)                        # (V, N, m)
-        return 1.0 - np.sum((zz[None] - pred) ** 2, axis=(1, 2)) / total
+        # How much of the residual its neighbours' mean predicts: sum_i z_i . mean(z_neighbours).
+        # Under noise this is zero on average whatever each pose's own noise level (the cross
+        # terms of independent residuals vanish), so poses whose noise is larger (the encoders'
+        # quantisation grows with the reach) do not fake structure.
+        return np.sum(zz[None] * zz[idx].mean(axis=2), axis=(1, 2)) / total
 
     s = shares(z)
     best = int(np.argmax(s))
+    # Sign flips of whole poses keep each pose's noise level and the correlation between its
+    # coordinates: exact for independent, symmetric noise.
     rng = np.random.default_rng(seed)
-    null = np.array([np.max(shares(z[rng.permutation(N)])) for _ in range(permutations)])
+    null = np.array([np.max(shares(z * rng.choice((-1.0, 1.0), size=(N, 1)))) for _ in range(permutations)])
     p = (1.0 + float(np.sum(null >= s[best]))) / (permutations + 1.0)
     return {"p": p, "share": float(s[best]), "variable": names[best], "tested": len(names)}
 

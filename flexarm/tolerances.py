@@ -81,7 +81,8 @@ STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out 
 # Open world (flexarm.diagnose.structure, .dictionary, .open_search)
 STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
 STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
-STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained")
+STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained") ...
+STRUCTURE_MIN_SHARE = 0.15     # ... when the neighbours share at least this much of the residual (smaller structure, about 0.4 of the noise's RMS, is noted, not modelled)
 STRUCTURE_MAX_ROWS = 1500      # the smoother test looks at a fixed random subset of larger recordings
 NOISE_EXCESS_P = 1e-3          # declared noise: chi-square p below this ...
 NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is structure left (encoder quantisation is not in a sensor's noise)
