@@ -35,7 +35,9 @@ HELD_OUT_RATIO = 1.5          # held-out pose RMS / true pose noise that counts 
 # STLSQ's threshold on the coefficients of unit-norm dictionary columns, in units of the weighted
 # residual's noise: a column that only fits noise gets a coefficient of about N(0, 1) in an
 # orthonormal dictionary, and the largest of p such is about sqrt(2 ln p) (the universal threshold
-# of Donoho and Johnstone); the factor 2 pays for the correlations of a real dictionary.
+# of Donoho and Johnstone); the factor 2 pays for the correlations of a real dictionary. Chosen on
+# seed 7 (not the proof's seed): 1 and 1.5 localise one or two more of 16 cases but put terms into
+# 4-6 of 6 nulls, 2 into 2 of 6, 3 misses most.
 STLSQ_FACTOR = 2.0
 STLSQ_ALPHA = 1e-3            # ridge of STLSQ on unit-norm columns: numerical only
 
@@ -87,16 +89,17 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
     out = {"index": index, "family": family, "declared": declared, "arm": case.arm_name,
            "place": case.place, "variable": case.variable, "truth": case.term, "visible": case.visible,
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
-           "explained": res.explained, "findings": findings,
+           "explained": bool(res.explained), "findings": findings,
            "detected": (not res.explained) or bool(res.findings)}
     with tempfile.TemporaryDirectory(prefix="flexarm-open-") as tmp:
         ratio, explained_b = held_out_with_improved(arm, res, case, Path(tmp) / "improved.yaml")
-        out["held_out_ratio"], out["held_out_explained"] = ratio, explained_b
+        out["held_out_ratio"], out["held_out_explained"] = ratio, bool(explained_b)
         out["nominal_ratio"] = pose_rms_on_b(arm, case) / G.NOISE_POSE
         if not case.null:
             truth = G.with_terms(arm, [case.term])
             out["truth_ratio"] = pose_rms_on_b(truth, case) / G.NOISE_POSE
             out["localised"] = localised_by(res.findings, case)
+            out["terms_found"] = sum("expression" in f for f in res.findings)
         out["sindy"] = sindy_anchor(arm, res, case, Path(tmp) / "sindy.yaml")
     out["false_alarm"] = case.null and out["detected"]
     out["seconds"] = time.perf_counter() - t0
@@ -171,7 +174,9 @@ def sindy_anchor(arm, res, case, path) -> dict | None:
     coef = stlsq(theta, r)
     chosen = [(b, c) for b, c in zip(bases, coef) if c != 0.0]
     items = [{**b.place, "quantity": b.quantity, "depends_on": list(b.variables)} for b, _ in chosen]
-    entries = [_named_entry(f) for f in res.findings if "expression" not in f]
+    # The same model as the residuals: the named-effect fit the dictionary is linearised at.
+    fit = res.search.final
+    entries = [{"effect": c.effect, **c.place(), "value": float(v)} for c, v in zip(fit.cands, fit.values)]
     entries += [b.term_for(float(c)) for b, c in chosen]
     copy = G.with_terms(arm, entries, str(path))
     return {"terms": [{**b.place, "form": b.form, "coef": float(c)} for b, c in chosen],
@@ -179,9 +184,6 @@ def sindy_anchor(arm, res, case, path) -> dict | None:
             "held_out_ratio": pose_rms_on_b(copy, case) / G.NOISE_POSE}
 
 
-def _named_entry(f) -> dict:
-    return {"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
-            "value": float(f["value"])}
 
 
 # ----------------------------------------------------------------------------- the table
@@ -213,6 +215,7 @@ def summarise(results) -> dict:
     for label, rs in (("declared", [r for r in nulls if r["declared"]]), ("undeclared", [r for r in nulls if not r["declared"]])):
         tot[f"nulls_{label}"] = len(rs)
         tot[f"false_alarms_{label}"] = sum(r["false_alarm"] for r in rs)
+        tot[f"sindy_false_alarms_{label}"] = sum(bool(r["sindy"] and r["sindy"]["terms"]) for r in rs)
     tot["null_held_out_within"] = _within([r["held_out_ratio"] for r in nulls])
     tot["seconds_per_case"] = float(np.mean([r["seconds"] for r in results])) if results else None
     rate = (lambda k: tot[k][0] / tot[k][1] if tot.get(k) and tot[k][1] else None)
@@ -270,7 +273,9 @@ def table(summary) -> str:
               f"   (acceptance >= {ACCEPT_HELD_OUT:.0%})"]
     for label, words in (("declared", "with a noise line"), ("undeclared", "without a noise line")):
         lines.append(f"false alarms on nulls {words}: {tot[f'false_alarms_{label}']}/{tot[f'nulls_{label}']}"
-                     f" = {pct(R[f'false_alarms_{label}'])}   (acceptance <= {ACCEPT_FALSE_ALARMS:.0%})")
+                     f" = {pct(R[f'false_alarms_{label}'])}   (acceptance <= {ACCEPT_FALSE_ALARMS:.0%})"
+                     + ("" if R["sindy_localised"] is None else
+                        f"; SINDy put terms into {tot[f'sindy_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
     lines.append(f"nulls: improved arm file's held-out pose RMS within {HELD_OUT_RATIO:g}x: {frac(tot['null_held_out_within'])}")
     if R["sindy_localised"] is None:
         lines.append("SINDy anchor: not run (flexarm.diagnose.open_search.linear_dictionary is not there)")

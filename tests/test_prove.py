@@ -1,6 +1,5 @@
 """A small `flexarm prove`: concealed effects come back, null recordings stay empty. The full
 run (>= 200 cases, `make prove`) is reported, not tested; this one keeps the suite quick."""
-import ast
 import pathlib
 import subprocess
 import sys
@@ -8,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from tests._imports import imported_names
 from flexarm.diagnose import generate as G
 from flexarm.diagnose import prove as P
 
@@ -16,15 +16,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_generator_does_not_use_the_diagnosis():
     """Non-circular: effects go in as the plant's physics, never through the effect library."""
-    tree = ast.parse((ROOT / "diagnose" / "generate.py").read_text())
-    imported = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            imported.add(node.module)
-            imported.update(f"{node.module}.{a.name}" for a in node.names)
-        elif isinstance(node, ast.Import):
-            imported.update(a.name for a in node.names)
-    ours = {m for m in imported if m and m.startswith("flexarm")}
+    imported = imported_names(ROOT / "diagnose" / "generate.py")
+    ours = {m for m in imported if m.startswith("flexarm")}
     assert ours, imported
     # The plant, the arm-file reader and the declared vocabulary only: nothing of the diagnosis.
     assert not any(m.startswith("flexarm.diagnose") for m in ours), ours
