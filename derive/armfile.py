@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +17,14 @@ import sympy as sp
 import yaml
 
 from flexarm import tolerances as tol
+from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError, located
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 
-TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description"}
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}
@@ -166,10 +167,19 @@ class Arm:
     path: str = ""
     source_bytes: bytes = b""
     terms: tuple[Term, ...] = ()
+    statics: str = "linear"
 
     @property
     def lengths(self) -> tuple[float, ...]:
         return tuple(k.length for k in self.links)
+
+    def with_statics(self, statics: str | None) -> "Arm":
+        """The same arm under another plant statics (a command's --statics; None keeps the file's)."""
+        if statics is None:
+            return self
+        if statics not in PLANT_STATICS:
+            raise ValueError(f"statics must be one of {', '.join(PLANT_STATICS)}, got {statics!r}")
+        return replace(self, statics=statics)
 
 
 # --------------------------------------------------------------------------- YAML with lines
@@ -417,7 +427,7 @@ def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tup
     if abs(out[0].at - out[1].at) <= 1e-9 * link_len:
         raise _Err(node.value[1].value["at"].line, f"{where}[1].at",
                    f"both gauges at {out[0].at:g}: two places are needed to solve for Ft and M0")
-    cond = gauge_condition(out, link_len, EI)
+    cond = gauge_condition(out, link_len)
     if not cond < tol.GAUGE_CONDITION_MAX:
         raise _Err(node.line, where, f"the two strains cannot be solved for the tip loads: condition "
                    f"number {cond:.3g} (limit {tol.GAUGE_CONDITION_MAX:g}); move the gauges apart "
@@ -425,7 +435,7 @@ def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tup
     return tuple(out)
 
 
-def gauge_condition(gauges, length: float, EI: Profile | None) -> float:
+def gauge_condition(gauges, length: float) -> float:
     """Condition number of the map (Ft*L, M0) -> (eps1, eps2), rows normalised.
 
     eps_j = U_j/EI(H_j) * (Ft*H_j + M0 + ...): the row scale U/EI does not affect solvability,
@@ -577,4 +587,10 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         entries = [_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value)]
         effects = tuple(e for e in entries if isinstance(e, Effect))
         terms = tuple(e for e in entries if isinstance(e, Term))
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms)
+    statics = "linear"
+    if "statics" in f:
+        st = f["statics"]
+        if st.value not in PLANT_STATICS:
+            raise _Err(st.line, "statics", f"must be one of {', '.join(PLANT_STATICS)}, got {st.value!r}")
+        statics = st.value
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics)

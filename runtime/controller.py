@@ -16,7 +16,6 @@ only supplies the change, so its errors are still corrected by the measured defl
 """
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
@@ -25,15 +24,7 @@ import numpy as np
 from flexarm import conventions as cv
 from flexarm import tolerances as tol
 from flexarm.runtime.kinematics import Kinematics, NonFinite, Unreachable
-
-
-class Status(enum.IntEnum):
-    """Same values as `fa_status` in runtime/c/controller.h."""
-    CONVERGED = 0
-    MOVE = 1                 # a new joint command was issued; sense and step again
-    UNREACHABLE = 2
-    NONFINITE = 3
-    NO_CONVERGENCE = 4
+from flexarm.status import Status   # the one enumeration (C: fa_status), named here too
 
 
 def deflections(Z, strains, q, gravity):
@@ -103,6 +94,21 @@ class Controller:
         self.predictor = predictor
         self.target = None
         self.iterations = 0
+
+    @classmethod
+    def from_generated(cls, name: str, predictive: bool = False, **kw) -> "Controller":
+        """The controller of arm `name` from generated/<name>/ alone (kinematics.py, params.py):
+        numpy and the generated code, nothing symbolic. `kw`: branch, tolerance, ..."""
+        from flexarm.runtime import kinematics as rk
+        from flexarm.runtime import params as rp
+        return cls.from_params(rk.load(name), rp.load(name), predictive, **kw)
+
+    @classmethod
+    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, **kw) -> "Controller":
+        """From an arm's `flexarm.runtime.params.Params`; `predictive` adds the Predictor on the
+        nominal statics of the same params."""
+        pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
+        return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
     def rigid_command(self, target) -> np.ndarray:
         """Rigid-body IK (zero deflections): the thesis' 'without compensation' command."""

@@ -5,6 +5,8 @@ Contract
     plant = Plant(arm)                          # arm: flexarm.derive.armfile.Arm
     plant = Plant(arm, effects=[Effect(...)])   # extra physics (default: arm.effects)
     plant = Plant(arm, physics=Physics(...))    # or the same as numbers, in radians
+    plant = Plant(arm, statics="second-order")  # statics: default the arm file's (linear)
+    plant.with_statics("linear")                # the same plant under the other statics
     st = plant.solve(q_encoder_rad, payload=None)   # payload None -> arm.payload
 
 `q_encoder_rad` has shape (n,) or (..., n) (vectorised over poses); `payload` is a scalar or
@@ -21,8 +23,8 @@ shape of the poses:
     pose (..., 3)       end-effector (x, y, phi), phi in rad
     iterations, converged
 
-Physics: uniform or profiled links through their Castigliano compliance
-(flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
+Physics: uniform or profiled links through their Castigliano compliance and own-weight
+integrals (flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
 all solved on the deflected geometry (flexarm.runtime.statics). The effect vocabulary of
 ../shared/spec/diagnosis.md is real physics inside that equilibrium, not an output correction:
 
@@ -39,6 +41,11 @@ all solved on the deflected geometry (flexarm.runtime.statics). The effect vocab
                                    link's own weight along the link is not carried to lever arms)
     tip_weight        (force)      extra lumped weight at the link's tip
     gravity_tilt      (deg)        gravity rotated counter-clockwise by value
+
+Statics: `linear` (the thesis', Tables X/XI) bends each link as a linear beam under its tip loads
+and its weight; `second-order` makes each link an inextensible elastica (flexarm.runtime.statics):
+the axial force acts on the link's own deflection and the bent chord is shorter than L, and the
+gauges read that moment. The Castigliano Z constants of the controller stay linear.
 
 Links without EI (identified Z only, e.g. arms/feng2.yaml) cannot be simulated: `Plant` raises
 `PlantError` naming the link.
@@ -57,11 +64,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm.errors import InputError
-from flexarm.conventions import MICRO
+from flexarm.conventions import MICRO, PLANT_STATICS
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY
-from flexarm.runtime.statics import StaticModel, equilibrium
-from flexarm.sim.linkweight import link_weight
+from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 
 
 class PlantError(InputError):
@@ -201,12 +207,14 @@ def _beam(link):
 
 
 @functools.lru_cache(maxsize=256)
-def _weight(link):
-    return link_weight(link)
+def _grid(link):
+    from flexarm.derive.beamgrid import collocation
+    c = collocation(link)
+    return LinkGrid(c.length, c.Q, c.EI, c.G, c.gauge_rows, c.gauge_factor)
 
 
 class Plant:
-    def __init__(self, arm, effects=None, physics: Physics | None = None):
+    def __init__(self, arm, effects=None, physics: Physics | None = None, statics: str | None = None):
         self.arm = arm
         n = len(arm.links)
         self.n = n
@@ -218,7 +226,6 @@ class Plant:
                                  f"link's stiffness; link {i} has identified Z constants only")
             beams.append(b)
         self.beams = beams
-        self.weights = [_weight(k) for k in arm.links]
         if physics is None:
             physics = Physics.from_effects((*arm.effects, *arm.terms) if effects is None else effects, n)
         elif effects:
@@ -228,11 +235,13 @@ class Plant:
             lengths=np.array(arm.lengths, dtype=float),
             gravity=np.array(arm.gravity, dtype=float),
             compliance=np.array([b.compliance for b in beams], dtype=float),
-            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], w.c33] for b, w in zip(beams, self.weights)]),
-            weight=np.array([w.total for w in self.weights]),
-            moment=np.array([w.moment for w in self.weights]),
+            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], b.c33] for b in beams]),
+            weight=np.array([b.weight for b in beams]),
+            moment=np.array([b.moment for b in beams]),
             tip_weight=np.array([k.tip_weight for k in arm.links], dtype=float),
         )
+        self.statics = "linear"
+        self._base = self._statics_of(statics or getattr(arm, "statics", "linear"))
         self.sensitivity = np.array([b.sensitivity if b.sensitivity is not None else np.zeros((2, 3))
                                      for b in beams], dtype=float)
         self.has_gauges = np.array([b.sensitivity is not None for b in beams])
@@ -245,6 +254,21 @@ class Plant:
                 fields = STATICS[name](fields, getattr(p, name))
         return self._base.with_(**fields)
 
+    def _statics_of(self, statics: str) -> StaticModel:
+        if statics not in PLANT_STATICS:
+            raise ValueError(f"statics must be one of {', '.join(PLANT_STATICS)}, got {statics!r}")
+        self.statics = statics
+        grids = tuple(_grid(k) for k in self.arm.links) if statics == "second-order" else None
+        return self._base.with_(grids=grids)
+
+    def with_statics(self, statics: str) -> "Plant":
+        """A plant of the same arm and physics under `linear` or `second-order` statics."""
+        other = object.__new__(Plant)
+        other.__dict__.update(self.__dict__)
+        other._base = other._statics_of(statics)
+        other.model = other._apply(self.physics)
+        return other
+
     def with_physics(self, physics: Physics) -> "Plant":
         """A plant of the same arm with other effect values; reuses the derived beams."""
         other = object.__new__(Plant)
@@ -256,11 +280,6 @@ class Plant:
     def with_effects(self, effects) -> "Plant":
         return self.with_physics(Physics.from_effects(effects, self.n))
 
-    @property
-    def nominal_model(self) -> StaticModel:
-        """The arm file's statics without effects (what a controller may assume)."""
-        return self._base
-
     def solve(self, q_encoder, payload=None, variables: dict | None = None) -> State:
         """`variables`: per-pose arrays of what terms may use besides q, tau and payload
         (`sample`, recording columns); `sample` defaults to 1, 2, ... along the first axis."""
@@ -270,7 +289,7 @@ class Plant:
             values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables)
             model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
         eq = equilibrium(model, q_encoder, payload)
-        true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
+        true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
         read = true
         for name in REGISTRY:
             if name in READINGS:
