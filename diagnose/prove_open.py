@@ -84,8 +84,8 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
     arm = arms[case.arm_name]
     rec_a = parse_recording(case.a.csv, arm, path=f"open-{index}-A.csv")
     res = diagnose(arm, rec_a)
-    findings = [{k: f[k] for k in ("effect", "joint", "link", "gauge", "quantity", "expression", "depends_on")
-                 if k in f} for f in res.findings]
+    findings = [{k: f[k] for k in ("effect", "joint", "link", "gauge", "quantity", "expression", "depends_on",
+                                   "strength", "tentative") if k in f} for f in res.findings]
     out = {"index": index, "family": family, "declared": declared, "arm": case.arm_name,
            "place": case.place, "variable": case.variable, "truth": case.term, "visible": case.visible,
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
@@ -102,6 +102,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
             out["terms_found"] = sum("expression" in f for f in res.findings)
         out["sindy"] = sindy_anchor(arm, res, case, Path(tmp) / "sindy.yaml")
     out["false_alarm"] = case.null and out["detected"]
+    out["confident_alarm"] = case.null and any(not f.get("tentative") for f in res.findings)
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -215,6 +216,7 @@ def summarise(results) -> dict:
     for label, rs in (("declared", [r for r in nulls if r["declared"]]), ("undeclared", [r for r in nulls if not r["declared"]])):
         tot[f"nulls_{label}"] = len(rs)
         tot[f"false_alarms_{label}"] = sum(r["false_alarm"] for r in rs)
+        tot[f"confident_alarms_{label}"] = sum(r["confident_alarm"] for r in rs)
         tot[f"sindy_false_alarms_{label}"] = sum(bool(r["sindy"] and r["sindy"]["terms"]) for r in rs)
     tot["null_held_out_within"] = _within([r["held_out_ratio"] for r in nulls])
     tot["seconds_per_case"] = float(np.mean([r["seconds"] for r in results])) if results else None
@@ -273,7 +275,8 @@ def table(summary) -> str:
               f"   (acceptance >= {ACCEPT_HELD_OUT:.0%})"]
     for label, words in (("declared", "with a noise line"), ("undeclared", "without a noise line")):
         lines.append(f"false alarms on nulls {words}: {tot[f'false_alarms_{label}']}/{tot[f'nulls_{label}']}"
-                     f" = {pct(R[f'false_alarms_{label}'])}   (acceptance <= {ACCEPT_FALSE_ALARMS:.0%})"
+                     f" = {pct(R[f'false_alarms_{label}'])}   (acceptance <= {ACCEPT_FALSE_ALARMS:.0%}); "
+                     f"{tot[f'confident_alarms_{label}']} with a finding that is not tentative"
                      + ("" if R["sindy_localised"] is None else
                         f"; SINDy put terms into {tot[f'sindy_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
     lines.append(f"nulls: improved arm file's held-out pose RMS within {HELD_OUT_RATIO:g}x: {frac(tot['null_held_out_within'])}")
