@@ -185,8 +185,6 @@ def sindy_anchor(arm, res, case, path) -> dict | None:
             "held_out_ratio": pose_rms_on_b(copy, case) / G.NOISE_POSE}
 
 
-
-
 # ----------------------------------------------------------------------------- the table
 
 def _share(rs, key):
