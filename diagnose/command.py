@@ -1,9 +1,10 @@
-"""`flexarm diagnose ARM.yaml RECORDING.csv [--json] [--plot FILE.png] [--improved FILE.yaml]`"""
+"""`flexarm diagnose ARM.yaml RECORDING.csv [--json] [--plot FILE.png] [--improved FILE.yaml] [--statics ...]`"""
 from __future__ import annotations
 
 import json
 import sys
 
+from flexarm.conventions import PLANT_STATICS
 from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
@@ -22,12 +23,14 @@ def add_arguments(p):
                    help="write the arm file with the fitted effects (the confident ones)")
     p.add_argument("--improved-tentative", action="store_true",
                    help="with --improved: also write the tentative findings (evidence below strong)")
+    p.add_argument("--statics", choices=PLANT_STATICS, default=None,
+                   help="the model's statics (default: the arm file's, else linear)")
 
 
 def run(args) -> int:
     if args.improved_tentative and not args.improved:
         raise InputError("--improved-tentative: needs --improved FILE.yaml")
-    arm = load_arm(args.arm)
+    arm = load_arm(args.arm).with_statics(args.statics)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
     if args.improved:

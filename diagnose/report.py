@@ -16,7 +16,9 @@ def report_text(res: Result) -> str:
     for d in res.located:
         lines.append(f"  {d['coordinate']:<12} {_display(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
     lines.append("")
-    pairs = list(zip(res.findings, s.steps))
+    steps = {(st.cand.effect, tuple(sorted(st.cand.place().items()))): st for st in s.steps}
+    pairs = [(f, steps.get((f["effect"], tuple((k, f[k]) for k in ("gauge", "joint", "link") if k in f))))
+             for f in res.findings]
     sure = [(f, st) for f, st in pairs if not f["tentative"]]
     maybe = [(f, st) for f, st in pairs if f["tentative"]]
     if sure:
@@ -47,6 +49,14 @@ def _listed(pairs) -> list[str]:
     lines = []
     for f, st in pairs:
         where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        if "quantity" in f or st is None:       # a term, or a named effect the open search added
+            lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}"
+                         + (f": {f['quantity']} + {f['expression']} {f['unit']}, depends on "
+                            f"{', '.join(f['depends_on']) or 'nothing'}" if "quantity" in f else
+                            f": {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}")
+                         + f"   delta EBIC {f['delta_ebic']:.1f} ({f['strength']})")
+            lines.append(f"      {f.get('interpretation', f['evidence'])}")
+            continue
         lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
                      f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
                      f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
