@@ -27,7 +27,7 @@ ACCEPT_SIZE = 0.30
 ACCEPT_FDR = 0.05
 # Recordings with a confident finding beyond the truth, at most this share per kind of case.
 ACCEPT_EXTRA = {"single": 0.02, "pair": 0.05, "sparse": 0.05}
-KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null")
+KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null", "open world", "open null")
 
 _ARMS = None
 
@@ -277,10 +277,10 @@ def table(summary) -> str:
 def _beyond_table(beyond) -> list[str]:
     head = "".join(f"{g:>12}" for g in GRADES)
     lines = ["", "recordings with a finding beyond the concealed effects, by the grade of the strongest one",
-             f"  {'kind':<10}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
+             f"  {'kind':<12}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
     for kind, b in beyond.items():
         acc = f"  (acceptance <= {ACCEPT_EXTRA[kind]:.0%})" if kind in ACCEPT_EXTRA else ""
-        lines.append(f"  {kind:<10}{b['cases']:>6}{b['with_extra']:>5}" + "".join(f"{b['by_grade'][g]:>12}" for g in GRADES)
+        lines.append(f"  {kind:<12}{b['cases']:>6}{b['with_extra']:>5}" + "".join(f"{b['by_grade'][g]:>12}" for g in GRADES)
                      + f"   {b['confident']}/{b['cases']} = {b['confident_share']:.1%}{acc}")
     lines.append("")
     return lines

@@ -57,6 +57,8 @@ def run(args) -> int:
         results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
         summary = O.summarise(results)
         print(O.table(summary))
+        if args.verbose:
+            print(O.listing(results))
     else:
         cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased, args.sparse)
         results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)

@@ -11,7 +11,9 @@ user's recording would be:
 - held out: the `--improved` arm file (flexarm.diagnose.improved) diagnoses recording B of the
   same arm and physics; its nominal pose RMS there within 1.5x of the true pose noise counts;
 - nulls (nothing concealed): a finding, or "not explained", is a false alarm; counted apart for
-  recordings with and without a noise line.
+  recordings with and without a noise line;
+- beyond the truth: a finding away from the truth's place, by its evidence grade
+  (flexarm.diagnose.prove.beyond_truth; `--verbose` lists them).
 The anchor beside it is PySINDy's sequentially thresholded least squares (STLSQ) on the same
 weighted residuals and the same dictionary as the search (flexarm.diagnose.open_search
 `linear_dictionary`), its terms written into a copy of the arm file and checked on B the same way.
@@ -88,6 +90,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
            "place": case.place, "variable": case.variable, "truth": case.term, "visible": case.visible,
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
            "explained": res.explained, "findings": findings,
+           "kind": "open world" if family else "open null", "extras": beyond(res.findings, case),
            "detected": (not res.explained) or bool(res.findings)}
     with tempfile.TemporaryDirectory(prefix="flexarm-open-") as tmp:
         ratio, explained_b = held_out_with_improved(arm, res, case, Path(tmp) / "improved.yaml")
@@ -101,6 +104,30 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
     out["false_alarm"] = case.null and out["detected"]
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def beyond(findings, case) -> list[dict]:
+    """Findings away from the truth's place (on a null: every finding), as prove's extras."""
+    from flexarm.diagnose.prove import _finding_label
+    return [{"finding": _finding_label(f), "value": f.get("value"), "unit": f.get("unit", ""),
+             "expression": f.get("expression"), "strength": f["strength"], "tentative": bool(f.get("tentative")),
+             "delta_ebic": f["delta_ebic"]}
+            for f in findings if case.null or any(f.get(k) != v for k, v in case.place.items())]
+
+
+def listing(results) -> str:
+    """`--verbose`: every recording with a finding beyond the truth, with what was concealed."""
+    lines = []
+    for r in results:
+        if not r["extras"]:
+            continue
+        truth = f"{r['truth']['quantity']} + {r['truth']['expression']} at {r['place']}" if r["truth"] else "nothing"
+        lines.append(f"case {r['index']} ({r['family'] or 'null'}, {r['arm']}, {r['poses'][0]} poses): concealed {truth}")
+        for e in r["extras"]:
+            what = e["expression"] or (f"{e['value']:.4g} {e['unit']}" if e["value"] is not None else "")
+            lines.append(f"    beyond the truth: {e['finding']} {what} ({e['strength']}, delta EBIC "
+                         f"{e['delta_ebic']:.1f}{', tentative' if e['tentative'] else ''})")
+    return "\n".join(lines) if lines else "no recording came back with a finding beyond the concealed term"
 
 
 def held_out_with_improved(arm, res, case, path):
@@ -227,7 +254,8 @@ def summarise(results) -> dict:
                            and R["held_out"] >= ACCEPT_HELD_OUT
                            and all(R[f"false_alarms_{k}"] is None or R[f"false_alarms_{k}"] <= ACCEPT_FALSE_ALARMS
                                    for k in ("declared", "undeclared")))
-    return {"per_family": per, "total": tot}
+    from flexarm.diagnose.prove import beyond_truth
+    return {"per_family": per, "total": tot, "beyond_truth": beyond_truth(results)}
 
 
 def _row(rs) -> dict:
@@ -277,6 +305,8 @@ def table(summary) -> str:
     else:
         lines.append(f"SINDy anchor (pysindy STLSQ, threshold {STLSQ_FACTOR:g} sqrt(2 ln p) on unit-norm columns, same "
                      f"residuals and dictionary): localised {pct(R['sindy_localised'])}, held-out {pct(R['sindy_held_out'])}")
+    from flexarm.diagnose.prove import _beyond_table
+    lines += _beyond_table(summary["beyond_truth"])
     lines.append(f"mean time per case (two diagnoses and the anchor): {f(tot['seconds_per_case'], '.3g')} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
