@@ -60,7 +60,8 @@ def test_backlash_cases_have_both_torque_signs():
 def test_small_prove_meets_the_acceptance_rates():
     cases = P.plan(16, 8, 2, 2, 2)
     results = P._run_all(2024, cases, jobs=1, progress=False)
-    tot = P.summarise(results)["total"]
+    summary = P.summarise(results)
+    tot = summary["total"]
     assert tot["concealed"] == 16 and tot["null"] == 8
     assert tot["recovery"] >= P.ACCEPT_RECOVERY
     assert tot["size_rate"] >= P.ACCEPT_RECOVERY
@@ -68,6 +69,9 @@ def test_small_prove_meets_the_acceptance_rates():
     assert tot["corrupted_wrong"] == 0
     assert tot["pairs_both_found"] == 2
     assert tot["aliased_named"] == 2
+    # Nothing confident beyond the concealed effects (issue 16: at most 2 % of 16 is none).
+    beyond = summary["beyond_truth"]
+    assert all(b["confident"] == 0 for b in beyond.values()), beyond
 
 
 def test_prove_bad_arguments_exit_2():
