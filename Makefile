@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml constraints.txt
 
 ## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment.
 demo: $(STAMP)
-	$(PY) -m flexarm.sim.demo --out build/demo
+	$(FLEXARM) demo --out build/demo
 
 ## The whole test suite (CI runs this through .ci/run).
 test: $(STAMP)

@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
+from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.errors import InputError, located
 from flexarm.derive import expr as E
@@ -199,11 +200,14 @@ class _Err(Exception):
 # --------------------------------------------------------------------------- reader
 
 def load_arm(path) -> Arm:
-    path = Path(path)
+    """An arm file by path, or a shipped arm by name (`feng3`, see flexarm.arms)."""
+    path = shipped_arms.resolve(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}") from None
+        hint = (f" (nor is it a shipped arm: {', '.join(shipped_arms.names())})"
+                if shipped_arms.is_bare_name(path) else "")
+        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}{hint}") from None
     return loads_arm(raw, path)
 
 

@@ -20,8 +20,8 @@ from flexarm.errors import InputError
 from flexarm.derive import kinematics as K
 
 DERIVE_DIR = Path(__file__).resolve().parent
-REPO = DERIVE_DIR.parent
-GENERATED = REPO / "generated"
+REPO = DERIVE_DIR.parent            # the clone; in an installed flexarm, site-packages/flexarm
+GENERATED = REPO / "generated"      # the committed generated/ (the package flexarm.generated)
 # The code generator's own modules; their hash stamps every generated file. The arm reader and
 # the beam model are left out on purpose: what they change (numbers) shows as content drift,
 # and hashing them would mark every file stale at each unrelated edit there.
@@ -41,7 +41,8 @@ def derivation_hash() -> str:
     files += sorted(p for p in (DERIVE_DIR / "backends").rglob("*")
                     if p.is_file() and p.suffix in (".py", ".j2"))
     for p in files:
-        h.update(p.relative_to(REPO).as_posix().encode() + b"\0")
+        # named as in the clone (derive/...), wherever the package is installed
+        h.update(("derive/" + p.relative_to(DERIVE_DIR).as_posix()).encode() + b"\0")
         h.update(p.read_bytes().replace(b"\r\n", b"\n") + b"\0")
     return h.hexdigest()
 
@@ -144,11 +145,21 @@ def render_all(mod: ir.Module, t0: float | None = None) -> dict[str, bytes]:
     return {k: v.encode() if isinstance(v, str) else v for k, v in sorted(files.items())}
 
 
-def derive(arm_path, out_root: Path = GENERATED) -> tuple[Path, dict[str, bytes]]:
+def default_out() -> Path:
+    """Where `flexarm derive` writes without --out: inside the clone its committed generated/
+    (what `make derive` refreshes), anywhere else ./generated/ in the folder the user works in,
+    never into an installed package."""
+    cwd = Path.cwd().resolve()
+    in_clone = (REPO / "pyproject.toml").is_file() and (cwd == REPO or REPO in cwd.parents)
+    return GENERATED if in_clone else cwd / "generated"
+
+
+def derive(arm_path, out_root: Path | None = None) -> tuple[Path, dict[str, bytes]]:
     from flexarm.derive.armfile import load_arm
     t0 = time.perf_counter()
-    arm_path = Path(arm_path)
     arm = load_arm(arm_path)
+    arm_path = Path(arm.path)           # a shipped arm's name resolved to its file
+    out_root = default_out() if out_root is None else out_root
     mod = build_module(arm, arm_path, t0)
     files = render_all(mod, t0)
     _progress(f"{arm.name}: {len(files)} files rendered", t0)
@@ -182,14 +193,15 @@ def drift(out_dir: Path, files: dict[str, bytes]) -> list[str]:
 
 
 def add_arguments(ap: argparse.ArgumentParser):
-    ap.add_argument("arm", help="arm file, e.g. arms/feng3.yaml")
+    ap.add_argument("arm", help="arm file, e.g. my_arm.yaml, or a shipped arm's name (flexarm arms)")
     ap.add_argument("--check", action="store_true",
                     help="write nothing; exit 1 if the committed files differ from a fresh derivation")
-    ap.add_argument("--out", default=str(GENERATED), help="root of the generated folders")
+    ap.add_argument("--out", default=None,
+                    help="root of the generated folders (default: ./generated, or the clone's generated/ inside the clone)")
 
 
 def run(args) -> int:
-    out_dir, files = derive(args.arm, Path(args.out))
+    out_dir, files = derive(args.arm, None if args.out is None else Path(args.out))
     shown = _shown(out_dir)
     if args.check:
         problems = drift(out_dir, files)
@@ -202,13 +214,15 @@ def run(args) -> int:
         print(f"{shown}: up to date", file=sys.stderr)
         return 0
     write(out_dir, files)
-    print(f"{shown}: {len(files)} files", file=sys.stderr)
+    print(f"{shown}: {len(files)} files written to {out_dir.resolve()}", file=sys.stderr)
+    print(f"  from Python: flexarm.runtime.kinematics.load({shown!r})", file=sys.stderr)
     _hint_package_list(out_dir)
     return 0
 
 
 def _hint_package_list(out_dir: Path):
-    """A new generated folder is a package that pyproject.toml must list (tests/test_layout.py)."""
+    """Inside the clone only: a new folder of the committed generated/ is a package the wheel
+    carries only if pyproject.toml lists it (tests/test_layout.py). Loading it needs no listing."""
     pyproject = REPO / "pyproject.toml"
     if out_dir.parent.resolve() != GENERATED.resolve() or not pyproject.exists():
         return

@@ -13,7 +13,7 @@ from flexarm.derive.armfile import load_arm
 
 
 def add_arguments(p):
-    p.add_argument("arm", help="arm file (YAML)")
+    p.add_argument("arm", help="arm file (YAML), or a shipped arm's name (flexarm arms)")
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument("--symbolic", action="store_true",
                    help="also print the closed forms of a uniform link in the geometry symbols")

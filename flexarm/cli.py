@@ -20,6 +20,8 @@ COMMANDS = {
     "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
     "diagnose": ("flexarm.sim.diagnose", "find, name and fit the physics a recording shows the model left out"),
     "prove": ("flexarm.sim.prove", "concealed-effect demonstration of the diagnosis"),
+    "arms": ("flexarm.derive.arms_cmd", "the shipped arms, whose names stand for an arm file in every command"),
+    "demo": ("flexarm.sim.demo", "the thesis reproduced: Tables X/XI, Fig. 16, the two-link experiment"),
 }
 
 

@@ -42,7 +42,12 @@ class _Ctl(ctypes.Structure):
 
 
 def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:
-    """Compile the controller and generated/<name>/<name>.c into out_dir/lib<name>_ctl.so."""
+    """Compile the controller and an arm's generated C into out_dir/lib<name>_ctl.so. `name` is
+    a folder `flexarm derive` wrote (generated/my_arm) or the name of one in flexarm.generated."""
+    gen = pathlib.Path(name)
+    if not (gen / f"{gen.name}.c").is_file():
+        gen = GENERATED / str(name)
+    name = gen.name
     cc = cc or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         raise FileNotFoundError("no C compiler (cc/gcc) on PATH")
@@ -51,7 +56,6 @@ def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:
     glue = out_dir / "fa_sizeof.c"
     glue.write_text(_SIZEOF)
     lib = out_dir / f"lib{name}_ctl.so"
-    gen = GENERATED / name
     cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{gen}", str(C_DIR / "controller.c"), str(gen / f"{name}.c"),
            str(glue), "-o", str(lib), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)

@@ -1,11 +1,11 @@
-"""`make demo`: Tables X and XI beside the thesis' printed values, Fig. 16 (path mode) as a PNG,
-and the two-link experiment (Tables XVII-XX) on the assumed arms/feng2_sim.yaml.
+"""`flexarm demo` (`make demo`): Tables X and XI beside the thesis' printed values, Fig. 16
+(path mode) as a PNG, and the two-link experiment (Tables XVII-XX) on the assumed
+arms/feng2_sim.yaml. Reads only what the package ships, so it runs from any folder.
 
-    python -m flexarm.sim.demo --out build/demo
+    flexarm demo --out build/demo
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -14,9 +14,9 @@ import sys
 
 import numpy as np
 
+from flexarm.arms import HERE as ARMS
 from flexarm.data import THESIS_TABLES
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES
 FIG16_PATH = ((20.0, 10.0, 0.0), (40.0, 20.0, 0.0))    # our choice: the thesis does not give it
 FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD = 20.0, 40, 10.0
@@ -30,7 +30,7 @@ def _rows(name):
 def tables_x_xi(out):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
-    setup = Setup.of(load_arm(ROOT / "arms" / "feng3.yaml"), branch=-1)
+    setup = Setup.of(load_arm(ARMS / "feng3.yaml"), branch=-1)
     lines, data = [], []
     lines.append("Tables X and XI: 3-link Al arm of Table IX, own weight, branch q2 < 0 "
                  "(thesis value / this simulation)")
@@ -75,7 +75,7 @@ def figure_16(setup, out):
 def two_link(out):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
-    arm_path = ROOT / "arms" / "feng2_sim.yaml"
+    arm_path = ARMS / "feng2_sim.yaml"
     arm = load_arm(arm_path)
     setup = Setup.of(arm, branch=-1)
     assumptions = [ln[2:] for ln in arm_path.read_text().splitlines() if ln.startswith("#")]
@@ -110,7 +110,7 @@ def _thesis_z(setup, by):
     from flexarm.derive.armfile import load_arm
     from flexarm.derive.beam import arm_beams
     from flexarm.sim.experiment import Setup, point_to_point
-    Z = np.array([b.Z for b in arm_beams(load_arm(ROOT / "arms" / "feng2.yaml"))], dtype=float)
+    Z = np.array([b.Z for b in arm_beams(load_arm(ARMS / "feng2.yaml"))], dtype=float)
     other = Setup(setup.arm, setup.plant, setup.kin, Z, setup.branch)
     out = ["Controller with the thesis' Z (Tables XII-XIII) on the same plant:"]
     for pt, algs in sorted(by.items()):
@@ -140,12 +140,23 @@ def _two_link_motion(setup, arm, row, out):
             f"at the end {err:.1e} in"]
 
 
+def add_arguments(ap):
+    ap.add_argument("--out", default="build/demo", help="folder for tables.txt, tables.json and the figures")
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="build/demo")
-    args = ap.parse_args(argv)
+    """`python -m flexarm.sim.demo`, the same as `flexarm demo`."""
+    from flexarm.cli import main as cli
+    return cli(["demo", *(sys.argv[1:] if argv is None else argv)])
+
+
+def run(args) -> int:
     out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from flexarm.errors import InputError
+        raise InputError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     l1, d1, setup = tables_x_xi(out)
     l2, png = figure_16(setup, out)
     l3, d3 = two_link(out)

@@ -329,7 +329,7 @@ def plot(res: Result, path) -> None:
 # --------------------------------------------------------------------------- CLI
 
 def add_arguments(p):
-    p.add_argument("arm", help="arm file (YAML)")
+    p.add_argument("arm", help="arm file (YAML), or a shipped arm's name (flexarm arms)")
     p.add_argument("recording", help="recording (CSV)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw residuals before and after against the explaining variable")

@@ -6,8 +6,6 @@ the plant really reaches, not what the controller believes.
 """
 from __future__ import annotations
 
-import importlib
-import pkgutil
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,19 +18,19 @@ from flexarm.sim.plant import Plant
 
 def kinematics_for(arm) -> rk.Kinematics:
     """generated/<arm.name>; else a generated arm with the same lengths (kinematics depend on
-    nothing else, e.g. arms/feng2_sim.yaml runs on generated/feng2)."""
+    nothing else, e.g. arms/feng2_sim.yaml runs on generated/feng2). Looked up as
+    `flexarm.runtime.kinematics.load` does: ./generated/ first, then the shipped ones."""
     try:
         return rk.load(arm.name)
     except ModuleNotFoundError:
         pass
-    import flexarm.generated as gen
-    for info in pkgutil.iter_modules(gen.__path__):
+    for where in rk.derived().values():
         try:
-            mod = importlib.import_module(f"flexarm.generated.{info.name}.kinematics")
+            kin = rk.load(where)
         except ModuleNotFoundError:
             continue
-        if tuple(mod.LENGTHS) == tuple(arm.lengths):
-            return rk.Kinematics(mod)
+        if kin.lengths == tuple(float(v) for v in arm.lengths):
+            return kin
     raise ModuleNotFoundError(f"no generated kinematics for arm {arm.name!r} (lengths {arm.lengths}); "
                               f"run `flexarm derive {arm.path or arm.name}`")
 

@@ -73,9 +73,7 @@ class Case:
 
 
 def arms():
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    return {"feng3": load_arm(root / "arms" / "feng3.yaml"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.sim.generate)")}
+    return {"feng3": load_arm("feng3"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.sim.generate)")}
 
 
 def _poses(rng, n_links, count, widen=None):

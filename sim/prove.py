@@ -96,6 +96,17 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
     return out
 
 
+def _worker_case(*args):
+    """run_case in a worker process. Bad input there comes back as the plain one-line InputError
+    one process gives: its subclasses (ArmFileError, ...) take other arguments than their message,
+    so the pool could not unpickle them and would break with a traceback instead."""
+    from flexarm.errors import InputError
+    try:
+        return run_case(*args)
+    except InputError as exc:
+        raise InputError(str(exc)) from None
+
+
 def _place(e):
     return tuple((k, getattr(e, k)) for k in ("joint", "link", "gauge") if getattr(e, k))
 
@@ -125,7 +136,7 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0):
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run_case, seed, *c, size_scale) for c in cases]
+            futs = [ex.submit(_worker_case, seed, *c, size_scale) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:

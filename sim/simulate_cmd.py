@@ -17,7 +17,7 @@ from flexarm.runtime.kinematics import Unreachable
 
 
 def add_arguments(p):
-    p.add_argument("arm", help="arm file (YAML)")
+    p.add_argument("arm", help="arm file (YAML), or a shipped arm's name (flexarm arms)")
     p.add_argument("--target", nargs="+", action="append", type=float, metavar="X Y [PHI]",
                    required=True, help="target position (and orientation in deg for 3+ links); repeatable")
     p.add_argument("--payload", type=float, default=None, help="payload at the end-effector (default: the arm file's)")

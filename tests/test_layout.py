@@ -3,20 +3,29 @@ import pathlib
 import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-MAPPED = {"flexarm": "flexarm", "derive": "flexarm.derive", "generated": "flexarm.generated",
-          "runtime": "flexarm.runtime", "sim": "flexarm.sim"}
+MAPPED = {"flexarm": "flexarm", "arms": "flexarm.arms", "derive": "flexarm.derive",
+          "generated": "flexarm.generated", "runtime": "flexarm.runtime", "sim": "flexarm.sim"}
 
 
-def test_every_package_folder_is_listed():
+def _folders(top):
+    root = ROOT / top
+    yield root
+    for d in sorted(root.rglob("*")):
+        if d.is_dir() and "__pycache__" not in d.parts and any(f.is_file() for f in d.iterdir()):
+            yield d
+
+
+def test_every_folder_is_listed():
+    """A folder not listed is not in the wheel: its code or data (templates, tables, C) would be
+    missing from an installed flexarm."""
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(cfg["packages"])
     for top, ns in MAPPED.items():
         assert cfg["package-dir"][ns] == top
-        for init in (ROOT / top).rglob("__init__.py"):
-            rel = init.parent.relative_to(ROOT / top).parts
+        for d in _folders(top):
+            rel = d.relative_to(ROOT / top).parts
             name = ".".join((ns, *rel))
-            assert name in listed, f"{init.parent} has an __init__.py but {name} is not in pyproject.toml's packages"
-
+            assert name in listed, f"{d} is not in pyproject.toml's packages (as {name})"
 
 def test_no_top_level_derive_or_runtime_importable_from_elsewhere(tmp_path):
     import subprocess
