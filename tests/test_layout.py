@@ -4,7 +4,8 @@ import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 MAPPED = {"flexarm": "flexarm", "arms": "flexarm.arms", "derive": "flexarm.derive",
-          "generated": "flexarm.generated", "runtime": "flexarm.runtime", "sim": "flexarm.sim"}
+          "generated": "flexarm.generated", "runtime": "flexarm.runtime", "sim": "flexarm.sim",
+          "diagnose": "flexarm.diagnose"}
 
 
 def _folders(top):
