@@ -80,6 +80,11 @@ def test_derive_outside_the_clone_writes_here_and_loads_from_there(tmp_path, mon
     assert kin.module.__file__ == str((out / "kinematics.py").resolve())
     assert rk.load(out).module is kin.module and rk.load(out / "kinematics.py").module is kin.module
     assert rk.derived()["mine2"] == Path("generated/mine2")
+    from flexarm.runtime import params as rp
+    from flexarm.runtime.controller import Controller
+    ctl = Controller.from_generated(out)                # kinematics.py and params.py from there
+    assert ctl.kin.module is kin.module
+    np.testing.assert_array_equal(ctl.Z, rp.load("feng2").Z)
     shipped_kin = rk.load("feng2")                      # same lengths: the same numbers
     q = np.array([0.3, -0.7])
     D, T = np.array([0.1, 0.02]), np.array([0.003, 0.001])
@@ -98,7 +103,7 @@ def test_load_of_nothing_says_so(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ModuleNotFoundError, match="flexarm derive nope.yaml"):
         rk.load("nope")
-    with pytest.raises(ModuleNotFoundError, match="no kinematics.py"):
+    with pytest.raises(ModuleNotFoundError, match="no kinematics.py there"):
         rk.load(tmp_path / "empty")
 
 

@@ -196,21 +196,23 @@ def test_installed_generator_writes_the_committed_bytes(installed, g3):
 
 @pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
 def test_controllers_built_from_a_derived_folder(installed, g3):
-    """Python and C controllers on the kinematics written to g3/ (not the shipped ones) reach
-    the target on the plant with the same commands."""
+    """Python and C controllers built from the folder g3/feng3 (not the shipped arm) reach the
+    target on the plant with the same commands."""
     got = python(installed, """
-        import dataclasses, json
+        import json
         import numpy as np
         from flexarm.derive.armfile import load_arm
+        from flexarm.runtime import params
         from flexarm.runtime.cbinding import CController, build
-        from flexarm.runtime.kinematics import load
+        from flexarm.runtime.controller import Controller
         from flexarm.sim.experiment import Setup, point_to_point
-        kin = load("g3/feng3")
-        setup = dataclasses.replace(Setup.of(load_arm("feng3")), kin=kin)
-        c = CController(build("g3/feng3", "ctl"), "feng3", 3, setup.Z, setup.arm.gravity, setup.branch)
-        a = point_to_point(setup, (40.0, 20.0, 0.0), 10.0)
-        b = point_to_point(setup, (40.0, 20.0, 0.0), 10.0, controller=c)
-        print(json.dumps({"file": kin.module.__file__, "status": [a.status.name, b.status.name],
+        py = Controller.from_generated("g3/feng3", branch=-1)        # kinematics.py, params.py
+        p = params.load("g3/feng3")
+        c = CController(build("g3/feng3", "ctl"), "feng3", 3, p.require_Z(), p.gravity, -1)
+        plant = Setup.of(load_arm("feng3"))                          # the flexible arm it drives
+        a = point_to_point(plant, (40.0, 20.0, 0.0), 10.0, controller=py)
+        b = point_to_point(plant, (40.0, 20.0, 0.0), 10.0, controller=c)
+        print(json.dumps({"file": py.kin.module.__file__, "status": [a.status.name, b.status.name],
                           "iterations": [a.iterations, b.iterations], "error": a.error,
                           "dq": float(np.max(np.abs(a.q - b.q)))}))""")
     assert Path(got["file"]).is_relative_to(g3)
