@@ -72,7 +72,7 @@ def linear_z_cost(setup, rows):
     from flexarm.runtime.controller import deflections
     from flexarm.sim.experiment import point_to_point
     plant = setup.plant.with_statics("second-order")
-    so = type(setup)(setup.arm, plant, setup.kin, setup.Z, setup.branch)
+    so = type(setup)(setup.arm, plant, setup.kin, setup.params, setup.branch)
     worst = {}
     for r in rows:
         P = float(r["payload_lbf"])

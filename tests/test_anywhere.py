@@ -123,3 +123,21 @@ def test_prove_workers_give_the_same_one_line_error(monkeypatch, capsys):
         assert main([*argv, "--jobs", jobs]) == 2
         errs.append(capsys.readouterr().err)
     assert errs[0] == errs[1] == "flexarm prove: bad.yaml:3: links[0].EI: not a number\n"
+
+
+def test_demo_from_another_folder(tmp_path, monkeypatch, capsys):
+    """`flexarm demo` reads only what the package ships (arms, thesis tables)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--out", "d"]) == 0
+    out = capsys.readouterr().out
+    assert "Tables X and XI" in out and "Second-order plant" in out
+    assert {"tables.txt", "tables.json", "fig16_path_mode.png", "two_link_motion.png"} <= {
+        p.name for p in (tmp_path / "d").iterdir()}
+
+
+def test_demo_out_that_cannot_be_made_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("")
+    assert main(["demo", "--out", "file/d"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--out file/d" in err
