@@ -13,7 +13,6 @@ same table every run.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -147,13 +146,8 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
     """`run(seed, *case, size_scale)` for every case (default: this module's `run_case`)."""
     run = run or run_case
     results = []
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(cases), desc="prove", unit="case", file=sys.stderr)
-        except ImportError:
-            bar = None
+    from flexarm.progress import bar as progress_bar
+    bar = progress_bar(len(cases), "prove", unit="case", quiet=not progress)
     if jobs <= 1:
         for c in cases:
             results.append(run(seed, *c, size_scale))

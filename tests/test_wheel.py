@@ -8,6 +8,7 @@ session. `make test` (and so CI) runs it; `pytest -m "not wheel"` leaves it out 
 """
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 import shutil
@@ -15,6 +16,7 @@ import subprocess
 import sys
 import tarfile
 import textwrap
+import tomllib
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
@@ -26,7 +28,8 @@ from tests.test_layout import MAPPED
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.wheel
 HANG = 1800                 # seconds: a guard against a hung subprocess, not a speed assertion
-SHIPPED_SUFFIXES = {".py", ".j2", ".c", ".h", ".casadi", ".yaml", ".json", ".csv", ".md"}
+# what the package must carry: its code and what pyproject's package-data names
+PACKAGE_DATA = ["*.py", *tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["*"]]
 
 ARM4 = """\
 # A new four-link arm (not shipped): its IK is numeric (redundant in x, y, phi).
@@ -116,7 +119,7 @@ def _shipped_sources():
     out = {}
     for f in _tracked():
         top, _, rest = f.partition("/")
-        if top in MAPPED and Path(f).suffix in SHIPPED_SUFFIXES:
+        if top in MAPPED and any(fnmatch.fnmatchcase(Path(f).name, pat) for pat in PACKAGE_DATA):
             out[f] = "/".join(MAPPED[top].split(".") + [rest])
     return out
 
@@ -128,6 +131,7 @@ def test_the_sdist_and_the_wheel_carry_every_package_file(installed):
     in_wheel = set(zipfile.ZipFile(installed.wheel).namelist())
     files = _shipped_sources()
     assert any("/templates/" in f for f in files) and "arms/feng3.yaml" in files
+    assert "generated/feng3/CMakeLists.txt" in files
     assert sorted(set(files) - in_sdist) == []
     assert sorted(set(files.values()) - in_wheel) == []
 
@@ -155,6 +159,19 @@ def test_zconstants_and_identify(installed):
         import json; from flexarm.data import thesis_table
         print(json.dumps(str(thesis_table('table02_aluminum_identification.csv'))))""")
     assert flexarm(installed, "identify", table, "--json").stdout.strip()
+
+
+def test_import_urdf_of_table_ix(installed):
+    """Table IX's rods as a URDF (metres, kilograms) give feng3's lengths and compliances."""
+    from tests.test_urdf_import import FENG3_EI, chain_urdf, table_ix_links
+    (installed.work / "t9.urdf").write_text(chain_urdf(table_ix_links()))
+    flexarm(installed, "import-urdf", "t9.urdf", "--units", "in", "--EI", repr(FENG3_EI), "--out", "t9.yaml")
+    t9 = json.loads(flexarm(installed, "zconstants", "t9.yaml", "--json").stdout)["links"]
+    feng3 = json.loads(flexarm(installed, "zconstants", "feng3", "--json").stdout)["links"]
+    for a, b in zip(t9, feng3, strict=True):
+        for row in ("D", "dth"):
+            for col in ("Ft", "M0", "c"):
+                assert a["compliance"][row][col] == pytest.approx(b["compliance"][row][col], rel=1e-9)
 
 
 def test_derive_writes_here_and_the_new_arm_solves_its_ik(installed):
