@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml constraints.txt
 ## (STATICS=second-order: the plant's links as elastica, the controller still linear).
 STATICS ?= linear
 demo: $(STAMP)
-	$(PY) -m flexarm.sim.demo --out build/demo --statics $(STATICS)
+	$(FLEXARM) demo --out build/demo --statics $(STATICS)
 
 ## The whole test suite (CI runs this through .ci/run).
 test: $(STAMP)

@@ -96,9 +96,10 @@ class Controller:
         self.iterations = 0
 
     @classmethod
-    def from_generated(cls, name: str, predictive: bool = False, **kw) -> "Controller":
+    def from_generated(cls, name, predictive: bool = False, **kw) -> "Controller":
         """The controller of arm `name` from generated/<name>/ alone (kinematics.py, params.py):
-        numpy and the generated code, nothing symbolic. `kw`: branch, tolerance, ..."""
+        numpy and the generated code, nothing symbolic. `name` may be the folder `flexarm derive`
+        wrote, anywhere (flexarm.runtime.locate). `kw`: branch, tolerance, ..."""
         from flexarm.runtime import kinematics as rk
         from flexarm.runtime import params as rp
         return cls.from_params(rk.load(name), rp.load(name), predictive, **kw)

@@ -6,9 +6,9 @@ always (x, y, phi) and a two-link arm ignores phi when solving.
 """
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
+
+from flexarm.runtime import locate
 
 
 class Unreachable(ValueError):
@@ -42,11 +42,11 @@ class Kinematics:
         return q
 
 
-def load(name: str) -> Kinematics:
-    """The committed generated kinematics of arm `name` (generated/<name>/kinematics.py)."""
-    try:
-        module = importlib.import_module(f"flexarm.generated.{name}.kinematics")
-    except ModuleNotFoundError as exc:
-        raise ModuleNotFoundError(f"no generated kinematics for arm {name!r}: run `flexarm derive "
-                                  f"arms/{name}.yaml`") from exc
-    return Kinematics(module)
+def load(path_or_name) -> Kinematics:
+    """The generated kinematics of one arm, from wherever `flexarm derive` wrote them: its folder
+    (`generated/my_arm`) or its name (./generated/<name>/, else flexarm.generated.<name>);
+    see flexarm.runtime.locate."""
+    return Kinematics(locate.import_part(path_or_name, "kinematics"))
+
+
+derived = locate.derived          # every arm `load` finds by name
