@@ -99,7 +99,8 @@ def kinematics_module(name: str, lengths, header: str, params: dict | None = Non
     s = K.arm_symbols(n)
     method = K.ik_method(n)
     _progress(f"{name}: {n} links, IK {method}: FK, "
-              + ("IK elimination and atan2 forms" if method == "closed-form" else "Jacobian")
+              + ("IK elimination and atan2 forms" if method == "closed-form"
+                 else "free links' arcs, 3-link closed form, Gauss-Newton steps")
               + ", common subexpressions", t0)
     numbers = {L: float(v) for L, v in zip(s.L, lengths)}
     lowered = tuple(ir.schedule(ir.substitute(f, numbers)) for f in _lowered(n))
@@ -112,8 +113,9 @@ def kinematics_module(name: str, lengths, header: str, params: dict | None = Non
 def _lowered(n: int) -> tuple:
     """The lowered IR for n links; lengths stay symbols, so one derivation serves every arm."""
     fns = [K.fk_plan(n)]
-    fns.append(K.closed_form_ik_plan(n) if K.ik_method(n) == "closed-form" else K.jacobian_plan(n))
-    return tuple(ir.lower(f) for f in fns)
+    fns.append(K.closed_form_ik_plan(n) if K.ik_method(n) == "closed-form" else K.redundant_ik_plan(n))
+    # the redundant IK names its own intermediates (ir.lower's inline=False)
+    return tuple(ir.lower(f, inline=K.ik_method(n) == "closed-form" or f.name != "ik") for f in fns)
 
 
 def default_params(lengths) -> dict:

@@ -27,6 +27,14 @@ class Wrap(sp.Function):
     nargs = 1
 
 
+class Select(sp.Function):
+    """`Select(c, a, b)`: a where c >= 0, else b (b also where c is NaN), as every backend
+    computes it: a comparison and a choice, no library call. Used by the redundant arms' IK,
+    whose choices (clamping a free link into its feasible arc, a branch, accepting a step) are
+    data, not control flow, so the numpy, C and CasADi targets take the same ones."""
+    nargs = 3
+
+
 # Status codes shared by every backend (C enum, Python exceptions, CasADi status output).
 STATUS = {"OK": 0, "UNREACHABLE": 1, "NONFINITE": 2, "BAD_BRANCH": 3, "NO_CONVERGENCE": 4}
 
@@ -42,6 +50,12 @@ class Guard:
     """Go on only if `condition >= 0`; otherwise stop with `status`."""
     condition: sp.Expr
     status: str
+
+
+@dataclass(frozen=True)
+class Barrier:
+    """A boundary of common-subexpression elimination that stops nothing: `lower` does not inline
+    what is assigned before it into what comes after (a long chain of stages stays linear)."""
 
 
 @dataclass(frozen=True)
@@ -65,14 +79,20 @@ class Module:
     params: dict = field(default_factory=dict)   # data for the constants header
 
 
-def lower(fn: Function) -> Function:
-    """cse per guard-delimited segment; outputs become plain symbols assigned last."""
+def lower(fn: Function, inline: bool = True) -> Function:
+    """cse per guard-delimited segment; outputs become plain symbols assigned last.
+
+    inline=False: every statement is a segment of its own (cse within it only), for plans that
+    name their intermediate values themselves and repeat stages (inlining those is exponential).
+    """
     names = sp.numbered_symbols("t", real=True)
     segments, current = [], []
     for st in fn.body:
-        if isinstance(st, Guard):
+        if isinstance(st, (Guard, Barrier)):
             segments.append((current, st))
             current = []
+        elif not inline:
+            segments.append(([st], Barrier()))
         else:
             current.append(st)
     out_syms, out_exprs = [], []
@@ -83,6 +103,9 @@ def lower(fn: Function) -> Function:
             out_exprs.append(e)
     body = []
     for stmts, guard in segments:
+        if isinstance(guard, Barrier):
+            body += _cse_segment(stmts, [], names)
+            continue
         body += _cse_segment(stmts, [guard.condition], names, guard_status=guard.status)
     body += _cse_segment(current + [Assign(s, e) for (_, s), e in zip(out_syms, out_exprs)],
                          [], names)
@@ -259,7 +282,7 @@ class _Scheduler:
             if e.exp.is_Integer and e.exp > 0:
                 return rebuilt, late + LATENCY["flop"] * (int(e.exp) - 1)
             return rebuilt, late + LATENCY["div"]
-        if isinstance(e, (sp.Max, sp.Min, Wrap)):
+        if isinstance(e, (sp.Max, sp.Min, Wrap, Select)):
             return rebuilt, late + LATENCY["select"]
         return rebuilt, late + LATENCY["call"]
 

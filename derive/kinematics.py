@@ -11,8 +11,12 @@ The inverse kinematics is *derived* here from those FK expressions, not typed in
   relative elbow angle, solved as a phasor product (one atan2; its cos and sin need no library
   call) with the reachability discriminant a^2+b^2-k^2 checked before its square root;
 - q1 then follows from the linear solve as one atan2.
-Arms of 4-6 links are redundant for a planar pose: they get a numeric IK, least change from a
-seed (`ik_method`; the backends build it on `jacobian_plan`).
+Arms of 4-6 links are redundant for a planar pose (n - 3 free joints): `redundant_ik_plan`
+places the first n - 3 links one by one, each in the arc of directions from which the rest of
+the chain still reaches the wrist (an annulus test, closed form), solves the last three joints
+with the 3-link derivation above in the frame the free links leave, and refines the free joints
+towards the seed by a fixed number of Gauss-Newton steps on the null space, every candidate an
+exact solution (see docs/adr/0007-redundant-arms-ik.md).
 
 Lengths stay symbols (L1..Ln) so the derivation is done once per link count; the backends
 print their numeric values.
@@ -26,20 +30,24 @@ from dataclasses import dataclass
 import sympy as sp
 
 from flexarm import tolerances as tol
-from flexarm.derive.ir import Assign, Function, Guard, Wrap
+from flexarm.derive.ir import Assign, Barrier, Function, Guard, Select, Wrap
 
 MAX_LINKS = 6
 CLOSED_FORM_LINKS = (1, 2, 3)
+REDUNDANT_LINKS = (4, 5, 6)
 
 # Tolerances stay symbols in the IR: each backend prints the value for its precision.
 REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
 ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
+TINY = sp.Symbol("IK_TINY", positive=True)
 
 
 def tolerance_constants(precision: str = "double") -> dict:
     if precision == "float":
-        return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT}
-    return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL}
+        return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT,
+                TINY: tol.IK_TINY_FLOAT}
+    return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL,
+            TINY: tol.IK_TINY}
 
 
 @dataclass(frozen=True)
@@ -343,6 +351,183 @@ def jacobian_plan(n: int) -> Function:
 
 
 def ik_method(n: int) -> str:
-    """What IK an n-link arm gets: 'closed-form' (1-3 links) or 'numeric' (4-6, redundant)."""
+    """What IK an n-link arm gets: 'closed-form' (1-3 links) or 'redundant' (4-6: closed form for
+    the last three joints, the n - 3 free ones chosen in their feasible arcs, nearest the seed)."""
     arm_symbols(n)
-    return "closed-form" if n in CLOSED_FORM_LINKS else "numeric"
+    return "closed-form" if n in CLOSED_FORM_LINKS else "redundant"
+
+
+# --------------------------------------------------------------- redundant arms (4-6 links)
+
+def _sym(name):
+    return sp.Symbol(name, real=True)
+
+
+def _max(a, b):
+    return Select(a - b, a, b)
+
+
+def _cmul(a, b):
+    """(re, im) of the product of two phasors given as (re, im)."""
+    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+
+
+def _conj(a):
+    return a[0], -a[1]
+
+
+class _Plan:
+    """Statements of the redundant IK, with a fresh name for every value (stages are repeated)."""
+
+    def __init__(self):
+        self.body: list = []
+
+    def let(self, name, expr):
+        s = _sym(name)
+        self.body.append(Assign(s, expr))
+        return s
+
+    def barrier(self):
+        self.body.append(Barrier())
+
+
+def _tail_plan():
+    """The 3-link closed form (closed_form_ik_plan(3)) without its guard: the free links leave the
+    last three a target that the annulus test proved reachable, so only rounding can put the
+    discriminant below zero (by ~1e-16 of its scale), and the root clamps it to 0."""
+    f = closed_form_ik_plan(3)
+    return [st for st in f.body if isinstance(st, Assign)], f.outputs[0][1]
+
+
+def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
+    """The IK of a 4-6 link arm as straight-line statements (every backend prints them).
+
+    The last link's root angle is fixed by phi (a_n = phi + dth_n), which fixes the wrist W, the
+    root of link n. Links 1..n-1 have tip vectors v_i = (L_i, -D_i) of length rho_i, at angles the
+    joints choose freely, so the points they reach form the annulus
+    max(0, 2 max rho - sum rho) <= |W| <= sum rho: the target is UNREACHABLE exactly when W lies
+    outside it (to the relative sliver IK_REACH_REL). Then for k = 1..n-3, link k's tip vector t
+    is chosen so that W - t stays in the annulus of links k+1..n-1: |W - t|^2 in [lo^2, hi^2] is
+    t . W in [g_lo, g_hi], an arc of directions; the seed's direction is kept when inside, else
+    moved to the nearer end of that arc (same side of W). Links n-2..n are then the 3-link closed
+    form in the deflected tip frame of link n-3. Branch +1/-1 picks that closed form's branch,
+    0 the one nearer the seed. Then `steps` Gauss-Newton steps on min |q - seed|^2 over the free
+    joints (the tail follows through dq_tail = -J_tail^-1 J_free dq_free), each candidate solved
+    exactly as above and taken only if nearer the seed.
+    """
+    s = arm_symbols(n)
+    if n not in REDUNDANT_LINKS:
+        raise ValueError(f"the redundant IK is for {REDUNDANT_LINKS} links, not {n}")
+    seed = sp.symbols(f"s1:{n + 1}", real=True)
+    L, D, T = s.L, s.D, s.T
+    free = n - 3
+    P = _Plan()
+    rho = [P.let(f"rho{i + 1}", sp.sqrt(L[i]**2 + D[i]**2)) for i in range(n - 1)]
+    ca = P.let("ca", sp.cos(s.phi + T[-1]))
+    sa = P.let("sa", sp.sin(s.phi + T[-1]))
+    wx = P.let("wx", s.x - (L[-1] * ca + D[-1] * sa))
+    wy = P.let("wy", s.y - (L[-1] * sa - D[-1] * ca))
+    # reach of links k..n-1 (index k-1 onwards): outer radius, inner radius
+    hi, lo = [], []
+    for k in range(n - 1):
+        h = P.let(f"hi{k + 1}", sum(rho[k:]))
+        m = rho[k]
+        for r in rho[k + 1:]:
+            m = _max(m, r)
+        lo.append(P.let(f"lo{k + 1}", _max(2 * m - h, 0)))
+        hi.append(h)
+    w2 = P.let("w2", wx**2 + wy**2)
+    P.body.append(Guard(hi[0]**2 * (1 + REACH_REL) - w2, "UNREACHABLE"))
+    P.body.append(Guard(w2 - lo[0]**2 + REACH_REL * hi[0]**2, "UNREACHABLE"))
+    cT = [P.let(f"cT{i + 1}", sp.cos(T[i])) for i in range(free)]
+    sT = [P.let(f"sT{i + 1}", sp.sin(T[i])) for i in range(free)]
+    tail_body, tail_q = _tail_plan()
+    s3 = arm_symbols(3)
+
+    def evaluate(p, branch, tag):
+        """Exact solution for free-joint proposal p: (q tuple)."""
+        Wx, Wy = wx, wy
+        psi_seed = 0
+        ex = ey = 0
+        prev = None
+        qs = []
+        for k in range(free):
+            psi_seed = psi_seed + p[k] - (T[k - 1] if k else 0)
+            c = P.let(f"cs{k + 1}_{tag}", sp.cos(psi_seed))
+            sn = P.let(f"ss{k + 1}_{tag}", sp.sin(psi_seed))
+            tsx, tsy = L[k] * c + D[k] * sn, L[k] * sn - D[k] * c
+            W2 = w2 if k == 0 else P.let(f"w2_{k + 1}_{tag}", Wx**2 + Wy**2)
+            gs = P.let(f"gs{k + 1}_{tag}", tsx * Wx + tsy * Wy)
+            hs = P.let(f"hs{k + 1}_{tag}", tsy * Wx - tsx * Wy)
+            base = W2 + rho[k]**2
+            glo = P.let(f"glo{k + 1}_{tag}", (base - hi[k + 1]**2) / 2)
+            ghi = P.let(f"ghi{k + 1}_{tag}", (base - lo[k + 1]**2) / 2)
+            inside = P.let(f"in{k + 1}_{tag}", Select(gs - glo, ghi - gs, gs - glo))
+            g = P.let(f"g{k + 1}_{tag}", Select(gs - glo, Select(ghi - gs, gs, ghi), glo))
+            h = P.let(f"h{k + 1}_{tag}", Select(hs, 1, -1) * sp.sqrt(
+                _max(rho[k]**2 * W2 - g**2, 0)))
+            inv = P.let(f"iw{k + 1}_{tag}", 1 / _max(W2, TINY))
+            tx = P.let(f"tx{k + 1}_{tag}", Select(inside, tsx, (g * Wx - h * Wy) * inv))
+            ty = P.let(f"ty{k + 1}_{tag}", Select(inside, tsy, (g * Wy + h * Wx) * inv))
+            # link k's root-angle phasor, times rho^2: t * conj(v) with v = (L, -D)
+            ph = (tx * L[k] - ty * D[k], tx * D[k] + ty * L[k])
+            ph = (P.let(f"pc{k + 1}_{tag}", ph[0]), P.let(f"ps{k + 1}_{tag}", ph[1]))
+            rel = ph if prev is None else _cmul(_cmul(ph, _conj(prev)), (cT[k - 1], sT[k - 1]))
+            qs.append(P.let(f"qf{k + 1}_{tag}", sp.atan2(rel[1], rel[0])))
+            prev = ph
+            Wx, Wy = P.let(f"wx{k + 2}_{tag}", Wx - tx), P.let(f"wy{k + 2}_{tag}", Wy - ty)
+            ex, ey = ex + tx, ey + ty
+        # deflected tip frame of link n-3: angle A, phasor (cA, sA), origin E = W - W_{n-2}
+        r2 = rho[free - 1]**2
+        uA = _cmul((prev[0] / r2, prev[1] / r2), (cT[free - 1], -sT[free - 1]))
+        cA, sA = P.let(f"cA_{tag}", uA[0]), P.let(f"sA_{tag}", uA[1])
+        A = P.let(f"A_{tag}", sum(qs) - sum(T[:free]))
+        dx, dy = s.x - (wx - Wx), s.y - (wy - Wy)
+        local = {s3.x: cA * dx + sA * dy, s3.y: cA * dy - sA * dx, s3.phi: s.phi - A,
+                 s3.branch: branch}
+        local.update({a: b for a, b in zip(s3.D + s3.T + s3.L, D[free:] + T[free:] + L[free:])})
+        # the tool's root angle in the local frame is a_n - A: its cos/sin from the phasors
+        trig = {sp.cos(s3.T[2] + s3.phi): ca * cA + sa * sA, sp.sin(s3.T[2] + s3.phi): sa * cA - ca * sA}
+        names = {}
+        for st in tail_body:
+            e = st.expr.xreplace(trig).xreplace(names).xreplace(local)
+            names[st.target] = P.let(f"{st.target.name}_{tag}", e)
+        return tuple(qs) + tuple(names[q] for q in tail_q)
+
+    def distance(q, tag):
+        return P.let(f"f_{tag}", sum(Wrap(a - b)**2 for a, b in zip(q, seed)))
+
+    P.barrier()
+    plus, minus = evaluate(seed, 1, "p"), evaluate(seed, -1, "m")
+    fp, fm = distance(plus, "p"), distance(minus, "m")
+    b = P.let("bsel", Select(s.branch**2 - sp.Rational(1, 2), s.branch, Select(fm - fp, 1, -1)))
+    q = tuple(P.let(f"q{i + 1}_0", Select(b, a, c)) for i, (a, c) in enumerate(zip(plus, minus)))
+    f = P.let("f_0", Select(b, fp, fm))
+    J = sp.Matrix(forward(n)).jacobian(s.q)
+    for it in range(1, steps + 1):
+        P.barrier()
+        Jv = J.xreplace(dict(zip(s.q, q)))
+        Jt = sp.Matrix(3, 3, lambda i, j: P.let(f"jt{i}{j}_{it}", Jv[i, free + j]))
+        Jp = sp.Matrix(3, free, lambda i, j: P.let(f"jp{i}{j}_{it}", Jv[i, j]))
+        dJ = P.let(f"dJ_{it}", Jt.det(method="berkowitz").expand())
+        Ma = -Jt.adjugate(method="berkowitz") * Jp
+        Ma = Ma.applyfunc(lambda e: e.expand())
+        Ma = sp.Matrix(3, free, lambda i, j: P.let(f"ma{i}{j}_{it}", Ma[i, j]))
+        r = [P.let(f"r{i + 1}_{it}", Wrap(a - c)) for i, (a, c) in enumerate(zip(q, seed))]
+        rp, rt = sp.Matrix(r[:free]), sp.Matrix(r[free:])
+        H = dJ**2 * sp.eye(free) + Ma.T * Ma
+        H = sp.Matrix(free, free, lambda i, j: P.let(f"H{i}{j}_{it}", H[i, j]))
+        rhs = dJ * rp + Ma.T * rt
+        rhs = [P.let(f"rhs{i}_{it}", e) for i, e in enumerate(rhs)]
+        dH = P.let(f"dH_{it}", H.det(method="berkowitz").expand())
+        step = -dJ * H.adjugate(method="berkowitz") * sp.Matrix(rhs)
+        scale = P.let(f"sc_{it}", Select(dH - TINY, 1 / _max(dH, TINY), 0))
+        p = [P.let(f"p{i + 1}_{it}", q[i] + step[i] * scale) for i in range(free)]
+        P.barrier()
+        cand = evaluate(p, b, f"c{it}")
+        fc = distance(cand, f"c{it}")
+        take = P.let(f"take_{it}", f - fc)
+        q = tuple(P.let(f"q{i + 1}_{it}", Select(take, a, c)) for i, (a, c) in enumerate(zip(cand, q)))
+        f = P.let(f"f_{it}", Select(take, fc, f))
+    inputs = (("pose", (s.x, s.y, s.phi)), ("D", s.D), ("T", s.T), ("q", seed))
+    return Function(name="ik", inputs=inputs, outputs=(("q", q),), body=tuple(P.body), branch=s.branch)

@@ -104,7 +104,7 @@ def test_unit_phasor_in_the_accepted_sliver():
 
 
 def test_ik_method_per_link_count():
-    assert [K.ik_method(n) for n in range(1, 7)] == ["closed-form"] * 3 + ["numeric"] * 3
+    assert [K.ik_method(n) for n in range(1, 7)] == ["closed-form"] * 3 + ["redundant"] * 3
     with pytest.raises(ValueError):
         K.arm_symbols(7)
 
@@ -222,30 +222,6 @@ def test_one_link_ik(tmp_path):
     np.testing.assert_allclose(wrap(kin.ik(x, y, D, T, 1) - q), 0, atol=1e-12)
     with pytest.raises(kin.UnreachableError):
         kin.ik(1.0, 0.0, D[0], T[0], 1)
-
-
-def test_numeric_ik_least_change(tmp_path):
-    """4-6 links: the numeric IK reaches the pose, from a seed, and moves least from it."""
-    rng = np.random.default_rng(9)
-    for n in (4, 6):
-        L = rng.uniform(0.5, 2, n)
-        kin = import_file(generate(tmp_path, f"num{n}", list(L)) / "kinematics.py", f"num{n}_k")
-        assert kin.IK_METHOD == "numeric"
-        q = rng.uniform(-2, 2, (500, n))
-        D, T = rng.uniform(-.05, .05, (500, n)), rng.uniform(-.1, .1, (500, n))
-        x, y, phi = kin.fk(q, D, T)
-        seed = q + rng.normal(0, 0.1, q.shape)
-        qs, status = kin.ik_batch(x, y, phi, D, T, seed)
-        ok = status == kin.STATUS_OK
-        assert ok.mean() > 0.99
-        assert np.max(pose_error(kin, qs[ok], D[ok], T[ok], x[ok], y[ok], phi[ok])) <= 1e-9
-        # stationarity of min |q - seed|^2 on fk(q) = pose: q - seed lies in the rows of J
-        J = kin.jacobian(qs[ok], D[ok], T[ok])
-        dq = qs[ok] - seed[ok]
-        coef = np.linalg.lstsq(J[0].T, dq[0], rcond=None)[0]
-        np.testing.assert_allclose(J[0].T @ coef, dq[0], atol=1e-9)
-        # and it changes less than the sampled q did
-        assert np.mean(np.linalg.norm(dq, axis=-1)) <= np.mean(np.linalg.norm(q[ok] - seed[ok], axis=-1))
 
 
 def test_folded_arm_at_its_base(tmp_path):

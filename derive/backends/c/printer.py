@@ -65,6 +65,9 @@ class KinematicsCPrinter(C99CodePrinter):
     def _print_Function(self, expr):
         if isinstance(expr, ir.Wrap):
             return f"{self._wrap}({self._print(expr.args[0])})"
+        if isinstance(expr, ir.Select):
+            c, a, b = (self._print(v) for v in expr.args)
+            return f"({c} >= {self.literal(0.0)} ? {a} : {b})"
         return super()._print_Function(expr)
 
     def _print_Max(self, expr):

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
 from flexarm.derive.backends.c.printer import KinematicsCPrinter
@@ -136,15 +135,12 @@ def render(mod: ir.Module) -> dict[str, str]:
         variants.append({"ctype": pr.ctype, "suffix": SUFFIX[precision], "fns": fns,
                          "zero": pr.literal(0.0), "fabs": "fabs" + f, "sin": "sin" + f,
                          "cos": "cos" + f, "atan2": "atan2" + f, "fmod": "fmod" + f,
-                         "wrap": wrap, "pi": pr.literal(pi), "two_pi": pr.literal(2 * pi),
-                         "numeric_tol": pr.literal(tol.IK_NUMERIC_TOL_FLOAT if f else tol.IK_NUMERIC_TOL),
-                         "numeric_step_tol": pr.literal(tol.IK_NUMERIC_STEP_TOL_FLOAT if f else tol.IK_NUMERIC_STEP_TOL),
-                         "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER})
+                         "wrap": wrap, "pi": pr.literal(pi), "two_pi": pr.literal(2 * pi)})
     ctx = {
         "header": comment_lines(mod.header, " *"),
         "name": mod.name, "ident": ident, "prefix": prefix, "n": mod.n,
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
-        "uses_wrap": mod.ik_method == "numeric" or any(_has_wrap(f) for f in mod.functions),
+        "uses_wrap": any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
         "params": {k: _format(v) for k, v in mod.params.items()},
         "params_f": {k: _format(v, "float") for k, v in mod.params.items()},

@@ -49,6 +49,8 @@ class SXPrinter:
             r = ca.fmod(args[0], 2 * math.pi)
             return ca.if_else(r > math.pi, r - 2 * math.pi,
                               ca.if_else(r <= -math.pi, r + 2 * math.pi, r))
+        if isinstance(e, ir.Select):
+            return ca.if_else(args[0] >= 0, args[1], args[2])
         if isinstance(e, sp.atan2):
             return ca.atan2(*args)
         if isinstance(e, sp.Max):

@@ -30,6 +30,9 @@ class KinematicsPrinter(NumPyPrinter):
     def _print_Function(self, expr):
         if isinstance(expr, ir.Wrap):
             return f"_wrap({self._print(expr.args[0])})"   # defined by the module template
+        if isinstance(expr, ir.Select):
+            c, a, b = (self._print(v) for v in expr.args)
+            return f"numpy.where({c} >= 0, {a}, {b})"
         return super()._print_Function(expr)
 
     def _print_Float(self, expr):

@@ -51,8 +51,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "name": mod.name, "n": mod.n, "ik_method": mod.ik_method,
         "lengths": [repr(float(v)) for v in mod.params["length"]], "pi": repr(math.pi),
         "status": ir.STATUS,
-        "numeric_tol": repr(tol.IK_NUMERIC_TOL),
-        "numeric_step_tol": repr(tol.IK_NUMERIC_STEP_TOL), "numeric_max_iter": tol.IK_NUMERIC_MAX_ITER,
+        "redundant_steps": tol.IK_REDUNDANT_STEPS,
         "pose_args": [str(s) for s in fns["ik"].inputs[0][1]] if "ik" in fns else [],
         "fns": {name: _function(f, pr) for name, f in fns.items()},
     }
