@@ -6,6 +6,8 @@ FLEXARM := $(VENV)/bin/flexarm
 STAMP  := $(VENV)/.installed
 ARM    ?= arms/feng3.yaml
 THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml arms/feng2_sim.yaml
+# redundant test arms (4 and 6 links) of the 4-6 link IK: tests, bench, embedded
+CHAIN_ARMS := arms/chain4.yaml arms/chain6.yaml
 
 .PHONY: setup demo test derive derive-all check-drift bench prove embedded clean
 
@@ -30,10 +32,10 @@ derive: $(STAMP)
 	$(FLEXARM) derive $(ARM)
 
 derive-all: $(STAMP)
-	for a in $(THESIS_ARMS); do $(FLEXARM) derive $$a || exit 1; done
+	for a in $(THESIS_ARMS) $(CHAIN_ARMS); do $(FLEXARM) derive $$a || exit 1; done
 
 check-drift: $(STAMP)
-	for a in $(THESIS_ARMS); do $(FLEXARM) derive $$a --check || exit 1; done
+	for a in $(THESIS_ARMS) $(CHAIN_ARMS); do $(FLEXARM) derive $$a --check || exit 1; done
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out build/bench.json

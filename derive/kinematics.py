@@ -40,6 +40,7 @@ REDUNDANT_LINKS = (4, 5, 6)
 REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
 ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
 TINY = sp.Symbol("IK_TINY", positive=True)
+ARC_MARGIN = sp.nsimplify(tol.IK_ARC_MARGIN)
 
 
 def tolerance_constants(precision: str = "double") -> dict:
@@ -399,6 +400,39 @@ def _tail_plan():
     return [st for st in f.body if isinstance(st, Assign)], f.outputs[0][1]
 
 
+def _jacobian_by_tip_vectors(s: ArmSymbols):
+    """d(x, y, phi)/dq as sums of the links' tip vectors: joint i turns every link from i on, so
+    column i is (-sum_{k>=i} t_k,y, sum_{k>=i} t_k,x, 1), t_k = R(phi_k) (L_k, -D_k) with phi_k
+    the root angles. Returned as a function of symbols (c_k, s_k) for cos/sin phi_k, so that a
+    plan computes each root angle's sine and cosine once; checked against the Jacobian of
+    `forward` at a random point."""
+    n = s.n
+    cs = sp.symbols(f"jc1:{n + 1}", real=True)
+    sn = sp.symbols(f"js1:{n + 1}", real=True)
+    tx = [s.L[k] * cs[k] + s.D[k] * sn[k] for k in range(n)]
+    ty = [s.L[k] * sn[k] - s.D[k] * cs[k] for k in range(n)]
+    J = sp.Matrix(3, n, lambda i, j: (-sum(ty[j:]), sum(tx[j:]), 1)[i])
+    rng = random.Random(n)
+    pt = {v: sp.Float(rng.uniform(-2, 2)) for v in s.q + s.D + s.T + s.L}
+    ref = sp.Matrix(forward(n)).jacobian(s.q).xreplace(pt)
+    ang = [a.xreplace(pt) for a in root_angles(n)]
+    got = J.xreplace({**pt, **{cs[k]: sp.cos(ang[k]) for k in range(n)},
+                      **{sn[k]: sp.sin(ang[k]) for k in range(n)}})
+    assert max(abs(float(v)) for v in (got - ref)) < 1e-12
+    return J, cs, sn
+
+
+def _jacobian_values(P: "_Plan", s: ArmSymbols, J, q, tag):
+    """J at joint angles q: one sine and cosine per root angle, then the sums."""
+    J, cs, sn = J
+    vals, acc = {}, 0
+    for k, a in enumerate(q):
+        acc = acc + a - (s.T[k - 1] if k else 0)
+        vals[cs[k]] = P.let(f"jc{k + 1}_{tag}", sp.cos(acc))
+        vals[sn[k]] = P.let(f"js{k + 1}_{tag}", sp.sin(acc))
+    return J.xreplace(vals)
+
+
 def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
     """The IK of a 4-6 link arm as straight-line statements (every backend prints them).
 
@@ -444,8 +478,8 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
     tail_body, tail_q = _tail_plan()
     s3 = arm_symbols(3)
 
-    def evaluate(p, branch, tag):
-        """Exact solution for free-joint proposal p: (q tuple)."""
+    def evaluate(p, branches, tag):
+        """Exact solutions for free-joint proposal p, one q tuple per tail branch."""
         Wx, Wy = wx, wy
         psi_seed = 0
         ex = ey = 0
@@ -462,6 +496,16 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
             base = W2 + rho[k]**2
             glo = P.let(f"glo{k + 1}_{tag}", (base - hi[k + 1]**2) / 2)
             ghi = P.let(f"ghi{k + 1}_{tag}", (base - lo[k + 1]**2) / 2)
+            # An arc end where the rest of the chain is stretched (glo) or folded (ghi) is a
+            # singular pose of it: the arc ends that bind (inside t . W in [-rho|W|, rho|W|])
+            # move in by ARC_MARGIN of the arc, so that the tail and the Gauss-Newton steps stay
+            # well-conditioned (unless the arc is a point: the workspace boundary).
+            rw = P.let(f"rw{k + 1}_{tag}", rho[k] * sp.sqrt(W2))
+            lo_e = Select(glo + rw, glo, -rw)
+            hi_e = Select(rw - ghi, ghi, rw)
+            width = P.let(f"wd{k + 1}_{tag}", _max(hi_e - lo_e, 0))
+            glo = P.let(f"gl{k + 1}_{tag}", Select(glo + rw, glo + ARC_MARGIN * width, glo))
+            ghi = P.let(f"gh{k + 1}_{tag}", Select(rw - ghi, ghi - ARC_MARGIN * width, ghi))
             inside = P.let(f"in{k + 1}_{tag}", Select(gs - glo, ghi - gs, gs - glo))
             g = P.let(f"g{k + 1}_{tag}", Select(gs - glo, Select(ghi - gs, gs, ghi), glo))
             h = P.let(f"h{k + 1}_{tag}", Select(hs, 1, -1) * sp.sqrt(
@@ -483,30 +527,36 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
         cA, sA = P.let(f"cA_{tag}", uA[0]), P.let(f"sA_{tag}", uA[1])
         A = P.let(f"A_{tag}", sum(qs) - sum(T[:free]))
         dx, dy = s.x - (wx - Wx), s.y - (wy - Wy)
-        local = {s3.x: cA * dx + sA * dy, s3.y: cA * dy - sA * dx, s3.phi: s.phi - A,
-                 s3.branch: branch}
+        local = {s3.x: cA * dx + sA * dy, s3.y: cA * dy - sA * dx, s3.phi: s.phi - A}
         local.update({a: b for a, b in zip(s3.D + s3.T + s3.L, D[free:] + T[free:] + L[free:])})
         # the tool's root angle in the local frame is a_n - A: its cos/sin from the phasors
         trig = {sp.cos(s3.T[2] + s3.phi): ca * cA + sa * sA, sp.sin(s3.T[2] + s3.phi): sa * cA - ca * sA}
-        names = {}
-        for st in tail_body:
-            e = st.expr.xreplace(trig).xreplace(names).xreplace(local)
-            names[st.target] = P.let(f"{st.target.name}_{tag}", e)
-        return tuple(qs) + tuple(names[q] for q in tail_q)
+        out = []
+        for j, branch in enumerate(branches):
+            names = {}
+            for st in tail_body:
+                if j and not st.expr.has(s3.branch) and not (st.expr.free_symbols & set(names)):
+                    names[st.target] = shared[st.target]     # the same for either branch
+                    continue
+                e = st.expr.xreplace(trig).xreplace(names).xreplace({**local, s3.branch: branch})
+                names[st.target] = P.let(f"{st.target.name}_{tag}{j}", e)
+            shared = names
+            out.append(tuple(qs) + tuple(names[q] for q in tail_q))
+        return out
 
     def distance(q, tag):
         return P.let(f"f_{tag}", sum(Wrap(a - b)**2 for a, b in zip(q, seed)))
 
     P.barrier()
-    plus, minus = evaluate(seed, 1, "p"), evaluate(seed, -1, "m")
+    plus, minus = evaluate(seed, (1, -1), "s")
     fp, fm = distance(plus, "p"), distance(minus, "m")
     b = P.let("bsel", Select(s.branch**2 - sp.Rational(1, 2), s.branch, Select(fm - fp, 1, -1)))
     q = tuple(P.let(f"q{i + 1}_0", Select(b, a, c)) for i, (a, c) in enumerate(zip(plus, minus)))
     f = P.let("f_0", Select(b, fp, fm))
-    J = sp.Matrix(forward(n)).jacobian(s.q)
+    J = _jacobian_by_tip_vectors(s)
     for it in range(1, steps + 1):
         P.barrier()
-        Jv = J.xreplace(dict(zip(s.q, q)))
+        Jv = _jacobian_values(P, s, J, q, it)
         Jt = sp.Matrix(3, 3, lambda i, j: P.let(f"jt{i}{j}_{it}", Jv[i, free + j]))
         Jp = sp.Matrix(3, free, lambda i, j: P.let(f"jp{i}{j}_{it}", Jv[i, j]))
         dJ = P.let(f"dJ_{it}", Jt.det(method="berkowitz").expand())
@@ -524,7 +574,7 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
         scale = P.let(f"sc_{it}", Select(dH - TINY, 1 / _max(dH, TINY), 0))
         p = [P.let(f"p{i + 1}_{it}", q[i] + step[i] * scale) for i in range(free)]
         P.barrier()
-        cand = evaluate(p, b, f"c{it}")
+        cand, = evaluate(p, (b,), f"c{it}")
         fc = distance(cand, f"c{it}")
         take = P.let(f"take_{it}", f - fc)
         q = tuple(P.let(f"q{i + 1}_{it}", Select(take, a, c)) for i, (a, c) in enumerate(zip(cand, q)))

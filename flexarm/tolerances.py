@@ -36,6 +36,7 @@ IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding
 IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
 IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius or a determinant counts as zero (no division by it)
 IK_TINY_FLOAT = 1e-30
+IK_ARC_MARGIN = 0.02           # redundant arms' IK: share of a free link's arc of directions kept off an end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
 IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
 IK_NUMERIC_TOL_FLOAT = 1e-4    # the same in the C float variant (a 50 in arm's float ulp is ~4e-6)
