@@ -130,7 +130,7 @@ class Controller:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
         try:
             if self.predictor is None:
-                q_new = self.kin.ik(self.target, D, dth, self.branch)
+                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas)
             else:
                 q_new = self.predictor.command(self, q_meas, strains, D, dth)
         except Unreachable:
@@ -194,12 +194,12 @@ class Predictor:
         P = self.estimate_payload(q_meas, strains, dth)
         self.payload = P
         here = self._equilibrium(self.model, q_meas, P)
-        q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch)
+        q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch, seed=q_meas)
         for _ in range(self.inner_iterations):
             there = self._equilibrium(self.model, q, P)
             Dp = D + there.D - here.D
             Tp = dth + there.dth - here.dth
-            q_next = ctrl.kin.ik(ctrl.target, Dp, Tp, ctrl.branch)
+            q_next = ctrl.kin.ik(ctrl.target, Dp, Tp, ctrl.branch, seed=q)
             done = np.max(np.abs(q_next - q)) <= tol.PREDICT_INNER_TOLERANCE
             q = q_next
             if done:

@@ -19,6 +19,10 @@ class NonFinite(ValueError):
     pass
 
 
+class NoConvergence(ValueError):
+    """An iteration stopped before its tolerance (kept for the status; no generated IK iterates)."""
+
+
 class Kinematics:
     def __init__(self, module):
         self.module = module
@@ -30,13 +34,20 @@ class Kinematics:
         x, y, phi = self.module.fk(q, D, T)
         return np.stack([x, y, phi], axis=-1)
 
-    def ik(self, pose, D, T, branch) -> np.ndarray:
+    def ik(self, pose, D, T, branch, seed=None) -> np.ndarray:
+        """seed: joint angles a redundant arm (4-6 links) stays near (its default otherwise);
+        closed-form arms ignore it."""
         pose = np.asarray(pose, dtype=float)
         args = (pose[..., 0], pose[..., 1]) + ((pose[..., 2],) if self.orientation else ())
-        q, status = self.module.ik_batch(*args, D, T, branch)
+        if self.module.IK_METHOD == "closed-form":
+            q, status = self.module.ik_batch(*args, D, T, branch)
+        else:
+            q, status = self.module.ik_batch(*args, D, T, seed=seed, branch=branch)
         status = np.asarray(status)
         if np.any(status == self.module.STATUS_NONFINITE):
             raise NonFinite("ik: non-finite input")
+        if np.any(status == self.module.STATUS_NO_CONVERGENCE):
+            raise NoConvergence("ik: not converged")
         if np.any(status != self.module.STATUS_OK):
             raise Unreachable("ik: target outside the workspace for these deflections")
         return q

@@ -11,6 +11,7 @@ from flexarm.derive import codegen
 
 REPO = Path(__file__).resolve().parents[1]
 COMMITTED = ("feng2", "feng3")
+REDUNDANT = ("chain4", "chain6")     # the committed 4- and 6-link test arms (arms/chain*.yaml)
 
 
 def generate(tmp: Path, name: str, lengths) -> Path:

@@ -17,13 +17,17 @@ import pytest
 
 from flexarm.derive.armfile import load_arm
 from flexarm.derive.codegen import arm_params
-from tests._kinematics_helpers import (COMMITTED, REPO, generate, ik_args, import_file,
-                                       pose_error, wrap)
+from tests._kinematics_helpers import (COMMITTED, REDUNDANT, REPO, generate, ik_args,
+                                       import_file, pose_error, wrap)
 
 GCC = shutil.which("gcc")
 FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion", "-O2"]
 AGREE = 1e-12           # double C vs numpy vs CasADi: |a - b| <= AGREE * max(1, |b|)
 AGREE_FLOAT = 1e-4      # float C, relative in the same sense
+# Redundant arms: which exact solution is returned goes through the free links' clamps and the
+# Gauss-Newton steps (solves with the tail's Jacobian), which amplify the targets' last-bit
+# differences more than a closed form does; the pose itself is exact in each (roundtrip tests).
+AGREE_REDUNDANT = 1e-9
 N = 3000
 
 pytestmark = pytest.mark.skipif(GCC is None, reason="gcc not installed")
@@ -82,8 +86,9 @@ def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("c")
     out = {}
     folders = {name: REPO / "generated" / name for name in COMMITTED}
+    folders.update({name: REPO / "generated" / name for name in REDUNDANT})
     rng = np.random.default_rng(77)
-    for n in (2, 3, 4):
+    for n in (2, 3, 5):
         name = f"crand{n}"
         folders[name] = generate(tmp, name, [float(v) for v in rng.uniform(0.5, 3, n)])
     for name, folder in folders.items():
@@ -135,8 +140,8 @@ def test_double_c_numpy_casadi_agree(built):
     for name, (kin, cas, c) in built.items():
         fk_ca = cas.load("fk")
         closed = kin.IK_METHOD == "closed-form"
-        ik_ca = cas.load("ik") if closed else None
-        q, D, T = _cases(kin, rng, m=400 if not closed else N, margin=0.05 if closed else 0.0)
+        ik_ca = cas.load("ik")
+        q, D, T = _cases(kin, rng, m=N if closed else 150, margin=0.05)
         x, y, phi = kin.fk(q, D, T)
         worst = {"fk C": 0.0, "fk casadi": 0.0, "ik C": 0.0, "ik casadi": 0.0}
         for i in range(len(q)):
@@ -146,29 +151,28 @@ def test_double_c_numpy_casadi_agree(built):
             worst["fk C"] = max(worst["fk C"], _close(pose, ref, AGREE))
             worst["fk casadi"] = max(worst["fk casadi"],
                                      _close(np.array(fk_ca(q[i], D[i], T[i])).ravel(), ref, AGREE))
-        for branch in (1, -1):
+        for branch in (1, -1) if closed else (1, -1, 0):
             if closed:
                 qp = kin.ik(*ik_args(kin, x, y, phi), D, T, branch)
             else:
                 seed = q + rng.normal(0, 0.05, q.shape)
-                qp, status = kin.ik_batch(x, y, phi, D, T, seed)
+                qp = kin.ik(x, y, phi, D, T, seed, branch)
             for i in range(len(q)):
                 pose = [x[i], y[i], phi[i]]
                 if closed:
                     st, qc = c.call_ik(pose, D[i], T[i], branch)
                     res = ik_ca(pose[:kin.N_LINKS if kin.N_LINKS < 3 else 3], D[i], T[i], branch)
-                    assert int(res[1]) == 0
-                    worst["ik casadi"] = max(worst["ik casadi"],
-                                             _close(np.array(res[0]).ravel(), qp[i], AGREE))
                 else:
-                    if status[i] != 0:
-                        continue
                     st, qc = c.call_ik(pose, D[i], T[i], branch, seed=seed[i])
+                    res = ik_ca(pose, D[i], T[i], seed[i], branch)
+                assert int(res[1]) == 0
+                worst["ik casadi"] = max(worst["ik casadi"],
+                                         _close(np.array(res[0]).ravel(), qp[i], AGREE))
                 assert st == 0
                 worst["ik C"] = max(worst["ik C"], _close(wrap(qc - qp[i]) + qp[i], qp[i], AGREE))
         print(f"\n{name}: max relative difference to numpy: "
               + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
-        assert max(worst.values()) <= AGREE, (name, worst)
+        assert max(worst.values()) <= (AGREE if closed else AGREE_REDUNDANT), (name, worst)
 
 
 def test_float_c_agrees_relative(built):
@@ -176,22 +180,34 @@ def test_float_c_agrees_relative(built):
     folded poses, where the square root makes float IK ill-conditioned."""
     rng = np.random.default_rng(2)
     for name, (kin, cas, c) in built.items():
-        if kin.IK_METHOD != "closed-form":
-            continue
-        q, D, T = _cases(kin, rng, margin=0.2)
+        closed = kin.IK_METHOD == "closed-form"
+        q, D, T = _cases(kin, rng, m=N if closed else 200, margin=0.2)
         x, y, phi = kin.fk(q, D, T)
         wf, wi = 0.0, 0.0
+        diffs, reach = [], 0.0
         for branch in (1, -1):
-            qp = kin.ik(*ik_args(kin, x, y, phi), D, T, branch)
+            # a redundant arm from its own solution as the seed
+            seed = None if closed else q
+            qp = (kin.ik(*ik_args(kin, x, y, phi), D, T, branch) if closed
+                  else kin.ik(x, y, phi, D, T, q, branch))
             for i in range(len(q)):
                 st, pose = c.call_fk(q[i], D[i], T[i], np.float32)
                 assert st == 0
                 wf = max(wf, _close(pose, [x[i], y[i], phi[i]], 0))
-                st, qc = c.call_ik([x[i], y[i], phi[i]], D[i], T[i], branch, np.float32)
+                st, qc = c.call_ik([x[i], y[i], phi[i]], D[i], T[i], branch, np.float32,
+                                   seed=None if seed is None else seed[i])
                 assert st == 0
-                wi = max(wi, _close(wrap(qc - qp[i]) + qp[i], qp[i], 0))
-        print(f"\n{name} float: fk {wf:.1e}, ik {wi:.1e}")
+                diffs.append(_close(wrap(qc - qp[i]) + qp[i], qp[i], 0))
+                reach = max(reach, pose_error(kin, qc.astype(float), D[i], T[i], x[i], y[i], phi[i])
+                            / max(kin.LENGTHS))
+        diffs = np.array(diffs)
+        wi = float(np.max(diffs)) if closed else float(np.median(diffs))
+        print(f"\n{name} float: fk {wf:.1e}, ik {wi:.1e} ({'max' if closed else 'median'}; 99 % "
+              f"{np.quantile(diffs, 0.99):.1e}), pose of the float IK {reach:.1e} of the longest link")
         assert wf <= AGREE_FLOAT and wi <= AGREE_FLOAT, (name, wf, wi)
+        # Redundant arms: near a choice (an arc end, a step taken or not) float rounding may
+        # pick another solution; every one still reaches the pose to float accuracy.
+        assert reach <= AGREE_FLOAT, (name, reach)
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
@@ -201,11 +217,16 @@ def test_statuses(built, dtype):
         z = np.zeros(n)
         far = [10 * sum(kin.LENGTHS), 0.0, 0.0]
         seed = np.full(n, 0.3)
-        expect_far = 1 if kin.IK_METHOD == "closed-form" else 4
         st, q = c.call_ik(far, z, z, 1, dtype, seed=seed)
+        expect_far = 1
         assert st == expect_far and np.all(q == seed.astype(dtype))    # outputs untouched
         assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == 2
-        assert c.call_ik([1.0, 0, 0], z, z, 0, dtype, seed=seed)[0] == 3
+        bad_branch = 0 if kin.IK_METHOD == "closed-form" else 2      # redundant: 0 = nearer
+        assert c.call_ik([1.0, 0, 0], z, z, bad_branch, dtype, seed=seed)[0] == 3
+        if kin.IK_METHOD != "closed-form":
+            seed_nan = seed.copy()
+            seed_nan[-1] = np.nan
+            assert c.call_ik([1.0, 0, 0], z, z, 1, dtype, seed=seed_nan)[0] == 2
         assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == 2
         # finite but overflowing: never OK with inf/NaN outputs
         huge = np.finfo(dtype).max
@@ -217,13 +238,12 @@ def test_statuses(built, dtype):
 def test_c_roundtrip_double(built):
     rng = np.random.default_rng(5)
     for name, (kin, cas, c) in built.items():
-        if kin.IK_METHOD != "closed-form":
-            continue
         q, D, T = _cases(kin, rng, m=500)
+        seeds = rng.uniform(-np.pi, np.pi, q.shape)
         for i in range(len(q)):
             st, pose = c.call_fk(q[i], D[i], T[i])
-            for branch in (1, -1):
-                st, qc = c.call_ik(pose, D[i], T[i], branch)
+            for branch in (1, -1) if kin.IK_METHOD == "closed-form" else (1, -1, 0):
+                st, qc = c.call_ik(pose, D[i], T[i], branch, seed=seeds[i])
                 assert st == 0
                 assert pose_error(kin, qc, D[i], T[i], *pose) <= 1e-9
 

@@ -72,10 +72,14 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
     c->iterations = 0;
 }
 
+static void copy(fa_real *dst, const fa_real *src, int m);
+
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
-    int st = c->ik(c->target, zero, zero, c->branch, q_cmd);
+    int st;
+    copy(q_cmd, zero, c->n);        /* a redundant arm's seed: the middle of the joint ranges */
+    st = c->ik(c->target, zero, zero, c->branch, q_cmd);
     if (st == 0) {
         return FA_CONVERGED;
     }
@@ -139,6 +143,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     if (c->iterations >= c->max_iterations) {
         return FA_NO_CONVERGENCE;
     }
+    copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
     st = c->ik(c->target, c->D, c->T, c->branch, q_new);
     if (st == 2) {
         return FA_NONFINITE;
