@@ -497,16 +497,17 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
             glo = P.let(f"glo{k + 1}_{tag}", (base - hi[k + 1]**2) / 2)
             ghi = P.let(f"ghi{k + 1}_{tag}", (base - lo[k + 1]**2) / 2)
             # An arc end where the rest of the chain is stretched (glo) or folded (ghi) is a
-            # singular pose of it: the arc ends that bind (inside t . W in [-rho|W|, rho|W|])
-            # move in by ARC_MARGIN of the arc, so that the tail and the Gauss-Newton steps stay
-            # well-conditioned (unless the arc is a point: the workspace boundary).
+            # singular pose of it: a seed outside the arc is moved to ARC_MARGIN of the arc
+            # inside the binding end (those within t . W in [-rho|W|, rho|W|]), so that the
+            # tail and the Gauss-Newton steps stay well-conditioned (unless the arc is a point:
+            # the workspace boundary). A seed inside the arc is kept as it is.
             rw = P.let(f"rw{k + 1}_{tag}", rho[k] * sp.sqrt(W2))
             lo_e = Select(glo + rw, glo, -rw)
             hi_e = Select(rw - ghi, ghi, rw)
             width = P.let(f"wd{k + 1}_{tag}", _max(hi_e - lo_e, 0))
+            inside = P.let(f"in{k + 1}_{tag}", Select(gs - glo, ghi - gs, gs - glo))
             glo = P.let(f"gl{k + 1}_{tag}", Select(glo + rw, glo + ARC_MARGIN * width, glo))
             ghi = P.let(f"gh{k + 1}_{tag}", Select(rw - ghi, ghi - ARC_MARGIN * width, ghi))
-            inside = P.let(f"in{k + 1}_{tag}", Select(gs - glo, ghi - gs, gs - glo))
             g = P.let(f"g{k + 1}_{tag}", Select(gs - glo, Select(ghi - gs, gs, ghi), glo))
             h = P.let(f"h{k + 1}_{tag}", Select(hs, 1, -1) * sp.sqrt(
                 _max(rho[k]**2 * W2 - g**2, 0)))

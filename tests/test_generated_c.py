@@ -344,3 +344,40 @@ def test_closed_form_ik_library_calls():
         n = 3 if name == "feng3" else 2
         want = {"atan2": 2, "sqrt": 1, **({"sin": 1, "cos": 1} if n == 3 else {})}
         assert calls == want, (name, calls)
+
+
+@pytest.mark.parametrize("name", REDUNDANT)
+def test_c_redundant_rates(name, tmp_path):
+    """The C IK (double) of the 4- and 6-link arms on the same >= 10^4 reachable targets and seed
+    kinds as tests/test_kinematics.py's rates: 100 % success, 0 wrong, worst |FK(IK(x)) - x|
+    <= 1e-9 (FK by the numpy module, angles modulo 2 pi). A C loop over the rows, no ctypes per call."""
+    from tests.test_kinematics import redundant_seeds, _chain_targets, ROUNDTRIP_TOL
+    folder = REPO / "generated" / name
+    kin = import_file(folder / "kinematics.py", f"{name}_rates_kin")
+    n = kin.N_LINKS
+    src = tmp_path / "rows.c"
+    src.write_text(f'#include "{name}.h"\n'
+                   f"void ik_rows(const double *pose, const double *D, const double *T, const double *seed,\n"
+                   f"             long m, double *q, int *status) {{\n"
+                   f"  long i; int j;\n"
+                   f"  for (i = 0; i < m; ++i) {{\n"
+                   f"    for (j = 0; j < {n}; ++j) q[i * {n} + j] = seed[i * {n} + j];\n"
+                   f"    status[i] = {name}_ik(pose + 3 * i, D + i * {n}, T + i * {n}, 0, q + i * {n});\n"
+                   f"  }}\n}}\n")
+    lib = compile_shared(folder, name, tmp_path, extra_sources=[src])
+    q, D, T, (x, y, phi), _ = _chain_targets(kin, np.random.default_rng(n))
+    pose = np.ascontiguousarray(np.stack([x, y, phi], -1))
+    D, T = np.ascontiguousarray(D), np.ascontiguousarray(T)
+    for label, seed in redundant_seeds(q, np.random.default_rng(n + 100)).items():
+        seed = np.ascontiguousarray(np.zeros_like(q) if seed is None else seed)
+        out = np.zeros_like(q)
+        status = np.zeros(len(q), dtype=np.int32)
+        lib.ik_rows(*(a.ctypes.data_as(dp) for a in (pose, D, T, seed)), ctypes.c_long(len(q)),
+                    out.ctypes.data_as(dp), status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+        ok = status == 0
+        err = pose_error(kin, out, D, T, x, y, phi)
+        print(f"\nC IK rates {name} ({len(q)} targets, {label} seeds): success "
+              f"{100 * np.mean(ok & (err <= ROUNDTRIP_TOL)):.4f} %, wrong "
+              f"{100 * np.mean(ok & ~(err <= ROUNDTRIP_TOL)):.4f} %, no-solution "
+              f"{100 * np.mean(~ok):.4f} %; worst {np.max(err):.2e}")
+        assert np.all(ok) and np.max(err) <= ROUNDTRIP_TOL, label

@@ -6,6 +6,8 @@ The IKFast-style rates (success, wrong, no-solution, missing-solution) are print
 from __future__ import annotations
 
 import itertools
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +16,8 @@ import sympy as sp
 from flexarm import conventions
 from flexarm import tolerances as tol
 from flexarm.derive import kinematics as K
-from tests._kinematics_helpers import (COMMITTED, committed_kinematics, generate, ik_args,
-                                       import_file, pose_error, rigid_ik, wrap)
+from tests._kinematics_helpers import (COMMITTED, REDUNDANT, committed_kinematics, generate,
+                                       ik_args, import_file, pose_error, rigid_ik, wrap)
 
 N_RANDOM = 100_000
 SPECIAL = (0.0, np.pi / 2, -np.pi / 2, np.pi)
@@ -261,3 +263,177 @@ def test_agrees_with_the_thesis_half_angle_form(arms):
         ok = np.abs(K5 + K7) > 1e-3 * K5               # the half-angle form's own singularity
         np.testing.assert_allclose(wrap(ours - thesis)[ok], 0, atol=1e-7)
         assert ok.mean() > 0.95
+
+
+# ------------------------------------------------------------------ redundant arms (4-6 links)
+
+N_REDUNDANT = 10_000
+CHAIN_D, CHAIN_T = 0.02, 0.001      # the issue's deflections per link
+
+
+@pytest.fixture(scope="module")
+def chains(tmp_path_factory):
+    """The committed 4- and 6-link arms and a generated 5-link chain (20 down to 10 in)."""
+    kins = {name: committed_kinematics(name) for name in REDUNDANT}
+    lengths = [20.0, 17.5, 15.0, 12.5, 10.0]
+    kins["chain5"] = import_file(generate(tmp_path_factory.mktemp("chain5"), "chain5", lengths)
+                                 / "kinematics.py", "chain5_kinematics")
+    return kins
+
+
+def redundant_seeds(q, rng):
+    """Seed kinds of the rates: random in +-180 deg, far (every joint half a turn off the
+    sampled one), the default (None: zeros), and the sampled joints themselves."""
+    return {"random": rng.uniform(-np.pi, np.pi, q.shape), "far": wrap(q + np.pi),
+            "default": None, "own": q}
+
+
+def _chain_targets(kin, rng, m=N_REDUNDANT):
+    """Reachable targets: fk of random joints in +-150 deg, of every special-angle combination
+    (0, +-90, 180 deg), and of stretched wrists (links 1..n-1 in one line: the workspace
+    boundary), with the issue's deflections and random ones."""
+    n = kin.N_LINKS
+    q = rng.uniform(-np.deg2rad(150), np.deg2rad(150), (m, n))
+    sq = np.array(list(itertools.product(SPECIAL, repeat=n)))
+    edge = np.zeros((200, n))
+    edge[:, 0] = rng.uniform(-np.pi, np.pi, 200)
+    edge[:, -1] = rng.uniform(-np.pi, np.pi, 200)
+    q = np.concatenate([q, sq, edge])
+    D = np.full(q.shape, CHAIN_D)
+    T = np.full(q.shape, CHAIN_T)
+    # the stretched rows: joints 2..n-1 undo the tip rotations and the D offsets (straight line)
+    k = len(q) - len(edge)
+    L = np.asarray(kin.LENGTHS)
+    gam = np.arctan2(-D[0], L)                   # angle of each tip vector (L, -D)
+    for i in range(1, n - 1):
+        q[k:, i] = T[0, i - 1] + gam[i - 1] - gam[i]
+    x, y, phi = kin.fk(q, D, T)
+    return q, D, T, (x, y, phi), slice(k, None)
+
+
+def redundant_rates(kin, rng, m=N_REDUNDANT):
+    """IKFast-style rates per seed kind: success, wrong (status OK but FK misses), no-solution
+    (on a reachable target), missing-solution (from its own joint angles as the seed, the
+    sampled solution is not the one returned)."""
+    q, D, T, (x, y, phi), edge = _chain_targets(kin, rng, m)
+    out, worst = {}, 0.0
+    for label, seed in redundant_seeds(q, rng).items():
+        qs, status = kin.ik_batch(x, y, phi, D, T, seed)
+        ok = status == kin.STATUS_OK
+        err = pose_error(kin, qs, D, T, x, y, phi)
+        good = ok & (err <= ROUNDTRIP_TOL)
+        worst = max(worst, float(np.max(err[ok])) if ok.any() else 0.0)
+        r = {"success": good.mean(), "wrong": (ok & ~good).mean(), "no-solution": (~ok).mean()}
+        if label == "own":
+            inner = np.ones(len(q), bool)
+            inner[edge] = False
+            same = np.max(np.abs(wrap(qs - q)), axis=-1) <= FOUND_TOL
+            r["missing-solution"] = float(np.mean(~same[inner]))
+        out[label] = r
+    return out, worst, len(q)
+
+
+@pytest.mark.parametrize("name", ["chain4", "chain5", "chain6"])
+def test_redundant_rates(chains, name):
+    """>= 10^4 reachable targets per arm, every seed kind: 100 % success, 0 wrong, worst
+    |FK(IK(x)) - x| <= 1e-9 (run with -k rates -s for the table)."""
+    kin = chains[name]
+    rates, worst, m = redundant_rates(kin, np.random.default_rng(kin.N_LINKS))
+    for label, r in rates.items():
+        print(f"\nIK rates {name} ({kin.N_LINKS} links, {m} targets, {label} seeds): "
+              + ", ".join(f"{k} {100 * v:.4f} %" for k, v in r.items()))
+        assert r["success"] == 1.0 and r["wrong"] == 0.0, (label, r)
+    print(f"worst |FK(IK(x)) - x| = {worst:.2e}")
+    assert worst <= ROUNDTRIP_TOL
+    # from its own joints the IK gives them back, except where a free link sits in the margin
+    # kept off a singular arc end (then another, equally exact, solution)
+    assert rates["own"]["missing-solution"] < 0.02
+
+
+def test_redundant_unreachable_is_the_wrist_annulus(chains):
+    """UNREACHABLE exactly outside the annulus of the wrist (root of the last link): decided
+    here independently, from the link vectors, for targets just inside and just outside both
+    of its circles (an arm with one long link has a hole)."""
+    rng = np.random.default_rng(31)
+    for kin in list(chains.values()):
+        n = kin.N_LINKS
+        L = np.asarray(kin.LENGTHS)
+        D = np.full(n, CHAIN_D)
+        T = np.full(n, CHAIN_T)
+        rho = np.hypot(L[:-1], D[:-1])
+        outer, inner = rho.sum(), max(0.0, 2 * rho.max() - rho.sum())
+        a = rng.uniform(-np.pi, np.pi, 400)          # wrist direction
+        phi = rng.uniform(-np.pi, np.pi, 400)
+        tool = phi + T[-1]
+        for radius, reachable in ((outer * (1 - 1e-7), True), (outer * (1 + 1e-6), False),
+                                  (0.5 * outer, True)):
+            wx, wy = radius * np.cos(a), radius * np.sin(a)
+            x = wx + L[-1] * np.cos(tool) + D[-1] * np.sin(tool)
+            y = wy + L[-1] * np.sin(tool) - D[-1] * np.cos(tool)
+            qs, status = kin.ik_batch(x, y, phi, D, T)
+            assert np.all((status == kin.STATUS_OK) == reachable), (radius, np.unique(status))
+            if reachable:
+                assert np.max(pose_error(kin, qs, D, T, x, y, phi)) <= ROUNDTRIP_TOL
+        with pytest.raises(kin.UnreachableError, match="unreachable"):
+            kin.ik(3 * outer, 0.0, 0.0, D, T)
+        assert inner == 0.0
+    # a hole: first link longer than the others together
+    lengths = [40.0, 10.0, 8.0, 6.0]
+    hole = import_file(generate(Path(tempfile.mkdtemp()), "hole4", lengths) / "kinematics.py", "hole4_k")
+    z = np.zeros(4)
+    r_in = 40.0 - 18.0
+    for radius, reachable in ((r_in * (1 - 1e-6), False), (r_in * (1 + 1e-7), True), (0.0, False)):
+        x = radius + lengths[-1]
+        q, status = hole.ik_batch(x, 0.0, 0.0, z, z)
+        assert (status == hole.STATUS_OK) == reachable, (radius, status)
+        if reachable:
+            assert pose_error(hole, q, z, z, x, 0.0, 0.0) <= ROUNDTRIP_TOL
+
+
+def test_redundant_seed_branch_and_criterion(chains):
+    """The default seed is zeros; branch fixes the tail's elbow; the nearest solution is nearer
+    the seed than the sampled one on average (least change), and 'manipulable' has a det(J J^T)
+    no smaller than the nearest solution's."""
+    rng = np.random.default_rng(32)
+    for kin in chains.values():
+        n = kin.N_LINKS
+        q = rng.uniform(-2, 2, (500, n))
+        D, T = np.full(n, CHAIN_D), np.full(n, CHAIN_T)
+        x, y, phi = kin.fk(q, D, T)
+        np.testing.assert_array_equal(kin.ik(x, y, phi, D, T), kin.ik(x, y, phi, D, T, np.zeros(n)))
+        seed = q + rng.normal(0, 0.1, q.shape)
+        near = kin.ik(x, y, phi, D, T, seed)
+        change = np.linalg.norm(wrap(near - seed), axis=-1).mean()
+        assert change <= np.linalg.norm(wrap(q - seed), axis=-1).mean()
+        for branch in (1, -1):
+            qb = kin.ik(x, y, phi, D, T, seed, branch)
+            assert np.max(pose_error(kin, qb, D, T, x, y, phi)) <= ROUNDTRIP_TOL
+            # zero deflections: branch +1 is q_{n-1} >= 0
+            z = np.zeros(n)
+            x0, y0, p0 = kin.fk(q, z, z)
+            q0 = kin.ik(x0, y0, p0, z, z, seed, branch)
+            assert np.all(branch * q0[:, -2] >= -1e-12)
+        man = kin.ik(x, y, phi, D, T, seed, criterion="manipulable")
+        assert np.max(pose_error(kin, man, D, T, x, y, phi)) <= ROUNDTRIP_TOL
+        assert np.all(kin.manipulability(man, D, T) >= kin.manipulability(near, D, T) * (1 - 1e-9))
+        with pytest.raises(ValueError, match="branch"):
+            kin.ik(x[0], y[0], phi[0], D, T, None, 2)
+        with pytest.raises(ValueError, match="criterion"):
+            kin.ik(x[0], y[0], phi[0], D, T, None, 0, "fastest")
+        with pytest.raises(kin.NonFiniteInputError):
+            kin.ik(x[0], y[0], phi[0], D, T, np.full(n, np.nan))
+
+
+def test_redundant_ik_is_the_three_link_closed_form_on_the_tail(chains):
+    """With the free joints held where the seed has them (its own solution), the last three
+    joints are what the committed 3-link closed form (feng3's derivation) gives for the tail."""
+    kin = chains["chain4"]
+    rng = np.random.default_rng(33)
+    q = rng.uniform(-2, 2, (300, 4))
+    q[:, 2] = rng.uniform(0.3, 2.5, 300) * rng.choice([-1, 1], 300)     # tail elbow off straight
+    D, T = np.full(4, CHAIN_D), np.full(4, CHAIN_T)
+    x, y, phi = kin.fk(q, D, T)
+    out = kin.ik(x, y, phi, D, T, q)
+    kept = np.max(np.abs(wrap(out[:, :1] - q[:, :1])), axis=-1) < 1e-12
+    assert kept.mean() > 0.9
+    np.testing.assert_allclose(wrap(out[kept] - q[kept]), 0, atol=1e-9)
