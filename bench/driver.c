@@ -60,14 +60,21 @@ double bench_fk(const double *q, const double *D, const double *T, long m, long 
     return t0 / ((double)reps * (double)m);
 }
 
-double bench_ik(const double *pose, const double *D, const double *T, const int *branch, long m,
-                long reps)
+/* seed: m rows of ARM_N, a redundant arm's seed per call (copied into q, as a caller would). */
+double bench_ik(const double *pose, const double *D, const double *T, const int *branch,
+                const double *seed, long m, long reps)
 {
     double q[ARM_N], acc = 0.0, t0 = now_ns();
     long r, i;
     int j;
+    (void)seed;
     for (r = 0; r < reps; ++r) {
         for (i = 0; i < m; ++i) {
+#if ARM_N > 3
+            for (j = 0; j < ARM_N; ++j) {
+                q[j] = seed[i * ARM_N + j];
+            }
+#endif
             acc += IK(pose + 3 * i, D + i * ARM_N, T + i * ARM_N, branch[i], q);
             for (j = 0; j < ARM_N; ++j) {
                 acc += q[j];
@@ -124,10 +131,10 @@ double bench_casadi_fk(const double *q, const double *D, const double *T, long m
 
 /* branch as a double: CasADi has no int inputs. */
 double bench_casadi_ik(const double *pose, const double *D, const double *T, const double *branch,
-                       long m, long reps)
+                       const double *seed, long m, long reps)
 {
     double q[ARM_N], status, acc = 0.0, t0 = now_ns();
-    const double *arg[4];
+    const double *arg[5];
     double *res[2];
     long r, i;
     int j;
@@ -138,7 +145,13 @@ double bench_casadi_ik(const double *pose, const double *D, const double *T, con
             arg[0] = pose + 3 * i;
             arg[1] = D + i * ARM_N;
             arg[2] = T + i * ARM_N;
+#if ARM_N > 3
+            arg[3] = seed + i * ARM_N;     /* CasADi's redundant IK: seed, then branch */
+            arg[4] = branch + i;
+#else
+            (void)seed;
             arg[3] = branch + i;
+#endif
             acc += ik(arg, res, 0, 0, 0);
             acc += status;
             for (j = 0; j < ARM_N; ++j) {
@@ -230,14 +243,23 @@ int bench_ctl_statuses(const double *target, const double *q_meas, const double 
 int bench_check_ik(const double *pose, const double *D, const double *T, int branch, double *q_gen,
                    double *q_casadi)
 {
-    double status, b = (double)branch;
-    const double *arg[4];
+    double status, b = (double)branch, seed[ARM_N];
+    const double *arg[5];
     double *res[2];
-    int st = IK(pose, D, T, branch, q_gen);
+    int st, j;
+    for (j = 0; j < ARM_N; ++j) {
+        seed[j] = q_gen[j];         /* a redundant arm's seed: what the caller put in q_gen */
+    }
+    st = IK(pose, D, T, branch, q_gen);
     arg[0] = pose;
     arg[1] = D;
     arg[2] = T;
+#if ARM_N > 3
+    arg[3] = seed;
+    arg[4] = &b;
+#else
     arg[3] = &b;
+#endif
     res[0] = q_casadi;
     res[1] = &status;
     ik(arg, res, 0, 0, 0);

@@ -255,7 +255,7 @@ int {REC}{arm}_ik(const double *pose, const double *D, const double *T, int bran
 long bench_record_ik(const double *pose, const double *D, const double *T, const int *branch,
                      long m, int *fn, double *args, long cap, long *count)
 {{
-    double q[{n_links}];
+    double q[{n_links}] = {{0}};     /* a redundant arm's seed: zeros, as the timed calls' default */
     long i, start;
     rec_fn = fn; rec_args = args; rec_cap = cap; rec_n = 0;
     for (i = 0; i < m; ++i) {{

@@ -94,10 +94,15 @@ def cases(arm, m: int, seed: int = 6) -> dict:
     c = sample_cases(arm, m, seed)
     x, y, phi = c["pose"].T
     mod = importlib.import_module(f"flexarm.generated.{arm.name}.kinematics")
+    # a redundant arm's seeds: random in +-180 deg (none of them its solution), branch 0 (nearer)
+    seeds = np.random.default_rng(seed + 2).uniform(-np.pi, np.pi, c["q"].shape)
+    if mod.IK_METHOD != "closed-form":
+        branch = np.zeros(m, int)
+        return {**c, "seed": seeds, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
     q_plus = mod.ik_batch(*((x, y, phi) if arm.n >= 3 else (x, y)), c["D"], c["T"], 1)[0]
     back = np.abs(np.angle(np.exp(1j * (q_plus[..., -1] - c["q"][..., -1])))) < 1e-6
     branch = np.where(back, 1, -1)
-    return {**c, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
+    return {**c, "seed": seeds, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
 
 
 def floor_rows(calls, c: dict) -> np.ndarray:
@@ -155,7 +160,7 @@ def recorded_arguments(dll, f: str, calls, c: dict):
     copy of the C): library calls cost what their arguments make them cost (atan2's branches
     differ by quadrant and ratio), so the floor calls with those. None if they do not match."""
     m = len(c["q"])
-    cap = m * (len(calls.nodes) + 8)
+    cap = m * (2 * len(calls.nodes) + 16)     # sin and cos of one node are two calls
     fn = np.zeros(cap, dtype=np.int32)
     args = np.zeros(2 * cap)
     count = np.zeros(m, dtype=np.int64)
@@ -177,7 +182,7 @@ def recorded_arguments(dll, f: str, calls, c: dict):
 
 def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     m = len(c["q"])
-    q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
+    q, D, T, pose, sd = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose", "seed"))
     br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
     br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
     floors = {f: floor_rows(calls[f], c) for f in calls}
@@ -197,8 +202,8 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
         ("fk", "floor_inline"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
         ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
         ("fk", "floor"): lambda: dll.bench_floor_call(0, _p(floors["fk"]), width["fk"], M, R),
-        ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
-        ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
+        ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, _p(sd), M, R),
+        ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), _p(sd), M, R),
         ("ik", "floor_inline"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
         ("ik", "floor"): lambda: dll.bench_floor_call(1, _p(floors["ik"]), width["ik"], M, R),
@@ -233,7 +238,7 @@ def check_agreement(dll, c: dict) -> float:
     worst = 0.0
     n = c["q"].shape[1]
     for i in range(len(c["q"])):
-        qa, qb = np.zeros(n), np.zeros(n)
+        qa, qb = np.array(c["seed"][i]), np.zeros(n)
         st = dll.bench_check_ik(_p(np.ascontiguousarray(c["pose"][i])), _p(np.ascontiguousarray(c["D"][i])),
                                 _p(np.ascontiguousarray(c["T"][i])), int(c["branch"][i]), _p(qa), _p(qb))
         if st:
@@ -253,7 +258,10 @@ def time_numpy(arm, points: int, repeats: int) -> dict:
         fn()
         return (time.thread_time_ns() - t0) / points
     return {"fk": best(lambda: run(lambda: mod.fk(c["q"], c["D"], c["T"])), repeats),
-            "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])), repeats)}
+            "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])
+                                   if mod.IK_METHOD == "closed-form"
+                                   else mod.ik(*pose_args, c["D"], c["T"], c["seed"], c["branch"])),
+                       repeats)}
 
 
 def time_derive(names) -> dict:

@@ -475,6 +475,7 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
     P.body.append(Guard(w2 - lo[0]**2 + REACH_REL * hi[0]**2, "UNREACHABLE"))
     cT = [P.let(f"cT{i + 1}", sp.cos(T[i])) for i in range(free)]
     sT = [P.let(f"sT{i + 1}", sp.sin(T[i])) for i in range(free)]
+    irho2 = P.let("irho2", 1 / (L[free - 1]**2 + D[free - 1]**2))
     tail_body, tail_q = _tail_plan()
     s3 = arm_symbols(3)
 
@@ -523,8 +524,7 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
             Wx, Wy = P.let(f"wx{k + 2}_{tag}", Wx - tx), P.let(f"wy{k + 2}_{tag}", Wy - ty)
             ex, ey = ex + tx, ey + ty
         # deflected tip frame of link n-3: angle A, phasor (cA, sA), origin E = W - W_{n-2}
-        r2 = rho[free - 1]**2
-        uA = _cmul((prev[0] / r2, prev[1] / r2), (cT[free - 1], -sT[free - 1]))
+        uA = _cmul((prev[0] * irho2, prev[1] * irho2), (cT[free - 1], -sT[free - 1]))
         cA, sA = P.let(f"cA_{tag}", uA[0]), P.let(f"sA_{tag}", uA[1])
         A = P.let(f"A_{tag}", sum(qs) - sum(T[:free]))
         dx, dy = s.x - (wx - Wx), s.y - (wy - Wy)
