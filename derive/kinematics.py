@@ -16,7 +16,7 @@ places the first n - 3 links one by one, each in the arc of directions from whic
 the chain still reaches the wrist (an annulus test, closed form), solves the last three joints
 with the 3-link derivation above in the frame the free links leave, and refines the free joints
 towards the seed by a fixed number of Gauss-Newton steps on the null space, every candidate an
-exact solution (see docs/adr/0007-redundant-arms-ik.md).
+exact solution (see docs/adr/0008-redundant-arms-ik.md).
 
 Lengths stay symbols (L1..Ln) so the derivation is done once per link count; the backends
 print their numeric values.

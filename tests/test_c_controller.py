@@ -153,3 +153,22 @@ def test_compiles_for_cortex_m4f(tmp_path, flags):
            "-o", str(tmp_path / "controller.o")]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     assert (tmp_path / "controller.o").stat().st_size > 0
+
+
+@pytest.mark.parametrize("name", ["chain4", "chain6"])
+def test_redundant_arm_same_commands_in_c(name, tmp_path):
+    """A 4- and a 6-link arm in the loop (plant of the arm file): the C controller, whose IK is
+    seeded with the measured angles, issues the same commands as the Python one and converges."""
+    arm = load_arm(ROOT / f"arms/{name}.yaml")
+    setup = Setup.of(arm, branch=1)
+    n = len(arm.links)
+    c = CController(build(name, tmp_path), name, n, setup.Z, arm.gravity, 1)
+    reach = sum(arm.lengths)
+    for target in ((0.5 * reach, 0.2 * reach, 0.3), (0.3 * reach, -0.4 * reach, -1.0)):
+        py = setup.controller()
+        q0 = py.rigid_command(target)
+        np.testing.assert_allclose(c.rigid_command(target), q0, rtol=0, atol=SAME)
+        a, b = py.run(target, setup.sense(2.0), q0), c.run(target, setup.sense(2.0), q0)
+        assert a.status == b.status == Status.CONVERGED and a.iterations == b.iterations >= 1
+        for sa, sb in zip(a.history, b.history):
+            np.testing.assert_allclose(sb.q_cmd, sa.q_cmd, rtol=0, atol=SAME)

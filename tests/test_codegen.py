@@ -80,25 +80,42 @@ def test_casadi_loader_and_status(tmp_path):
         cas.load("nope")
 
 
-def test_casadi_numeric_ik_matches_numpy(tmp_path):
-    """4 links: IPOPT (min |q - seed|^2 s.t. fk = pose) and the numpy Gauss-Newton agree."""
+def test_casadi_redundant_ik_matches_numpy_and_is_near_the_least_change(tmp_path):
+    """4 links: CasADi's IK (the same IR) agrees with numpy; and an independent solver, IPOPT on
+    min |q - seed|^2 s.t. fk(q) = pose started from the sampled q, finds no solution much
+    nearer the seed than the bounded Gauss-Newton choice."""
+    import casadi as ca
     out = generate(tmp_path, "ca4", [1.0, 0.8, 0.6, 0.4])
     kin = import_file(out / "kinematics.py", "ca4_kin")
     cas = import_file(out / "casadi_functions.py", "ca4_cas")
-    ik = cas.load("ik")
+    ik, fk = cas.load("ik"), cas.load("fk")
+    q_, s_, p_ = ca.SX.sym("q", 4), ca.SX.sym("s", 4), ca.SX.sym("p", 11)
+    f = fk(q_, p_[3:7], p_[7:11])
+    d = f[2] - p_[2]
+    nlp = {"x": q_, "p": ca.vertcat(s_, p_), "f": ca.sumsqr(q_ - s_),
+           "g": ca.vertcat(f[0] - p_[0], f[1] - p_[1], ca.atan2(ca.sin(d), ca.cos(d)))}
+    ipopt = ca.nlpsol("least_change", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                                      "ipopt.sb": "yes", "ipopt.tol": 1e-12})
     rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(20):
+    worst, ratio = 0.0, []
+    for _ in range(40):
         q = rng.uniform(-1.5, 1.5, 4)
         D, T = rng.uniform(-.02, .02, 4), rng.uniform(-.05, .05, 4)
         x, y, phi = kin.fk(q, D, T)
         seed = q + rng.normal(0, 0.1, 4)
         qn = kin.ik(x, y, phi, D, T, seed)
-        qc = np.array(ik([x, y, phi], D, T, seed)).ravel()
-        assert pose_error(kin, qc, D, T, x, y, phi) <= 1e-9
+        qc, status = ik([x, y, phi], D, T, seed, 0)
+        qc = np.array(qc).ravel()
+        assert int(status) == 0 and pose_error(kin, qc, D, T, x, y, phi) <= 1e-9
         worst = max(worst, float(np.max(np.abs(qc - qn))))
-    print(f"\nnumeric IK, CasADi/IPOPT vs numpy Gauss-Newton: max |dq| = {worst:.1e}")
-    assert worst <= 1e-8
+        sol = ipopt(x0=q, p=np.concatenate([seed, [x, y, phi], D, T]), lbg=0, ubg=0)
+        qi = np.array(sol["x"]).ravel()
+        if pose_error(kin, qi, D, T, x, y, phi) <= 1e-9:
+            ratio.append(np.linalg.norm(qn - seed) / np.linalg.norm(qi - seed))
+    print(f"\nredundant IK, CasADi vs numpy: max |dq| = {worst:.1e}; |q - seed| over IPOPT's "
+          f"least change: median {np.median(ratio):.4f}, max {np.max(ratio):.4f} ({len(ratio)} cases)")
+    assert worst <= 1e-9
+    assert len(ratio) >= 30 and np.median(ratio) <= 1.01 and np.max(ratio) <= 2.0
 
 
 def test_check_reports_drift_and_extra_files(tmp_path):
