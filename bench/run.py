@@ -6,7 +6,7 @@ For each arm with generated C, one shared library (bench/driver.c + the arm's C 
 the same functions + the floor, all at -O2) is loaded into this process and timed with
 clock_gettime over many calls on varying inputs; the numpy module is timed in the same process,
 per point of one vectorised call. The floor is a C function making only the math-library calls
-the generated function makes (read from its source by bench/mathcalls.py), chained as they are
+the generated function makes (read from the IR it was printed from, bench/mathcalls.py), chained as they are
 in its data flow, with the arguments the generated code passes them on the same cases (recorded
 by a copy of the C whose calls go through recorders), and called the way the generated function
 is. `inline` is the same calls inside the timing loop (no call boundary), `floor||` those
@@ -36,12 +36,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(REPO))            # embedded/ (build tools, not installed)
 
-from mathcalls import (floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
+from mathcalls import (arm_ir, floor_arguments, floor_c, floor_call_c, math_calls,  # noqa: E402
                        recorded_rows, recorder_c, recording_source, thesis_calls)
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
-from flexarm.runtime.embedded import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
+from embedded.build import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
 
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
 D_PTR = ctypes.POINTER(ctypes.c_double)
@@ -49,8 +50,8 @@ D_PTR = ctypes.POINTER(ctypes.c_double)
 
 def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     cc = tool("gcc")
-    source = arm.source.read_text()
-    calls = {f: math_calls(source, f"{arm.name}_{f}") for f in ("fk", "ik")}
+    fns = arm_ir(arm.name, arm.lengths())
+    calls = {f: math_calls(fns[f], f"{arm.name}_{f}") for f in ("fk", "ik")}
     floor = out / f"{arm.name}_floor.c"
     thesis = thesis_calls(arm.n)
     if thesis is not None:
@@ -67,7 +68,7 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     # A copy of the generated C whose math calls record their arguments (for the floors' rows).
     names = [f"{arm.name}_{f}{v}" for f in ("fk", "ik") for v in ("", "_f")]
     recording = out / f"{arm.name}_recording.c"
-    recording.write_text(recording_source(source, names))
+    recording.write_text(recording_source(arm.source, names))
     recorder = out / f"{arm.name}_recorder.c"
     recorder.write_text(recorder_c(arm.name, arm.n))
     casadi_c = arm.directory / f"{arm.name}_casadi.c"
@@ -281,6 +282,26 @@ def time_derive(names) -> dict:
     return out
 
 
+def time_plant_statics(points: int, repeats: int) -> dict:
+    """The plant's equilibrium on feng3 for a batch of poses: second-order against linear, taking
+    turns in this process (ms per batch; the ratio is the figure)."""
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim.plant import Plant
+    lin = Plant(load_arm(REPO / "arms" / "feng3.yaml"))
+    so = lin.with_statics("second-order")
+    rng = np.random.default_rng(9)
+    q, pay = rng.uniform(-2.0, 2.0, (points, 3)), rng.uniform(0.0, 20.0, points)
+
+    def run(plant):
+        def fn():
+            t0 = time.perf_counter()
+            plant.solve(q, pay)
+            return (time.perf_counter() - t0) * 1e3
+        return fn
+    t = interleaved({"linear": run(lin), "second-order": run(so)}, repeats)
+    return {"poses": points, "ms": t, "ratio": t["second-order"] / t["linear"]}
+
+
 RECORDING_DIRS = (REPO / "sim" / "data", REPO / "tests" / "data", SPEC_EXAMPLES)
 
 
@@ -376,6 +397,10 @@ def main(argv=None) -> int:
                 t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]
         results["arms"][arm.name] = r
         print_table(arm.name, r)
+    results["plant_statics"] = time_plant_statics(*((16, 2) if args.quick else (500, 15)))
+    ps = results["plant_statics"]
+    print(f"\nplant equilibrium, {ps['poses']} feng3 poses: linear {ps['ms']['linear']:.2f} ms, "
+          f"second-order {ps['ms']['second-order']:.2f} ms ({ps['ratio']:.1f} x)")
     if not args.no_derive:
         results["derive_s"] = time_derive([a.name for a in arms])
         print(f"\nflexarm derive (s, one fresh process per arm): {results['derive_s']}")

@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from flexarm.status import kinematics_codes
+
+
 class Wrap(sp.Function):
     """The angle congruent to the argument modulo 2*pi in (-pi, pi], as every backend computes it.
 
@@ -35,8 +38,9 @@ class Select(sp.Function):
     nargs = 3
 
 
-# Status codes shared by every backend (C enum, Python exceptions, CasADi status output).
-STATUS = {"OK": 0, "UNREACHABLE": 1, "NONFINITE": 2, "BAD_BRANCH": 3, "NO_CONVERGENCE": 4}
+# Status codes shared by every backend (C enum, Python exceptions, CasADi status output): the
+# kinematics' part of the one enumeration, flexarm.status.
+STATUS = kinematics_codes()
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,7 @@ class Module:
     constants: dict                  # symbol -> float printed in place (link lengths)
     header: str                      # provenance text (hashes), printed as a comment
     params: dict = field(default_factory=dict)   # data for the constants header
+    arm_sha256: str = ""             # of the arm file (the Python params carry it)
 
 
 def lower(fn: Function, inline: bool = True) -> Function:

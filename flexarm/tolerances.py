@@ -44,18 +44,19 @@ IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change p
 IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
 IK_NUMERIC_MAX_ITER = 200
 
-# Embedded builds (flexarm.runtime.embedded): the same C on ARM (under qemu) and on the host
+# Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
 EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|): float rounding is ~6e-8 per operation
 
 # Quasi-static plant (flexarm.runtime.statics, flexarm.sim.plant)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
+SECOND_ORDER_NODES = 24        # Chebyshev-Lobatto nodes per smooth piece of a link (statics: second-order); spectral, exact for degree < 24
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate
 
-# Diagnosis (flexarm.sim.diagnose): model selection and identifiability
+# Diagnosis (flexarm.diagnose): model selection and identifiability
 RECORDING_MIN_ROWS = 6         # fewer poses cannot both fit an effect and hold poses out
 ALIAS_COSINE = 0.99            # two effects whose weighted Jacobian columns have |cos| above this are aliases on this data
 ALIAS_DELTA_BIC = 2.0          # a rival whose full fit is within this of the best "explains the data equally well"
@@ -73,3 +74,16 @@ FIT_MAX_STEPS = 25             # chord Gauss-Newton steps of one fit
 FIT_STEP_TOL = 1e-7            # largest step (scaled units) at which a fit has converged
 DEAD_COLUMN_REL = 1e-6         # an effect whose weighted Jacobian column is below this share of the median column has no signature on the data
 STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out rerun of the whole search
+
+# Open world (flexarm.diagnose.structure, .dictionary, .open_search)
+STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
+STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
+STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained")
+STRUCTURE_MAX_ROWS = 1500      # the smoother test looks at a fixed random subset of larger recordings
+NOISE_EXCESS_P = 1e-3          # declared noise: chi-square p below this ...
+NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is structure left (encoder quantisation is not in a sensor's noise)
+NOISE_SUSPICIOUS_RATIO = 0.5   # RMS below this share of the declared noise: the declaration is suspicious
+OPEN_MIN_ROWS = 20             # fewer poses cannot support a dictionary of candidate terms
+MAX_TERMS = 2                  # at most this many terms are added to explain one recording
+OPEN_SCREEN_KEEP = 6           # groups kept after linearised screening for full fits
+

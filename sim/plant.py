@@ -5,6 +5,8 @@ Contract
     plant = Plant(arm)                          # arm: flexarm.derive.armfile.Arm
     plant = Plant(arm, effects=[Effect(...)])   # extra physics (default: arm.effects)
     plant = Plant(arm, physics=Physics(...))    # or the same as numbers, in radians
+    plant = Plant(arm, statics="second-order")  # statics: default the arm file's (linear)
+    plant.with_statics("linear")                # the same plant under the other statics
     st = plant.solve(q_encoder_rad, payload=None)   # payload None -> arm.payload
 
 `q_encoder_rad` has shape (n,) or (..., n) (vectorised over poses); `payload` is a scalar or
@@ -21,8 +23,8 @@ shape of the poses:
     pose (..., 3)       end-effector (x, y, phi), phi in rad
     iterations, converged
 
-Physics: uniform or profiled links through their Castigliano compliance
-(flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
+Physics: uniform or profiled links through their Castigliano compliance and own-weight
+integrals (flexarm.derive.beam.link_beam), own weight, tip weights and the payload at the end-effector,
 all solved on the deflected geometry (flexarm.runtime.statics). The effect vocabulary of
 ../shared/spec/diagnosis.md is real physics inside that equilibrium, not an output correction:
 
@@ -40,6 +42,11 @@ all solved on the deflected geometry (flexarm.runtime.statics). The effect vocab
     tip_weight        (force)      extra lumped weight at the link's tip
     gravity_tilt      (deg)        gravity rotated counter-clockwise by value
 
+Statics: `linear` (the thesis', Tables X/XI) bends each link as a linear beam under its tip loads
+and its weight; `second-order` makes each link an inextensible elastica (flexarm.runtime.statics):
+the axial force acts on the link's own deflection and the bent chord is shorter than L, and the
+gauges read that moment. The Castigliano Z constants of the controller stay linear.
+
 Links without EI (identified Z only, e.g. arms/feng2.yaml) cannot be simulated: `Plant` raises
 `PlantError` naming the link.
 
@@ -49,67 +56,119 @@ about the same as on one.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.runtime.statics import StaticModel, equilibrium
-from flexarm.sim.linkweight import link_weight
+from flexarm.conventions import MICRO, PLANT_STATICS
+from flexarm.derive.armfile import Term
+from flexarm.vocabulary import PLACES, REGISTRY
+from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 
 
 class PlantError(InputError):
     """The arm file lacks what the plant needs (EI of a link)."""
 
 
-@dataclass(frozen=True)
+def _shape(kind, n: int) -> tuple:
+    return {(): (), ("joint",): (n,), ("link",): (n,), ("link", "gauge"): (n, 2)}[kind.where]
+
+
 class Physics:
-    """Effect values as numbers, radians for angles; zeros are the nominal model."""
-    joint_offset: np.ndarray
-    joint_compliance: np.ndarray
-    joint_backlash: np.ndarray
-    link_length: np.ndarray
-    gauge_gain: np.ndarray          # (n, 2)
-    shear: np.ndarray
-    tip_weight: np.ndarray
-    gravity_tilt: float = 0.0
+    """Effect values as numbers (radians for angles), one array per effect of the vocabulary
+    (flexarm.vocabulary.REGISTRY) shaped by where it acts; zeros are the nominal model.
+    `physics.joint_offset` reads one; `add` and `add_value` return a new Physics."""
+
+    __slots__ = ("values", "n", "terms")
+
+    def __init__(self, values: dict, n: int, terms: tuple = ()):
+        # terms: (key, quantity, index, function, coefficient); the correction is
+        # coefficient * function(variables) in the quantity's unit (deg, length, microstrain).
+        self.values, self.n, self.terms = values, n, tuple(terms)
+
+    def __getattr__(self, name):
+        try:
+            return object.__getattribute__(self, "values")[name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     @classmethod
     def nominal(cls, n: int) -> "Physics":
-        z = np.zeros(n)
-        return cls(z.copy(), z.copy(), z.copy(), z.copy(), np.zeros((n, 2)), z.copy(), z.copy(), 0.0)
+        vals = {}
+        for name, kind in REGISTRY.items():
+            shape = _shape(kind, n)
+            vals[name] = np.zeros(shape) if shape else 0.0
+        return cls(vals, n)
 
     @classmethod
     def from_effects(cls, effects, n: int) -> "Physics":
+        """Named effects (`armfile.Effect`) and terms (`armfile.Term`) as one Physics."""
         p = cls.nominal(n)
         for e in effects:
             p = p.add(e)
         return p
 
+    def add_term(self, key, quantity: str, index: tuple, function, coefficient: float) -> "Physics":
+        """This physics plus coefficient * function(variables) on `quantity` at `index`
+        (0-based joint, link, or (link, gauge)); the same key adds to its coefficient."""
+        terms = list(self.terms)
+        for k, t in enumerate(terms):
+            if t[0] == key:
+                terms[k] = (*t[:4], t[4] + float(coefficient))
+                break
+        else:
+            terms.append((key, quantity, tuple(index), function, float(coefficient)))
+        return Physics(self.values, self.n, tuple(terms))
+
+    def add_value(self, name: str, place: dict, value: float) -> "Physics":
+        """This physics plus `value` (the spec's unit) of effect `name` at `place`."""
+        kind = REGISTRY.get(name)
+        if kind is None:
+            raise ValueError(f"the plant has no physics for effect {name!r}")
+        v = math.radians(value) if kind.angle else float(value)
+        vals = dict(self.values)
+        if not kind.where:
+            vals[name] = self.values.get(name, 0.0) + v
+        else:
+            arr = np.array(self.values[name], dtype=float, copy=True)
+            if kind.where == ("link", "gauge"):
+                arr[_index(place.get("link"), arr.shape[0], name, "link"),
+                    _index(place.get("gauge"), 2, name, "gauge")] += v
+            else:
+                w = kind.where[0]
+                arr[_index(place.get(w), arr.shape[0], name, w)] += v
+            vals[name] = arr
+        return Physics(vals, self.n, self.terms)
+
     def add(self, effect) -> "Physics":
-        """This physics plus one `armfile.Effect` (values add up when an effect repeats)."""
-        name, v = effect.effect, float(effect.value)
-        deg = math.radians
-        if name == "gravity_tilt":
-            return replace(self, gravity_tilt=self.gravity_tilt + deg(v))
-        if name in ("joint_offset", "joint_compliance", "joint_backlash"):
-            arr = getattr(self, name).copy()
-            arr[_index(effect.joint, len(arr), name, "joint")] += deg(v)
-            return replace(self, **{name: arr})
-        if name in ("link_length", "shear", "tip_weight"):
-            arr = getattr(self, name).copy()
-            arr[_index(effect.link, len(arr), name, "link")] += v
-            return replace(self, **{name: arr})
-        if name == "gauge_gain":
-            arr = self.gauge_gain.copy()
-            i = _index(effect.link, arr.shape[0], name, "link")
-            j = _index(effect.gauge, 2, name, "gauge")
-            arr[i, j] += v
-            return replace(self, gauge_gain=arr)
-        raise ValueError(f"the plant has no physics for effect {name!r}")
+        """This physics plus one `armfile.Effect` or `armfile.Term` (values add up when an effect repeats)."""
+        if isinstance(effect, Term):
+            return self.add_term(("arm", effect.where, effect.expression), effect.quantity,
+                                 _term_index(effect, self.n), effect, 1.0)
+        place = {k: getattr(effect, k) for k in PLACES}
+        return self.add_value(effect.effect, place, float(effect.value))
+
+
+def _term_index(t, n) -> tuple:
+    if t.quantity == "joint_angle":
+        return (_index(t.joint, n, t.effect, "joint"),)
+    if t.quantity == "link_length":
+        return (_index(t.link, n, t.effect, "link"),)
+    return (_index(t.link, n, t.effect, "link"), _index(t.gauge, 2, t.effect, "gauge"))
+
+
+def check_term_columns(terms, available, source: str, arm_path: str = "") -> None:
+    """A term that needs a column the recording (or the simulation) lacks is an input error."""
+    for t in terms:
+        missing = [c for c in t.columns if c not in available]
+        if missing:
+            raise PlantError(f"{arm_path}:{t.line}: {t.where}.expression: needs column "
+                             f"{missing[0]!r}, which {source} does not have"
+                             + (f" (its extra columns: {', '.join(sorted(available))})" if available else ""))
 
 
 def _index(k, n, name, what):
@@ -132,6 +191,8 @@ class State:
     iterations: int
     converged: np.ndarray
     payload: np.ndarray = field(default=None)
+    lengths: np.ndarray = field(default=None)       # (..., n) kinematic lengths, terms included
+    gauge_offset: np.ndarray = field(default=None)  # (..., n, 2) strain the gauge terms add to the readings
 
     @property
     def joints(self):
@@ -146,12 +207,14 @@ def _beam(link):
 
 
 @functools.lru_cache(maxsize=256)
-def _weight(link):
-    return link_weight(link)
+def _grid(link):
+    from flexarm.derive.beamgrid import collocation
+    c = collocation(link)
+    return LinkGrid(c.length, c.Q, c.EI, c.G, c.gauge_rows, c.gauge_factor)
 
 
 class Plant:
-    def __init__(self, arm, effects=None, physics: Physics | None = None):
+    def __init__(self, arm, effects=None, physics: Physics | None = None, statics: str | None = None):
         self.arm = arm
         n = len(arm.links)
         self.n = n
@@ -163,9 +226,8 @@ class Plant:
                                  f"link's stiffness; link {i} has identified Z constants only")
             beams.append(b)
         self.beams = beams
-        self.weights = [_weight(k) for k in arm.links]
         if physics is None:
-            physics = Physics.from_effects(arm.effects if effects is None else effects, n)
+            physics = Physics.from_effects((*arm.effects, *arm.terms) if effects is None else effects, n)
         elif effects:
             physics = _plus(physics, effects)
         self.physics = physics
@@ -173,24 +235,39 @@ class Plant:
             lengths=np.array(arm.lengths, dtype=float),
             gravity=np.array(arm.gravity, dtype=float),
             compliance=np.array([b.compliance for b in beams], dtype=float),
-            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], w.c33] for b, w in zip(beams, self.weights)]),
-            weight=np.array([w.total for w in self.weights]),
-            moment=np.array([w.moment for w in self.weights]),
+            cw=np.array([[b.compliance[0, 2], b.compliance[1, 2], b.c33] for b in beams]),
+            weight=np.array([b.weight for b in beams]),
+            moment=np.array([b.moment for b in beams]),
             tip_weight=np.array([k.tip_weight for k in arm.links], dtype=float),
         )
+        self.statics = "linear"
+        self._base = self._statics_of(statics or getattr(arm, "statics", "linear"))
         self.sensitivity = np.array([b.sensitivity if b.sensitivity is not None else np.zeros((2, 3))
                                      for b in beams], dtype=float)
         self.has_gauges = np.array([b.sensitivity is not None for b in beams])
         self.model = self._apply(physics)
 
     def _apply(self, p: Physics) -> StaticModel:
-        b = self._base
-        ct, st = math.cos(p.gravity_tilt), math.sin(p.gravity_tilt)
-        g = np.array([ct * b.gravity[0] - st * b.gravity[1], st * b.gravity[0] + ct * b.gravity[1]])
-        return b.with_(lengths=b.lengths + p.link_length, gravity=g,
-                       tip_weight=b.tip_weight + p.tip_weight, shear=np.asarray(p.shear, dtype=float),
-                       joint_offset=p.joint_offset, joint_compliance=p.joint_compliance,
-                       joint_backlash=p.joint_backlash)
+        fields = {f.name: getattr(self._base, f.name) for f in dataclasses.fields(self._base)}
+        for name in REGISTRY:
+            if name in STATICS:
+                fields = STATICS[name](fields, getattr(p, name))
+        return self._base.with_(**fields)
+
+    def _statics_of(self, statics: str) -> StaticModel:
+        if statics not in PLANT_STATICS:
+            raise ValueError(f"statics must be one of {', '.join(PLANT_STATICS)}, got {statics!r}")
+        self.statics = statics
+        grids = tuple(_grid(k) for k in self.arm.links) if statics == "second-order" else None
+        return self._base.with_(grids=grids)
+
+    def with_statics(self, statics: str) -> "Plant":
+        """A plant of the same arm and physics under `linear` or `second-order` statics."""
+        other = object.__new__(Plant)
+        other.__dict__.update(self.__dict__)
+        other._base = other._statics_of(statics)
+        other.model = other._apply(self.physics)
+        return other
 
     def with_physics(self, physics: Physics) -> "Plant":
         """A plant of the same arm with other effect values; reuses the derived beams."""
@@ -203,23 +280,94 @@ class Plant:
     def with_effects(self, effects) -> "Plant":
         return self.with_physics(Physics.from_effects(effects, self.n))
 
-    @property
-    def nominal_model(self) -> StaticModel:
-        """The arm file's statics without effects (what a controller may assume)."""
-        return self._base
-
-    def solve(self, q_encoder, payload=None) -> State:
+    def solve(self, q_encoder, payload=None, variables: dict | None = None) -> State:
+        """`variables`: per-pose arrays of what terms may use besides q, tau and payload
+        (`sample`, recording columns); `sample` defaults to 1, 2, ... along the first axis."""
         payload = self.arm.payload if payload is None else payload
-        eq = equilibrium(self.model, q_encoder, payload)
-        true = np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
-        read = true * (1.0 + self.physics.gauge_gain)
+        model, gauge_terms, values = self.model, [], None
+        if self.physics.terms:
+            values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables)
+            model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
+        eq = equilibrium(model, q_encoder, payload)
+        true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
+        read = true
+        for name in REGISTRY:
+            if name in READINGS:
+                read = READINGS[name](read, getattr(self.physics, name))
+        offset = np.zeros_like(read)
+        if gauge_terms:
+            with_tau = {**values, **{f"tau{j + 1}": eq.tau[..., j] for j in range(self.n)}}
+            for (i, g), fn, coef in gauge_terms:
+                offset[..., i, g] += coef * fn(with_tau) * MICRO
+            read = read + offset
         read = np.where(self.has_gauges[:, None], read, np.nan)
         return State(eq.q_true, eq.D, eq.dth, read, np.where(self.has_gauges[:, None], true, np.nan),
                      eq.loads, eq.tau, eq.points, eq.pose, eq.iterations, eq.converged,
-                     np.asarray(payload, dtype=float))
+                     np.asarray(payload, dtype=float), eq.lengths, offset)
+
+
+def _term_values(q, payload, variables) -> dict:
+    lead = q.shape[:-1]
+    out = {f"q{j + 1}": np.degrees(q[..., j]) for j in range(q.shape[-1])}
+    out["payload"] = np.broadcast_to(np.asarray(payload, dtype=float), lead)
+    if lead:     # recording order along the first axis of the poses
+        order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1))
+        out["sample"] = np.broadcast_to(order, lead)
+    else:
+        out["sample"] = np.array(1.0)
+    for k, v in (variables or {}).items():
+        out[k] = np.broadcast_to(np.asarray(v, dtype=float), lead)
+    return out
+
+
+def _with_terms(model: StaticModel, terms, values: dict, n: int):
+    """The statics with the joint and length terms as functions of the torques; the gauge terms."""
+    joint = [(idx[0], fn, coef) for _, qty, idx, fn, coef in terms if qty == "joint_angle"]
+    length = [(idx[0], fn, coef) for _, qty, idx, fn, coef in terms if qty == "link_length"]
+    gauge = [(idx, fn, coef) for _, qty, idx, fn, coef in terms if qty == "gauge"]
+
+    def of(parts, convert):
+        if not parts:
+            return None
+
+        def f(tau):
+            v = {**values, **{f"tau{j + 1}": tau[..., j] for j in range(n)}}
+            out = np.zeros(tau.shape)
+            for j, fn, coef in parts:
+                out[..., j] += coef * fn(v)
+            return convert(out)
+        return f
+    return model.with_(joint_term=of(joint, np.radians), length_term=of(length, lambda x: x)), gauge
 
 
 def _plus(physics, effects):
     for e in effects:
         physics = physics.add(e)
     return physics
+
+
+# How each effect's value enters the statics (flexarm.runtime.statics solves the equilibrium with
+# them): effect -> f(StaticModel fields, value) -> fields. An effect on what the gauges read
+# instead goes into READINGS: effect -> f(readings (..., n, 2), value) -> readings.
+def _adding(field_name):
+    return lambda f, v: {**f, field_name: f[field_name] + v}
+
+
+def _tilted(f, v):
+    ct, st = math.cos(v), math.sin(v)
+    g = f["gravity"]
+    return {**f, "gravity": np.array([ct * g[0] - st * g[1], st * g[0] + ct * g[1]])}
+
+
+STATICS = {
+    "joint_offset": _adding("joint_offset"),
+    "joint_compliance": _adding("joint_compliance"),
+    "joint_backlash": _adding("joint_backlash"),
+    "link_length": _adding("lengths"),
+    "shear": _adding("shear"),
+    "tip_weight": _adding("tip_weight"),
+    "gravity_tilt": _tilted,
+}
+READINGS = {
+    "gauge_gain": lambda read, v: read * (1.0 + v),
+}

@@ -17,6 +17,7 @@ import pytest
 
 from flexarm.derive.armfile import load_arm
 from flexarm.derive.codegen import arm_params
+from flexarm.status import Status as S
 from tests._kinematics_helpers import (COMMITTED, REDUNDANT, REPO, generate, ik_args,
                                        import_file, pose_error, wrap)
 
@@ -218,19 +219,19 @@ def test_statuses(built, dtype):
         far = [10 * sum(kin.LENGTHS), 0.0, 0.0]
         seed = np.full(n, 0.3)
         st, q = c.call_ik(far, z, z, 1, dtype, seed=seed)
-        expect_far = 1
+        expect_far = S.UNREACHABLE           # redundant arms too: outside the wrist annulus
         assert st == expect_far and np.all(q == seed.astype(dtype))    # outputs untouched
-        assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == 2
+        assert c.call_ik([np.nan, 0, 0], z, z, 1, dtype, seed=seed)[0] == S.NONFINITE
         bad_branch = 0 if kin.IK_METHOD == "closed-form" else 2      # redundant: 0 = nearer
-        assert c.call_ik([1.0, 0, 0], z, z, bad_branch, dtype, seed=seed)[0] == 3
+        assert c.call_ik([1.0, 0, 0], z, z, bad_branch, dtype, seed=seed)[0] == S.BAD_ARGUMENT
         if kin.IK_METHOD != "closed-form":
             seed_nan = seed.copy()
             seed_nan[-1] = np.nan
-            assert c.call_ik([1.0, 0, 0], z, z, 1, dtype, seed=seed_nan)[0] == 2
-        assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == 2
+            assert c.call_ik([1.0, 0, 0], z, z, 1, dtype, seed=seed_nan)[0] == S.NONFINITE
+        assert c.call_fk(np.full(n, np.inf), z, z, dtype)[0] == S.NONFINITE
         # finite but overflowing: never OK with inf/NaN outputs
         huge = np.finfo(dtype).max
-        assert c.call_fk(z, np.full(n, huge), z, dtype)[0] == 2     # y = -sum D_i overflows
+        assert c.call_fk(z, np.full(n, huge), z, dtype)[0] == S.NONFINITE  # y = -sum D_i overflows
         st, q = c.call_ik([huge, huge, 0.0], np.full(n, huge), z, 1, dtype, seed=seed)
         assert st != 0 and np.all(q == seed.astype(dtype))
 

@@ -60,7 +60,7 @@ def build_functions(mod: ir.Module) -> dict[str, ca.Function]:
             ok = ca.logic_or(b == 1, b == -1)
             if mod.ik_method != "closed-form":
                 ok = ca.logic_or(ok, b == 0)     # redundant arms: 0 takes the nearer branch
-            status = ca.if_else(ok, status, float(ir.STATUS["BAD_BRANCH"]))
+            status = ca.if_else(ok, status, float(ir.STATUS["BAD_ARGUMENT"]))
         if fn.name == "ik":
             nan = ca.SX(float("nan"))
             outs = [(g, ca.if_else(status == 0, v, ca.repmat(nan, v.shape[0], 1))) for g, v in outs]

@@ -1,0 +1,66 @@
+"""The summary prose of a diagnosis: what was left out, the evidence, the residuals, cautions."""
+from __future__ import annotations
+
+
+def _fmt(v):
+    return f"{v:.4g}"
+
+
+def _describe(f) -> str:
+    if "quantity" in f:      # a term: what was left out, and what it depends on, in one sentence
+        where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        dep = ", ".join(f["depends_on"]) or "nothing recorded"
+        return (f"{f['effect'].replace('_', ' ')} ({f['quantity'].replace('_', ' ')} at {where}, "
+                f"depending on {dep}: {f['expression']} {f['unit']}, up to {_fmt(f['value'])}; "
+                f"{f['strength']} evidence): {f['interpretation']}")
+    s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+    s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
+    if f["aliases"]:
+        s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")
+    return s
+
+
+def summary_text(search, findings, remaining, before, after, held, noise, located) -> str:
+    arm = search.model.arm
+    L = arm.units.get("length", "")
+    parts = []
+    if remaining:
+        z, coord, var, r = remaining[0]
+        still = (f"the {coord} residual still follows {var} (r = {r:.2f})" if var else coord)
+        parts.append(f"No effect of the library explains the whole mismatch: after the best fit {still}."
+                     + (" The effects below explain only part of it and may stand in for the missing physics."
+                        if findings else ""))
+    elif not findings:
+        parts.append("The model explains this recording within its noise: no left-out effect improves "
+                     "the fit by more than the extended BIC asks for.")
+    if findings:
+        sure = [_describe(f) for f in findings if not f["tentative"]]
+        maybe = [_describe(f) for f in findings if f["tentative"]]
+        if sure:
+            parts.append(("Partial fit: " if remaining else "The model leaves out ") + "; and ".join(sure) + ".")
+        if maybe:
+            parts.append(("Tentatively also" if sure else "The model may leave out") + " (the data only lean "
+                         "towards it; check it on another recording): " + "; and ".join(maybe) + ".")
+        f0 = findings[0]
+        if "coordinate" in f0:
+            parts.append(f"Evidence: in the {f0['channel']} channel ({f0['coordinate']} most), {f0['evidence']}; "
+                         f"{f0['where']}.")
+        else:
+            parts.append(f"Evidence: in the {f0['channel']} channel, {f0['evidence']}.")
+    pieces = []
+    for ch, u in (("pose", L), ("phi", "deg"), ("strain", "microstrain")):
+        if ch in before:
+            pieces.append(f"{ch} RMS {before[ch]:.3g} -> {after[ch]:.3g} {u} (held out {held.get(ch, float('nan')):.3g}, "
+                          f"noise {noise.get(ch, float('nan')):.3g})")
+    parts.append("Residuals: " + "; ".join(pieces) + ".")
+    model = search.model
+    if model.rigid_links and not model.rec.has_strain and findings:
+        parts.append(f"Caution: link(s) {', '.join(map(str, model.rigid_links))} have no stiffness in the arm file "
+                     f"and the recording has no strains, so their sag is not in the model and these effects "
+                     f"absorb it (a sag looks like clockwise joint offsets and shorter links).")
+    npar = len(search.final.cands)
+    if findings and model.rec.n < 5 * (npar + 1):
+        parts.append(f"Only {model.rec.n} poses for {npar} parameter(s): treat the sizes as indications.")
+    if findings and not remaining:
+        parts.append("What is left is noise.")
+    return " ".join(parts)
