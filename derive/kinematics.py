@@ -343,14 +343,6 @@ def fk_plan(n: int) -> Function:
                     outputs=(("pose", (x, y, phi)),), body=())
 
 
-def jacobian_plan(n: int) -> Function:
-    """d(x, y, phi)/dq, for the numeric IK of redundant arms."""
-    s = arm_symbols(n)
-    J = sp.Matrix(forward(n)).jacobian(s.q)
-    return Function(name="jacobian", inputs=(("q", s.q), ("D", s.D), ("T", s.T)),
-                    outputs=(("J", tuple(J)),), body=())
-
-
 def ik_method(n: int) -> str:
     """What IK an n-link arm gets: 'closed-form' (1-3 links) or 'redundant' (4-6: closed form for
     the last three joints, the n - 3 free ones chosen in their feasible arcs, nearest the seed)."""

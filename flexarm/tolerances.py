@@ -36,13 +36,8 @@ IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding
 IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
 IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius or a determinant counts as zero (no division by it)
 IK_TINY_FLOAT = 1e-30
-IK_ARC_MARGIN = 0.02           # redundant arms' IK: share of a free link's arc of directions kept off an end where the rest of the chain is stretched or folded (singular)
+IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
-IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
-IK_NUMERIC_TOL_FLOAT = 1e-4    # the same in the C float variant (a 50 in arm's float ulp is ~4e-6)
-IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change part converges only linearly
-IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
-IK_NUMERIC_MAX_ITER = 200
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
