@@ -31,12 +31,14 @@ import ctypes
 import functools
 import math
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
 from scipy import integrate as spi
 
+from flexarm import progress
 from flexarm import tolerances as tol
 from flexarm.derive.expr import l
 
@@ -297,12 +299,13 @@ class _Timeout(BaseException):
     """A BaseException, so that no `except Exception` inside SymPy swallows it."""
 
 
-def _with_timeout(fn, seconds):
+def _with_timeout(fn, seconds, label=""):
     """Run fn() with a wall-clock bound, in any thread.
 
     fn runs in a worker thread; past the bound the waiting thread raises _Timeout in it (SymPy
     is pure Python, so it stops at its next bytecode) and, should it not stop, abandons it (a
-    daemon thread) rather than wait: the caller never hangs.
+    daemon thread) rather than wait: the caller never hangs. While it waits, a terminal shows
+    the time spent against the bound (flexarm.progress).
     """
     box = {}
 
@@ -316,7 +319,12 @@ def _with_timeout(fn, seconds):
 
     worker = threading.Thread(target=work, name="flexarm-symbolic", daemon=True)
     worker.start()
-    worker.join(seconds)
+    deadline = time.monotonic() + seconds
+    with progress.bar(seconds, f"{label}closed form (SymPy)", unit="s",
+                      bar_format="{desc}: {bar} {n:.1f}/{total:g} s (then quadrature)") as shown:
+        while worker.is_alive() and (left := deadline - time.monotonic()) > 0:
+            worker.join(min(left, tol.PROGRESS_POLL_S))
+            shown.update(seconds - max(deadline - time.monotonic(), 0.0) - shown.n)
     for _ in range(tol.SYMBOLIC_STOP_ATTEMPTS):
         if not worker.is_alive():
             break
@@ -377,22 +385,25 @@ class _Quadrature:
         return sum(self.quad(f, a, b) for a, b in zip(self.brk[:-1], self.brk[1:]))
 
 
-def _numeric(link):
+def _numeric(link, label=""):
     """The same integrals by adaptive quadrature: compliance and sensitivity."""
     q = _Quadrature(link)
     ei, W = q.ei, q.W
-    I0 = q.integral(lambda x: 1.0 / ei(x))
-    I1 = q.integral(lambda x: x / ei(x))
-    I2 = q.integral(lambda x: x * x / ei(x))
-    if link.weight.is_zero:
-        IW0 = IW1 = 0.0
-    else:
-        IW0 = q.integral(lambda x: W(x) / ei(x))
-        IW1 = q.integral(lambda x: x * W(x) / ei(x))
-    C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
-    S = None
-    if link.gauges:
-        S = np.array([[g.offset / ei(g.at) * v for v in (g.at, 1.0, W(g.at))] for g in link.gauges])
+    integrands = [lambda x: 1.0 / ei(x), lambda x: x / ei(x), lambda x: x * x / ei(x)]
+    if not link.weight.is_zero:       # the weight's integrals hold a quadrature inside: the slow ones
+        integrands += [lambda x: W(x) / ei(x), lambda x: x * W(x) / ei(x)]
+    values = []
+    with progress.bar(len(integrands) + bool(link.gauges), f"{label}quadrature",
+                      unit="integral") as shown:
+        for f in integrands:
+            values.append(q.integral(f))
+            shown.update()
+        I0, I1, I2, IW0, IW1 = values + [0.0] * (5 - len(values))
+        C = np.array([[I2, I1, IW1], [I1, I0, IW0]])
+        S = None
+        if link.gauges:
+            S = np.array([[g.offset / ei(g.at) * v for v in (g.at, 1.0, W(g.at))] for g in link.gauges])
+            shown.update()
     return C, S
 
 
@@ -429,8 +440,10 @@ def link_weight(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S) -> tuple[float
 
 # --------------------------------------------------------------------------- per link
 
-def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False) -> LinkBeam:
-    """Compliance, gauge sensitivity and Z constants of one `armfile.Link`."""
+def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: bool = False,
+              label: str = "") -> LinkBeam:
+    """Compliance, gauge sensitivity and Z constants of one `armfile.Link` (`label`, e.g.
+    "link 2: ", names it on a progress bar)."""
     notes = []
     weight, moment = link_weight(link, timeout=timeout)
     if link.EI is None:
@@ -450,7 +463,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
                       np.array([[_to_float(v) for v in sym.sensitivity.row(r)] for r in range(2)]))
                 Zn = None if sym.Z is None else tuple(_to_float(z) for z in sym.Z)
                 return Cn, Sn, Zn, _to_float(sym.c33)
-            C, S, Zd, c33 = _with_timeout(run, timeout)
+            C, S, Zd, c33 = _with_timeout(run, timeout, label)
         except _Timeout:
             notes.append(f"SymPy found no closed form within {timeout:g} s: adaptive quadrature used")
             method = "numeric"
@@ -459,7 +472,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
             method = "numeric"
     if C is None:
         method = "numeric"
-        C, S = _numeric(link)
+        C, S = _numeric(link, label)
         c33 = _numeric_c33(link)
     if Zd is None and S is not None:
         Zd = tuple(float(z) for z in z_from(C, S))
@@ -472,7 +485,7 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
 
 
 def arm_beams(arm, **kw) -> list[LinkBeam]:
-    return [link_beam(k, **kw) for k in arm.links]
+    return [link_beam(k, label=f"{arm.name} link {i}: ", **kw) for i, k in enumerate(arm.links, 1)]
 
 
 # --------------------------------------------------------------------------- closed forms

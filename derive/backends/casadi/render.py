@@ -1,6 +1,7 @@
-"""Build the CasADi Functions from the IR, serialize them, and keep CasADi's own C."""
+"""Build the CasADi Functions from the IR, save them, and keep CasADi's own C."""
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -70,10 +71,19 @@ def build_functions(mod: ir.Module) -> dict[str, ca.Function]:
     return out
 
 
-def render(mod: ir.Module) -> dict[str, str]:
+def saved(f: ca.Function) -> bytes:
+    """The bytes `Function.save` writes: the file format of CasADi's own `Function.load` (Python,
+    C++, MATLAB), so the file carries no header of ours (the hashes are in the manifest)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "f.casadi"
+        f.save(str(path))
+        return path.read_bytes()
+
+
+def render(mod: ir.Module) -> dict[str, str | bytes]:
     fns = build_functions(mod)
     head = comment_lines(mod.header, "#")
-    files = {f"{name}.casadi": head + "\n" + f.serialize() + "\n" for name, f in sorted(fns.items())}
+    files: dict[str, str | bytes] = {f"{name}.casadi": saved(f) for name, f in sorted(fns.items())}
     # CasADi's C of the same graphs.
     cg = ca.CodeGenerator(f"{mod.name}_casadi.c", {"prefix": f"{mod.name}_casadi_"})
     for name, f in sorted(fns.items()):
