@@ -15,6 +15,7 @@ first: a joint offset stays a joint offset.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -121,6 +122,7 @@ def run(search) -> OpenSearch:
     pool = [(label, tuple(b.candidate() for b in bs)) for label, bs in groups]
     pool += [(c.label, (c,)) for c in fitter.cands if c not in cur.cands]
     K = len(fitter.cands) + len(groups)
+    cur = dataclasses.replace(cur)          # the named search's fit keeps its own criterion
     cur.crit = criterion(cur, K)
     cv_cur = search.cv_final
     out = OpenSearch(True, "", cur, cv_cur, K=K, groups=len(groups))
