@@ -10,7 +10,8 @@ user's recording would be:
   that gauge with quantity `gauge`);
 - held out: the `--improved` arm file (flexarm.diagnose.improved) diagnoses recording B of the
   same arm and physics; its nominal pose RMS there within 1.5x of the true pose noise counts;
-- nulls (nothing concealed): a finding, or "not explained", is a false alarm; counted apart for
+- nulls (nothing concealed): "not explained", or a confident finding, is a false alarm (a
+  tentative finding, below strong evidence, is not a repair and is counted apart); separately for
   recordings with and without a noise line;
 - beyond the truth: a finding away from the truth's place, by its evidence grade
   (flexarm.diagnose.prove.beyond_truth; `--verbose` lists them).
@@ -104,8 +105,12 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
             out["localised"] = localised_by(res.findings, case)
             out["terms_found"] = sum("expression" in f for f in res.findings)
         out["sindy"] = sindy_anchor(arm, res, case, Path(tmp) / "sindy.yaml")
-    out["false_alarm"] = case.null and out["detected"]
+    # A false alarm says something must be repaired: "not explained", or a confident finding. A
+    # tentative finding (issue 16: evidence below strong, not written by --improved) is counted
+    # apart, as what it is: a lean of the data to check on another recording.
     out["confident_alarm"] = case.null and any(not f.get("tentative") for f in res.findings)
+    out["false_alarm"] = case.null and (not res.explained or out["confident_alarm"])
+    out["tentative_alarm"] = case.null and not out["false_alarm"] and bool(res.findings)
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -242,6 +247,7 @@ def summarise(results) -> dict:
         tot[f"nulls_{label}"] = len(rs)
         tot[f"false_alarms_{label}"] = sum(r["false_alarm"] for r in rs)
         tot[f"confident_alarms_{label}"] = sum(r["confident_alarm"] for r in rs)
+        tot[f"tentative_alarms_{label}"] = sum(r.get("tentative_alarm", False) for r in rs)
         tot[f"sindy_false_alarms_{label}"] = sum(bool(r["sindy"] and r["sindy"]["terms"]) for r in rs)
     tot["null_held_out_within"] = _within([r["held_out_ratio"] for r in nulls])
     tot["seconds_per_case"] = float(np.mean([r["seconds"] for r in results])) if results else None
@@ -302,7 +308,8 @@ def table(summary) -> str:
     for label, words in (("declared", "with a noise line"), ("undeclared", "without a noise line")):
         lines.append(f"false alarms on nulls {words}: {tot[f'false_alarms_{label}']}/{tot[f'nulls_{label}']}"
                      f" = {pct(R[f'false_alarms_{label}'])}   (acceptance <= {ACCEPT_FALSE_ALARMS:.0%}); "
-                     f"{tot[f'confident_alarms_{label}']} with a finding that is not tentative"
+                     f"{tot[f'confident_alarms_{label}']} of them with a confident finding, "
+                     f"{tot[f'tentative_alarms_{label}']} more with tentative findings only"
                      + ("" if R["sindy_localised"] is None else
                         f"; SINDy put terms into {tot[f'sindy_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
     lines.append(f"nulls: improved arm file's held-out pose RMS within {HELD_OUT_RATIO:g}x: {frac(tot['null_held_out_within'])}")
