@@ -18,9 +18,10 @@ import yaml
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError, located
+from flexarm.names import NAME_RE, RESERVED_NAMES
+from flexarm.numbers import is_decimal
 from flexarm.derive import expr as E
-
-NAME_RE = re.compile(r"^[a-z0-9_-]+$")
+from flexarm.derive.positivity import first_violation
 
 TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description"}
 TOP_REQUIRED = {"name", "links"}
@@ -107,6 +108,7 @@ class Link:
     tip_weight: float = 0.0
     gauges: tuple[Gauge, ...] = ()
     Z: tuple[float, ...] | None = None
+    origin: str = ""          # "file:line: links[i]", for errors found past the reader
 
 
 @dataclass(frozen=True)
@@ -147,7 +149,7 @@ class _Node:
 _COLLECTION_TAGS = {yaml.MappingNode: "tag:yaml.org,2002:map", yaml.SequenceNode: "tag:yaml.org,2002:seq"}
 
 
-def _plain(node: yaml.Node, budget=None, ancestors=()):
+def _plain(node: yaml.Node, budget=None, ancestors=(), where=""):
     line = node.start_mark.line + 1
     allowed = _COLLECTION_TAGS.get(type(node))
     if allowed is not None and node.tag != allowed:
@@ -166,23 +168,41 @@ def _plain(node: yaml.Node, budget=None, ancestors=()):
     if isinstance(node, yaml.MappingNode):
         out = {}
         for k, v in node.value:
-            key = _plain(k, budget, inner)
+            if not isinstance(k, yaml.ScalarNode):
+                raise _Err(k.start_mark.line + 1, where, f"a mapping key must be a name, got {_kind_of_node(k)}")
+            key = _plain(k, budget, inner, where)
             if not isinstance(key.value, str):
-                raise _Err(key.line, "", f"mapping key {key.value!r} is not a name")
+                raise _Err(key.line, where, f"mapping key {key.value!r} is not a name")
             if key.value in out:
-                raise _Err(key.line, key.value, "given twice")
-            out[key.value] = _plain(v, budget, inner)
+                raise _Err(key.line, _join(where, key.value), "given twice")
+            out[key.value] = _plain(v, budget, inner, _join(where, key.value))
         return _Node(out, line)
     if isinstance(node, yaml.SequenceNode):
-        return _Node([_plain(v, budget, inner) for v in node.value], line)
+        return _Node([_plain(v, budget, inner, f"{where}[{i}]") for i, v in enumerate(node.value)], line)
     # Scalars are resolved with the safe loader's rules only (no tags, no objects).
-    return _Node(_scalar(node), line)
+    return _Node(_scalar(node, where), line)
 
 
-def _scalar(node: yaml.ScalarNode):
+def _kind_of_node(node: yaml.Node) -> str:
+    return {yaml.MappingNode: "a mapping", yaml.SequenceNode: "a list"}.get(type(node), "a value")
+
+
+_NUMBER_TAGS = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
+_YAML_NONFINITE = re.compile(r"[-+]?\.(inf|Inf|INF|nan|NaN|NAN)")
+
+
+def _scalar(node: yaml.ScalarNode, where=""):
     if node.tag not in ("tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
                         "tag:yaml.org,2002:null", "tag:yaml.org,2002:bool"):
-        raise _Err(node.start_mark.line + 1, "", f"YAML tag {node.tag!r} is not allowed")
+        raise _Err(node.start_mark.line + 1, where, f"YAML tag {node.tag!r} is not allowed")
+    # YAML 1.1 reads 010 as 8, 1:30 as 90, 1_000 and 0x10 as numbers: in a data file each is
+    # more likely a slip than meant. Numbers are plain decimals (flexarm.numbers), as in the CSVs.
+    if node.tag in _NUMBER_TAGS and node.style is None and not (
+            is_decimal(node.value) and not re.fullmatch(r"[-+]?0[0-9]+", node.value)
+            or _YAML_NONFINITE.fullmatch(node.value)):
+        raise _Err(node.start_mark.line + 1, where,
+                   f"{node.value!r} is not a plain decimal number (no leading zeros, underscores, "
+                   "0x/0o prefixes or colons)")
     loader = yaml.SafeLoader("")
     try:
         return loader.construct_object(node, deep=True)
@@ -253,16 +273,12 @@ def _kind(v):
 
 def _num(node: _Node, where: str, *, positive=False, nonneg=False) -> float:
     v = node.value
-    if isinstance(v, str):
-        # PyYAML reads 10e6 (no dot) as a string; accept a plain numeric literal only.
-        try:
-            v = float(v) if re.fullmatch(r"\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*", v) else v
-        except ValueError:
-            pass
+    if isinstance(v, str) and is_decimal(v):
+        v = float(v)       # PyYAML reads 10e6 (no dot) as a string; a plain literal is a number
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        shown = f" {v!r}" if not isinstance(v, (list, dict)) else ""
+        shown = f" {E.shorten(repr(v))}" if not isinstance(v, (list, dict)) else ""
         raise _Err(node.line, where, f"expected a number, got {_kind(v)}{shown}")
-    v = float(v)
+    v = _float(v, node.line, where)
     if not math.isfinite(v):
         raise _Err(node.line, where, f"must be finite, got {v}")
     if positive and v <= 0:
@@ -270,6 +286,13 @@ def _num(node: _Node, where: str, *, positive=False, nonneg=False) -> float:
     if nonneg and v < 0:
         raise _Err(node.line, where, f"must not be negative, got {v:g}")
     return v
+
+
+def _float(v, line, where) -> float:
+    try:
+        return float(v)
+    except OverflowError:          # an integer of hundreds of digits
+        raise _Err(line, where, f"number of {len(str(v))} digits is too large for a double") from None
 
 
 def _int(node: _Node, where: str, lo: int, hi: int) -> int:
@@ -287,7 +310,7 @@ def _expr(node: _Node, where: str) -> tuple[str, sp.Expr]:
     if isinstance(v, bool):
         raise _Err(node.line, where, "expected a number or an expression in l, got a boolean")
     if isinstance(v, (int, float)):
-        if not math.isfinite(float(v)):
+        if not math.isfinite(_float(v, node.line, where)):
             raise _Err(node.line, where, f"must be finite, got {v}")
         return repr(v), E.number(v)
     if isinstance(v, str):
@@ -355,6 +378,21 @@ def _check_sign(s: Segment, line, where, positive: bool):
     if not positive and np.any(re_ < 0):
         i = int(np.argmin(re_))
         raise _Err(line, where, f"must not be negative; {E.shorten(s.text)!r} = {re_[i]:g} at l={xs[i]:g}")
+    # The samples are only a quick first look: the sign is proved on the whole segment.
+    try:
+        bad = first_violation(s.expr, E.l, s.start, s.end, strict=positive, scale=s.end)
+    except TypeError:
+        bad = None             # no interval rule (never for the whitelist): the samples stand
+    if bad is not None:
+        x, v = bad
+        need = "must be positive everywhere on the link" if positive else "must not be negative"
+        if v is None:
+            what = "has a zero or a pole"
+        elif v != v or abs(v.imag) > 0 or abs(v.real) == math.inf:
+            what = "is not a finite real number"
+        else:
+            what = f"= {v.real:g}"
+        raise _Err(line, where, f"{need}; {E.shorten(s.text)!r} {what} at l={x:.10g}")
 
 
 def _gauges(node: _Node, where: str, link_len: float, EI: Profile | None) -> tuple[Gauge, ...]:
@@ -399,7 +437,7 @@ def gauge_condition(gauges, length: float, EI: Profile | None) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
-def _link(node: _Node, where: str) -> Link:
+def _link(node: _Node, where: str, origin: str = "") -> Link:
     f = _fields(node, where, LINK_FIELDS, {"length"})
     length = _num(f["length"], f"{where}.length", positive=True)
     EI = _profile(f["EI"], f"{where}.EI", length, positive=True) if "EI" in f else None
@@ -416,7 +454,7 @@ def _link(node: _Node, where: str) -> Link:
         Z = tuple(_num(z, f"{where}.Z[{k}]") for k, z in enumerate(zn.value))
     if EI is None and Z is None:
         raise _Err(node.line, f"{where}.EI", "missing: a link needs EI, or identified Z constants")
-    return Link(length, EI, weight, tip, gauges, Z)
+    return Link(length, EI, weight, tip, gauges, Z, origin)
 
 
 def _effect(node: _Node, where: str, n_links: int) -> Effect:
@@ -440,8 +478,15 @@ def _effect(node: _Node, where: str, n_links: int) -> Effect:
 def _arm(root: _Node, path, raw: bytes) -> Arm:
     f = _fields(root, "", TOP_FIELDS, TOP_REQUIRED)
     name = f["name"].value
-    if not isinstance(name, str) or not NAME_RE.match(name):
-        raise _Err(f["name"].line, "name", f"must match [a-z0-9_-]+, got {name!r}")
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise _Err(f["name"].line, "name", f"must match [a-z0-9_-]+, got {E.shorten(repr(name))}")
+    if len(name) > tol.ARM_NAME_MAX:
+        raise _Err(f["name"].line, "name", f"longer than {tol.ARM_NAME_MAX} characters "
+                   "(it names files and C functions)")
+    if name in RESERVED_NAMES:
+        raise _Err(f["name"].line, "name", f"{name!r} is reserved: generated/{name}/"
+                   + ("is Python's cache folder" if name.startswith("_") else
+                      f"{name}.h would shadow the system header <{name}.h>") + "; choose another name")
     units = {}
     if "units" in f:
         u = _fields(f["units"], "units", UNIT_FIELDS, set())
@@ -467,7 +512,7 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         raise _Err(ln.line, "links", f"expected a list of links, got {_kind(ln.value)}")
     if not 1 <= len(ln.value) <= 6:
         raise _Err(ln.line, "links", f"an arm has 1 to 6 links, got {len(ln.value)}")
-    links = tuple(_link(v, f"links[{i}]") for i, v in enumerate(ln.value))
+    links = tuple(_link(v, f"links[{i}]", f"{path}:{v.line}: links[{i}]") for i, v in enumerate(ln.value))
     effects = ()
     if "effects" in f:
         en = f["effects"]

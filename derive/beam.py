@@ -25,6 +25,7 @@ import ctypes
 import functools
 import math
 import threading
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,7 @@ import sympy as sp
 from scipy import integrate as spi
 
 from flexarm import tolerances as tol
+from flexarm.errors import InputError
 from flexarm.derive.expr import l
 
 # Loads at the tip and the orientation factor: the variables of the linear model.
@@ -294,25 +296,47 @@ def _with_timeout(fn, seconds):
     daemon thread) rather than wait: the caller never hangs.
     """
     box = {}
+    # One stop request at a time, sent under `lock` only while the worker has neither finished
+    # nor taken a request; on finishing, the worker withdraws any request still pending. Else a
+    # late request fires in threading's own code after fn returned, and Python prints
+    # "Exception in thread ..." on stderr. The handlers make no calls: nothing fires inside them.
+    lock = threading.Lock()
+
+    def finish():
+        while True:
+            try:
+                with lock:
+                    box["done"] = True
+                    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(threading.get_ident()), None)
+                return
+            except _Timeout:
+                box["timeout"] = True
 
     def work():
         try:
-            box["value"] = fn()
-        except _Timeout:
+            try:
+                box["value"] = fn()
+            except _Timeout:
+                box["timeout"] = True
+            except BaseException as exc:  # handed to the caller, in its own thread
+                box["error"] = exc
+            finally:
+                finish()
+        except _Timeout:                  # fired on the way into finish (then it is spent)
             box["timeout"] = True
-        except BaseException as exc:      # handed to the caller, in its own thread
-            box["error"] = exc
 
     worker = threading.Thread(target=work, name="flexarm-symbolic", daemon=True)
     worker.start()
     worker.join(seconds)
     for _ in range(tol.SYMBOLIC_STOP_ATTEMPTS):
-        if not worker.is_alive():
-            break
-        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
+        with lock:
+            if box.get("done") or "timeout" in box:
+                break
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
         worker.join(tol.SYMBOLIC_STOP_WAIT_S)
-    if worker.is_alive() or "timeout" in box:
-        raise _Timeout()
+    worker.join(tol.SYMBOLIC_STOP_WAIT_S)
+    if "timeout" in box or not box.get("done"):
+        raise _Timeout()          # stopped, or abandoned (a daemon thread): its result is not used
     if "error" in box:
         raise box["error"]
     return box["value"]
@@ -343,8 +367,21 @@ def _scalar_function(profile):
     return f
 
 
-def _numeric(link):
-    """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks."""
+def _numeric(link, notes=None):
+    """The same integrals by adaptive quadrature (scipy.quad), piecewise at the segment breaks.
+
+    What quad warns about (a subdivision limit reached, roundoff) goes into `notes`, not stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with np.errstate(all="ignore"):
+            out = _quadratures(link)
+    for msg in dict.fromkeys(str(w.message).split(".")[0] for w in caught):
+        if notes is not None:
+            notes.append(f"quadrature: {msg}; the numbers may be inaccurate")
+    return out
+
+
+def _quadratures(link):
     L = link.length
     ei, G = _scalar_function(link.EI), _scalar_function(link.weight)
     brk = sorted({0.0, L, *(s.end for s in link.EI.segments), *(s.end for s in link.weight.segments)})
@@ -406,15 +443,29 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
             method = "numeric"
     if C is None:
         method = "numeric"
-        C, S = _numeric(link)
+        C, S = _numeric(link, notes)
     if Zd is None and S is not None:
-        Zd = tuple(float(z) for z in z_from(C, S))
+        try:
+            with np.errstate(all="ignore"):
+                Zd = tuple(float(z) for z in z_from(C, S))
+        except np.linalg.LinAlgError:
+            _refuse(link, "the gauges' strains cannot be solved for the tip loads in double precision "
+                    "(singular sensitivity: an offset or EI far out of range?)")
+    for what, v in (("compliance", C), ("gauge sensitivity", S), ("Z constants", Zd)):
+        if v is not None and not np.all(np.isfinite(np.asarray(v, dtype=float))):
+            _refuse(link, f"its {what} is not finite in double precision (length, EI, offsets or "
+                    "weight out of range: use other units)")
     if link.Z is not None:
         Z, src = tuple(link.Z), "file"
         notes.append("Z from the file (identified) overrides the derived one")
     else:
         Z, src = Zd, "derived" if Zd is not None else "none"
     return LinkBeam(C, S, Z, Zd, src, method, tuple(notes))
+
+
+def _refuse(link, message):
+    where = link.origin or "link"
+    raise InputError(f"{where}: {message}")
 
 
 def arm_beams(arm, **kw) -> list[LinkBeam]:

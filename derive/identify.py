@@ -23,16 +23,16 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import jsonout
 from flexarm import tolerances as tol
 from flexarm.conventions import DEFAULT_GRAVITY, MICRO, transverse_share
 from flexarm.errors import InputError, located
+from flexarm.numbers import parse_decimal
 
 REQUIRED = ("load", "P_lbf", "A_in", "eps1_microstrain", "eps2_microstrain", "dLt_in", "dtheta_rad")
 OPTIONAL = ("theta_deg",)
@@ -66,9 +66,24 @@ def read_loadings(path) -> Loadings:
     return parse_loadings(text, str(path))
 
 
+def _records(text: str, path: str) -> list[tuple[int, list[str]]]:
+    """(file line where the record starts, fields) of every non-blank CSV record."""
+    reader = csv.reader(io.StringIO(text))
+    out, start = [], 1
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            return out
+        except csv.Error as exc:        # e.g. a field beyond csv's size limit
+            raise InputError(located(path, start, "", f"CSV: {exc}")) from None
+        if r and not (len(r) == 1 and not r[0].strip()):
+            out.append((start, r))
+        start = reader.line_num + 1
+
+
 def parse_loadings(text: str, path: str = "<loadings>") -> Loadings:
-    rows = [(i, r) for i, r in enumerate(csv.reader(io.StringIO(text)), 1)
-            if r and not (len(r) == 1 and not r[0].strip())]
+    rows = _records(text, path)
     if not rows:
         raise InputError(located(path, None, "", "empty file: expected a header and loadings"))
     hline, header = rows[0]
@@ -94,9 +109,9 @@ def parse_loadings(text: str, path: str = "<loadings>") -> Loadings:
                 data[h].append(v)
                 continue
             try:
-                x = float(v)
+                x = parse_decimal(v)
             except ValueError:
-                raise InputError(located(path, line, h, f"expected a number, got {v!r}")) from None
+                raise InputError(located(path, line, h, f"expected a number, got {v[:40]!r}" + ("..." if len(v) > 40 else ""))) from None
             if not math.isfinite(x):
                 raise InputError(located(path, line, h, f"must be finite, got {v!r}"))
             data[h].append(x)
@@ -254,8 +269,7 @@ def run(args) -> int:
     ld = read_loadings(args.loadings)
     f = fit(ld, offset=args.offset)
     if args.json:
-        json.dump(as_dict(ld, f), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        jsonout.emit(as_dict(ld, f), str(args.loadings))
         return 0
     print(f"{len(ld.ids)} loading(s) from {args.loadings}; rank {f.rank}, {f.dof} residual dof, "
           f"condition {f.condition:.4g} (column-scaled), {f.condition_unscaled:.4g} (raw)")

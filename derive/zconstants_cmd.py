@@ -1,11 +1,10 @@
 """`flexarm zconstants ARM.yaml [--json] [--symbolic]`: per link Z1..Z6 and the compliances."""
 from __future__ import annotations
 
-import json
-import sys
 
 import sympy as sp
 
+from flexarm import jsonout
 from flexarm import tolerances as tol
 from flexarm.derive import beam
 from flexarm.errors import InputError
@@ -23,8 +22,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    if not args.timeout > 0:
-        raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout:g}")
+    if not 0 < args.timeout <= 3600:
+        raise InputError(f"--timeout: must be between 0 and 3600 seconds, got {args.timeout:g}")
     arm = load_arm(args.arm)
     beams = beam.arm_beams(arm, timeout=args.timeout)
     out = {"arm": arm.name, "links": [b.as_dict() for b in beams]}
@@ -34,8 +33,7 @@ def run(args) -> int:
         g = beam.general_symbolic()
         out["general_forms"] = {f"Z{i + 1}": str(sp.simplify(z)) for i, z in enumerate(g.Z)}
     if args.json:
-        json.dump(out, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        jsonout.emit(out, args.arm)
         return 0
     print(f"arm {arm.name}: {len(beams)} link(s)")
     for i, (k, b) in enumerate(zip(arm.links, beams), 1):

@@ -53,6 +53,9 @@ def main(argv=None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:           # outputs are written whole or not at all (flexarm.outpaths)
+        print(f"flexarm {name}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

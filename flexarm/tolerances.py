@@ -69,3 +69,10 @@ FIT_MAX_STEPS = 25             # chord Gauss-Newton steps of one fit
 FIT_STEP_TOL = 1e-7            # largest step (scaled units) at which a fit has converged
 DEAD_COLUMN_REL = 1e-6         # an effect whose weighted Jacobian column is below this share of the median column has no signature on the data
 STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out rerun of the whole search
+
+# Hostile input (issue 12): bounds on what a file or an option may make the program do
+PROFILE_BOX_REL = 1e-9         # positivity proof of EI/G: a box this share of the link wide that stays unsettled holds a zero or a pole
+PROFILE_MAX_BOXES = 20000      # boxes the proof may halve before it calls the profile unprovable
+ARM_NAME_MAX = 64              # characters of an arm name (file names <name>_constants.h etc. must fit the file system)
+MAX_PATH_STEPS = 10000         # simulate --steps: path points per segment
+MAX_TARGETS = 1000             # simulate --target, repeated

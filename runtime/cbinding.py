@@ -13,6 +13,7 @@ import subprocess
 
 import numpy as np
 
+from flexarm.names import identifier
 from flexarm.runtime.controller import Result, Status, Step, run_loop
 from flexarm.runtime.kinematics import NonFinite, Unreachable
 
@@ -76,8 +77,8 @@ class CController:
             getattr(self.lib, f).restype = ctypes.c_int
         self.n = n
         self.ctl = _Ctl()
-        self._fk = FK(ctypes.cast(getattr(self.lib, f"{name}_fk"), ctypes.c_void_p).value)
-        self._ik = IK(ctypes.cast(getattr(self.lib, f"{name}_ik"), ctypes.c_void_p).value)
+        self._fk = FK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_fk"), ctypes.c_void_p).value)
+        self._ik = IK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_ik"), ctypes.c_void_p).value)
         z, zp = _arr(Z, 6 * n)
         g, gp = _arr(gravity, 2)
         st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,

@@ -39,6 +39,7 @@ import numpy as np
 
 from flexarm import conventions
 from flexarm import tolerances as tol
+from flexarm.names import identifier
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
@@ -89,7 +90,7 @@ class ArmC:
 
     def defines(self) -> list[str]:
         """Preprocessor flags of fuzz/arm_glue.h and fuzz/controller_shim.c for this arm."""
-        ident = re.sub(r"[^A-Za-z0-9_]", "_", self.name)
+        ident = identifier(self.name)
         return [f'-DARM_HEADER="{self.name}.h"', f"-DARM_N={self.n}", f"-DARM_PREFIX={ident}",
                 f"-DARM_UPPER={ident.upper()}", f"-DFA_SHIM_TOLERANCE={tol.POSE_TOLERANCE!r}",
                 f"-DFA_SHIM_MAX_ITERATIONS={tol.MAX_CONTROL_ITERATIONS}",
@@ -110,7 +111,7 @@ def find_arms(root: Path = GENERATED) -> list[ArmC]:
         m = re.search(r"#define\s+\w+_N_LINKS\s+(\d+)", constants.read_text())
         if not m:
             raise StepFailed(f"{constants}: no *_N_LINKS define")
-        protos = tuple(re.findall(rf"^int\s+({re.escape(d.name)}_\w+)\s*\(", header.read_text(), re.M))
+        protos = tuple(re.findall(rf"^int\s+({re.escape(identifier(d.name))}_\w+)\s*\(", header.read_text(), re.M))
         arms.append(ArmC(d.name, d, int(m.group(1)), protos))
     return arms
 

@@ -8,7 +8,6 @@ and the improved arm file.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass, field
@@ -17,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from flexarm import jsonout, outpaths
 from flexarm import tolerances as tol
-from flexarm.errors import InputError
 from flexarm.sim import evidence as EV
 from flexarm.sim import search as SR
 from flexarm.sim import selection as S
@@ -276,7 +275,7 @@ def report_text(res: Result) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_improved(arm, res: Result, path) -> None:
+def improved_text(arm, res: Result) -> str:
     """The arm file plus the fitted effects, readable by `simulate` and `diagnose`."""
     try:
         data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
@@ -291,7 +290,11 @@ def write_improved(arm, res: Result, path) -> None:
     data["effects"] = effects
     head = (f"# {arm.name} with the effects diagnosed from {Path(res.search.model.rec.path).name}\n"
             f"# (written by flexarm diagnose; the effects' physics is in flexarm.sim.plant)\n")
-    Path(path).write_text(head + yaml.safe_dump(data, sort_keys=False))
+    return head + yaml.safe_dump(data, sort_keys=False)
+
+
+def write_improved(arm, res: Result, path) -> None:
+    outpaths.write_file("--improved", path, lambda p: Path(p).write_text(improved_text(arm, res)))
 
 
 def plot(res: Result, path) -> None:
@@ -339,21 +342,22 @@ def add_arguments(p):
 def run(args) -> int:
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.recording import load_recording
+    inputs = (args.arm, args.recording)
+    if args.improved:       # checked before the search: a bad path must not cost a diagnosis
+        outpaths.check_file("--improved", args.improved, inputs=inputs)
+    if args.plot:
+        outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=inputs)
     arm = load_arm(args.arm)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
+    report = res.as_json()
+    jsonout.check_finite(report, args.recording)
     if args.improved:
-        try:
-            write_improved(arm, res, args.improved)
-        except OSError as exc:
-            raise InputError(f"{args.improved}: cannot write: {exc.strerror}") from None
+        write_improved(arm, res, args.improved)
     if args.plot:
-        try:
-            plot(res, args.plot)
-        except OSError as exc:
-            raise InputError(f"{args.plot}: cannot write: {exc.strerror}") from None
+        outpaths.write_file("--plot", args.plot, lambda p: plot(res, p))
     if args.json:
-        sys.stdout.write(json.dumps(res.as_json(), indent=2) + "\n")
+        jsonout.emit(report, args.recording)
     else:
         sys.stdout.write(report_text(res))
         if args.improved:

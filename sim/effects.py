@@ -24,6 +24,7 @@ import sympy as sp
 from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
 from flexarm.sim.plant import Physics, Plant
+from flexarm.sim.recording import RecordingError
 
 JOINT_EFFECTS = ("joint_offset", "joint_compliance", "joint_backlash")
 LINK_EFFECTS = ("link_length", "shear", "tip_weight")
@@ -120,6 +121,20 @@ class RecordingModel:
         self.gauged = np.array(self.plant.has_gauges, dtype=bool)
         self.has_strain_channel = bool(rec.has_strain and np.any(self.strain_rows) and np.any(self.gauged))
         self.moment = np.array([w.moment for w in self.plant.weights])
+        self._check_in_range()
+
+    def _check_in_range(self):
+        """A row the nominal model cannot predict (a payload of 1e300 overflows the statics)
+        would drop out of every residual unseen: refused here, by its line."""
+        with np.errstate(all="ignore"):
+            pose, strains, _ = self.predict(self.base)
+        bad = ~np.all(np.isfinite(pose), axis=1) | ~np.all(np.isfinite(strains.reshape(self.rec.n, -1)), axis=1)
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            column = "payload" if self.payload_known and np.isfinite(self.rec.payload[i]) else None
+            raise RecordingError(self.rec.path, int(self.rec.lines[i]), column,
+                                 f"the model predicts no finite pose for this row (payload "
+                                 f"{self.payload[i]:g}): the row is beyond the model's range")
 
     def blocks_layout(self) -> dict[str, int]:
         out = {"xy": 2}

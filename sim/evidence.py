@@ -34,8 +34,9 @@ def row_z(fit: Fit) -> np.ndarray:
     z = None
     for b, r in fit.blocks.items():
         s = S.robust_sigma(r.ravel(), dof=len(fit.cands))
-        zb = np.nanmax(np.abs(r) / s, axis=1) if r.size else None
-        zb = np.nan_to_num(zb, nan=0.0)
+        # a row without this block's entries (an empty phi field: NaN) has z 0 here
+        a = np.abs(r) / s
+        zb = np.max(np.where(np.isnan(a), -np.inf, a), axis=1, initial=0.0) if r.size else None
         z = zb if z is None else np.maximum(z, zb)
     return z
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,10 +19,14 @@ import numpy as np
 from flexarm import tolerances as tol
 from flexarm.conventions import MICRO
 from flexarm.errors import InputError, located
+from flexarm.numbers import parse_decimal
 
-_Q = re.compile(r"^q(\d+)$")
-_QCMD = re.compile(r"^q(\d+)_cmd$")
-_EPS = re.compile(r"^eps(\d+)_(\d+)$")
+# ASCII digits without leading zeros: `q01`, `q１` (full-width) are near misses, refused below
+_Q = re.compile(r"q([1-9][0-9]*)", re.ASCII)
+_QCMD = re.compile(r"q([1-9][0-9]*)_cmd", re.ASCII)
+_EPS = re.compile(r"eps([1-9][0-9]*)_([1-9][0-9]*)", re.ASCII)
+# what a known column looks like once case, width and leading zeros are forgiven
+_NEAR = re.compile(r"(q\d+(_cmd)?|eps\d+_\d+|x|y|phi|payload|sample)")
 _SCALARS = {"x", "y", "phi", "payload", "sample"}
 # Optional columns whose empty fields mean "not measured in this row" rather than an error.
 _MAY_BE_EMPTY = {"phi", "payload"}
@@ -134,9 +139,10 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
                     continue
                 raise RecordingError(path, lineno, name, f"empty field (field {k + 1}); {name} is required in every row")
             try:
-                v = float(text_)
+                v = parse_decimal(text_)
             except ValueError:
-                raise RecordingError(path, lineno, name, f"not a number: {text_!r} (field {k + 1})") from None
+                shown = repr(text_[:40]) + ("..." if len(text_) > 40 else "")
+                raise RecordingError(path, lineno, name, f"not a number: {shown} (field {k + 1})") from None
             if not math.isfinite(v):
                 raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
             data[r, k] = v
@@ -147,13 +153,13 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     deg = math.pi / 180.0
     q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
     eps = None
-    if any(_EPS.match(c) for c in cols):
+    if any(_EPS.fullmatch(c) for c in cols):
         eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
                         for i in range(1, n + 1)], axis=1) * MICRO
     q_cmd = None
     if all(f"q{i}_cmd" in cols for i in range(1, n + 1)):
         q_cmd = np.stack([col(f"q{i}_cmd") for i in range(1, n + 1)], axis=1) * deg
-    elif any(_QCMD.match(c) for c in cols):
+    elif any(_QCMD.fullmatch(c) for c in cols):
         missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
         raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
     sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
@@ -185,14 +191,14 @@ def _columns(header, line, n, arm, path) -> dict[str, int]:
             raise RecordingError(path, line, f"#{k + 1}", "empty column name in the header")
         if name in cols:
             raise RecordingError(path, line, name, f"column named twice (fields {cols[name] + 1} and {k + 1})")
-        m = _Q.match(name) or _QCMD.match(name)
+        m = _Q.fullmatch(name) or _QCMD.fullmatch(name)
         if m:
             i = int(m.group(1))
             if not 1 <= i <= n:
                 raise RecordingError(path, line, name, f"the arm has {n} joint(s)")
             cols[name] = k
             continue
-        m = _EPS.match(name)
+        m = _EPS.fullmatch(name)
         if m:
             i, j = int(m.group(1)), int(m.group(2))
             if not 1 <= i <= n or j not in (1, 2):
@@ -203,10 +209,14 @@ def _columns(header, line, n, arm, path) -> dict[str, int]:
             continue
         if name in _SCALARS:
             cols[name] = k
+            continue
+        if _NEAR.fullmatch(unicodedata.normalize("NFKC", name).lower()):
+            raise RecordingError(path, line, name, "looks like a known column but is not one (write "
+                                 "q1, eps1_2, x, ... in ASCII, lower case, without leading zeros)")
     for name in [f"q{i}" for i in range(1, n + 1)] + ["x", "y"]:
         if name not in cols:
             raise RecordingError(path, line, name, "missing required column")
-    eps_cols = [c for c in cols if _EPS.match(c)]
+    eps_cols = [c for c in cols if _EPS.fullmatch(c)]
     if eps_cols:
         for i in range(1, n + 1):
             for j in (1, 2):

@@ -6,12 +6,12 @@ targets are the corners of a straight-line path at uniform speed (thesis Fig. 16
 """
 from __future__ import annotations
 
-import json
 import math
-import sys
 
 import numpy as np
 
+from flexarm import jsonout, outpaths
+from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.runtime.kinematics import Unreachable
 
@@ -31,6 +31,8 @@ def add_arguments(p):
 
 
 def _targets(args, n_links):
+    if len(args.target) > tol.MAX_TARGETS:
+        raise InputError(f"--target: at most {tol.MAX_TARGETS} targets, got {len(args.target)}")
     out = []
     for k, t in enumerate(args.target, start=1):
         want = "X Y PHI" if n_links >= 3 else "X Y"
@@ -46,14 +48,25 @@ def _targets(args, n_links):
 
 def run(args) -> int:
     from flexarm.derive.armfile import load_arm
-    from flexarm.sim import experiment as ex
 
     arm = load_arm(args.arm)
     if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
         raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
-    if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError("--steps must be >= 1 and --duration > 0")
+    if not 1 <= args.steps <= tol.MAX_PATH_STEPS:
+        raise InputError(f"--steps: must be between 1 and {tol.MAX_PATH_STEPS}, got {args.steps}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration: must be a finite number of seconds > 0, got {args.duration}")
     targets = _targets(args, len(arm.links))
+    if args.plot:
+        outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=(args.arm,))
+    # Out-of-range input (a payload of 1e300) overflows inside the plant: the results are then
+    # not finite and refused (jsonout), which says more than numpy's warnings would.
+    with np.errstate(all="ignore"):
+        return _run(args, arm, targets)
+
+
+def _run(args, arm, targets) -> int:
+    from flexarm.sim import experiment as ex
     try:
         setup = ex.Setup.of(arm, branch=args.branch)
     except ModuleNotFoundError as exc:
@@ -67,13 +80,14 @@ def run(args) -> int:
             results.append(ex.point_to_point(setup, t, payload, predictive=args.predictive))
         except Unreachable:
             raise InputError(f"--target #{k} ({t[0]:g}, {t[1]:g}): outside the workspace of {arm.name}") from None
+    data = [r.as_dict() for r in results]
+    jsonout.check_finite(data, f"{args.arm} (payload {payload:g})")
     if args.plot:
         from flexarm.sim.figures import arm_figure
-        arm_figure(setup.plant, results, payload, args.plot, title=f"{arm.name}, payload {payload:g}")
+        outpaths.write_file("--plot", args.plot, lambda p: arm_figure(
+            setup.plant, results, payload, p, title=f"{arm.name}, payload {payload:g}"))
     if args.json:
-        data = [r.as_dict() for r in results]
-        json.dump(data[0] if len(data) == 1 else data, sys.stdout, indent=2)
-        print()
+        jsonout.emit(data[0] if len(data) == 1 else data, args.arm)
     else:
         for r in results:
             _print_point(r, setup.kin.orientation)
@@ -103,16 +117,17 @@ def _path(args, setup, targets, payload):
     except Unreachable:
         raise InputError("--mode path: the path leaves the workspace") from None
     res = _join(parts, args.duration)
-    if args.plot:
-        from flexarm.sim.figures import path_figure
-        path_figure(res, args.plot, title=f"{setup.arm.name}: path mode, payload {payload:g}")
     deg = np.degrees
     rows = {"t": res.t.tolist(), "target": _poses(res.targets), "rigid_arm": _poses(res.rigid_arm),
             "flexible": _poses(res.flexible), "compensated": _poses(res.compensated),
             "iterations": res.iterations.tolist(), "status": [s.name.lower() for s in res.status]}
+    jsonout.check_finite(rows, args.arm)
+    if args.plot:
+        from flexarm.sim.figures import path_figure
+        outpaths.write_file("--plot", args.plot, lambda p: path_figure(
+            res, p, title=f"{setup.arm.name}: path mode, payload {payload:g}"))
     if args.json:
-        json.dump(rows, sys.stdout, indent=2)
-        print()
+        jsonout.emit(rows, args.arm)
     else:
         print(f"{'t':>6} {'x_des':>8} {'y_des':>8} {'phi_des':>8} | {'x_flex':>8} {'y_flex':>8} {'phi_flex':>8} | "
               f"{'x_comp':>8} {'y_comp':>8} {'phi_comp':>8} | it")

@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
 from flexarm import tolerances as tol
+from flexarm.names import identifier
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
 from flexarm.derive.backends.c.printer import KinematicsCPrinter
@@ -19,7 +19,7 @@ SUFFIX = {"double": "", "float": "_f"}
 
 
 def c_ident(name: str) -> str:
-    return re.sub(r"[^a-zA-Z0-9_]", "_", name)
+    return identifier(name)
 
 
 def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str, fail: str) -> dict:

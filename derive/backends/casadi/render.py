@@ -6,6 +6,7 @@ from pathlib import Path
 import casadi as ca
 
 from flexarm.derive import ir
+from flexarm.names import identifier
 from flexarm.derive.backends.casadi.printer import SXPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
 
@@ -90,7 +91,8 @@ def render(mod: ir.Module) -> dict[str, str]:
     head = comment_lines(mod.header, "#")
     files = {f"{name}.casadi": head + "\n" + f.serialize() + "\n" for name, f in sorted(fns.items())}
     # CasADi's C of the same graphs (not of the numeric IK: IPOPT is no C99 target).
-    cg = ca.CodeGenerator(f"{mod.name}_casadi.c", {"prefix": f"{mod.name}_casadi_"})
+    ident = identifier(mod.name)       # CasADi checks both are C identifiers
+    cg = ca.CodeGenerator(f"{ident}_casadi.c", {"prefix": f"{ident}_casadi_"})
     for name, f in sorted(fns.items()):
         if name == "ik" and mod.ik_method == "numeric":
             continue
