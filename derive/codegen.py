@@ -173,7 +173,7 @@ def written_by_derive(p: Path) -> bool:
 def write(out_dir: Path, files: dict[str, bytes]):
     """Replace out_dir by `files` in one step (flexarm.outpaths): a file no longer generated
     goes, a file derive did not write stops the writing, an interrupt leaves the old folder."""
-    outpaths.replace_folder("flexarm derive", out_dir, files, written_by_derive)
+    outpaths.replace_folder("--out", out_dir, files, written_by_derive)
 
 
 def drift(out_dir: Path, files: dict[str, bytes]) -> list[str]:

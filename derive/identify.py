@@ -25,6 +25,7 @@ import csv
 import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class Loadings:
 
 def read_loadings(path) -> Loadings:
     try:
-        raw = open(path, "rb").read()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise InputError(located(path, None, "", f"cannot read: {exc.strerror}")) from None
     try:
@@ -114,6 +115,9 @@ def parse_loadings(text: str, path: str = "<loadings>") -> Loadings:
                 raise InputError(located(path, line, h, f"expected a number, got {v[:40]!r}" + ("..." if len(v) > 40 else ""))) from None
             if not math.isfinite(x):
                 raise InputError(located(path, line, h, f"must be finite, got {v!r}"))
+            if abs(x) > tol.CALIB_VALUE_MAX:
+                raise InputError(located(path, line, h, f"{x:g} is beyond +-{tol.CALIB_VALUE_MAX:g}: "
+                                         "least squares squares it (overflow)"))
             data[h].append(x)
     n = len(rows) - 1
     if n == 0:

@@ -8,6 +8,7 @@ from flexarm import jsonout
 from flexarm import tolerances as tol
 from flexarm.derive import beam
 from flexarm.errors import InputError
+from flexarm.numbers import option_float
 from flexarm.derive.armfile import load_arm
 
 
@@ -16,7 +17,7 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument("--symbolic", action="store_true",
                    help="also print the closed forms of a uniform link in the geometry symbols")
-    p.add_argument("--timeout", type=float, default=tol.SYMBOLIC_TIMEOUT_S, metavar="SECONDS",
+    p.add_argument("--timeout", type=option_float, default=tol.SYMBOLIC_TIMEOUT_S, metavar="SECONDS",
                    help="per link: past this, the integrals are done by quadrature "
                         f"(default {tol.SYMBOLIC_TIMEOUT_S:g})")
 

@@ -25,3 +25,12 @@ def parse_decimal(text: str) -> float:
     if _DECIMAL.fullmatch(text) or _NONFINITE.fullmatch(text):
         return float(text)
     raise ValueError(f"not a plain decimal number: {text!r}")
+
+
+def option_float(text: str) -> float:
+    """argparse `type=` for a number on the command line: the same plain-decimal rule."""
+    import argparse
+    try:
+        return parse_decimal(text.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a plain decimal number: {text!r}") from None

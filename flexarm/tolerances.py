@@ -22,6 +22,7 @@ CALIB_RANK_REL = 1e-10         # singular values of the column-scaled design bel
 CALIB_NULL_SHARE = 1e-8        # a constant with a larger component in the design's null space is not determined
 CALIB_SAME_C = 1e-9            # loadings whose c = cos(theta) differ by less than this are at one orientation
 CALIB_C_ZERO = 1e-12           # |cos(theta)| below this is a vertical link (cos(90 deg) rounds to 6e-17, not 0)
+CALIB_VALUE_MAX = 1e150        # largest |value| in a loadings table: least squares squares it, and sqrt(DBL_MAX) ~ 1e154
 CALIB_CONDITION_WARN = 1e8     # column-scaled condition number beyond which the fit is called ill-conditioned
 
 # Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)

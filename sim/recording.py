@@ -179,6 +179,11 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
     if unknown:
         notes.append("ignored unknown column(s): " + ", ".join(unknown))
+    measured = [cols[c] for c in cols if c != "sample"]
+    repeats = N - len(np.unique(np.nan_to_num(data[:, measured], nan=np.inf), axis=0))
+    if repeats:
+        notes.append(f"{repeats} row(s) repeat an earlier row exactly: repeated rows are not independent "
+                     "measurements, so the strength of any finding is overstated")
     return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
                      eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(unknown))
 

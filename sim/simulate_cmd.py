@@ -13,18 +13,19 @@ import numpy as np
 from flexarm import jsonout, outpaths
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
+from flexarm.numbers import option_float
 from flexarm.runtime.kinematics import Unreachable
 
 
 def add_arguments(p):
     p.add_argument("arm", help="arm file (YAML)")
-    p.add_argument("--target", nargs="+", action="append", type=float, metavar="X Y [PHI]",
+    p.add_argument("--target", nargs="+", action="append", type=option_float, metavar="X Y [PHI]",
                    required=True, help="target position (and orientation in deg for 3+ links); repeatable")
-    p.add_argument("--payload", type=float, default=None, help="payload at the end-effector (default: the arm file's)")
+    p.add_argument("--payload", type=option_float, default=None, help="payload at the end-effector (default: the arm file's)")
     p.add_argument("--branch", type=int, choices=(1, -1), default=-1, help="IK branch (-1: q2 < 0, as in the thesis)")
     p.add_argument("--mode", choices=("point", "path"), default="point")
     p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
-    p.add_argument("--duration", type=float, default=20.0, help="path mode: seconds per segment")
+    p.add_argument("--duration", type=option_float, default=20.0, help="path mode: seconds per segment")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw the result")

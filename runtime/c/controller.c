@@ -34,7 +34,9 @@ int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z,
 {
     int i, k;
     if (c == 0 || Z == 0 || gravity == 0 || fk == 0 || ik == 0 || n < 1 || n > FA_MAX_LINKS
-        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0) {
+        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0
+        || !finite_all(Z, 6 * n) || !finite_all(gravity, 2)) {
+        /* a NaN Z or gravity would make every step report NONFINITE as if the sensors were bad */
         return FA_BAD_ARGUMENT;
     }
     c->n = n;
@@ -72,18 +74,25 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
     c->iterations = 0;
 }
 
+/* The generated IK's status (OK 0, UNREACHABLE 1, NONFINITE 2, BAD_BRANCH 3) as the loop's. */
+static int ik_status(int st)
+{
+    switch (st) {
+    case 0: return FA_CONVERGED;
+    case 2: return FA_NONFINITE;
+    case 3: return FA_BAD_ARGUMENT;     /* c->branch edited to neither 1 nor -1 */
+    default: return FA_UNREACHABLE;
+    }
+}
+
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
-    int st = c->ik(c->target, zero, zero, c->branch, q_cmd);
-    if (st == 0) {
-        return FA_CONVERGED;
-    }
-    return st == 2 ? FA_NONFINITE : FA_UNREACHABLE;
+    return ik_status(c->ik(c->target, zero, zero, c->branch, q_cmd));
 }
 
-void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
-                             fa_real D[], fa_real T[])
+int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                            fa_real D[], fa_real T[])
 {
     /* c_i = g . n_i needs link i's root angle, which includes the tip rotations before it. */
     fa_real phi = 0;
@@ -95,6 +104,7 @@ void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[],
         D[i] = c->Z[i][0] * e1 + c->Z[i][1] * e2 + c->Z[i][2] * cs;
         T[i] = c->Z[i][3] * e1 + c->Z[i][4] * e2 + c->Z[i][5] * cs;
     }
+    return finite_all(D, c->n) && finite_all(T, c->n) ? FA_CONVERGED : FA_NONFINITE;
 }
 
 static fa_real pose_error(const fa_real pose[3], const fa_real target[3], int orientation)
@@ -124,7 +134,10 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         c->error = (fa_real)NAN;
         return FA_NONFINITE;
     }
-    FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T);
+    c->error = (fa_real)NAN;            /* until a pose is computed: never a stale error */
+    if (FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T) != FA_CONVERGED) {
+        return FA_NONFINITE;
+    }
     st = c->fk(q_meas, c->D, c->T, c->pose);
     if (st != 0) {
         return FA_NONFINITE;
@@ -139,12 +152,9 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     if (c->iterations >= c->max_iterations) {
         return FA_NO_CONVERGENCE;
     }
-    st = c->ik(c->target, c->D, c->T, c->branch, q_new);
-    if (st == 2) {
-        return FA_NONFINITE;
-    }
-    if (st != 0) {
-        return FA_UNREACHABLE;
+    st = ik_status(c->ik(c->target, c->D, c->T, c->branch, q_new));
+    if (st != FA_CONVERGED) {
+        return st;
     }
     copy(q_cmd, q_new, c->n);
     c->iterations += 1;

@@ -37,7 +37,7 @@ enum fa_status {
     FA_UNREACHABLE = 2,     /* the target is outside the workspace for the current deflections */
     FA_NONFINITE = 3,       /* NaN or inf in the sensor input (angles or strains) */
     FA_NO_CONVERGENCE = 4,  /* max_iterations commands issued and still outside the tolerance */
-    FA_BAD_ARGUMENT = 5     /* n outside 1..FA_MAX_LINKS, missing function, bad branch */
+    FA_BAD_ARGUMENT = 5     /* n outside 1..FA_MAX_LINKS, missing function, bad branch, non-finite Z or gravity */
 };
 
 typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);
@@ -72,9 +72,10 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
 /* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[]);
 
-/* D, T of every link from strains[2*i], strains[2*i+1] (dimensionless) and the joint angles. */
-void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
-                             fa_real D[], fa_real T[]);
+/* D, T of every link from strains[2*i], strains[2*i+1] (dimensionless) and the joint angles;
+ * FA_CONVERGED (0), or FA_NONFINITE when a D or T is not finite. */
+int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                            fa_real D[], fa_real T[]);
 
 /* One pass of the loop. q_meas: encoder angles (rad); strains: 2 per link. On FA_MOVE q_cmd
  * holds the new command; on any other status q_cmd = q_meas. */
