@@ -17,9 +17,11 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
-## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment.
+## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment
+## (STATICS=second-order: the plant's links as elastica, the controller still linear).
+STATICS ?= linear
 demo: $(STAMP)
-	$(PY) -m flexarm.sim.demo --out build/demo
+	$(PY) -m flexarm.sim.demo --out build/demo --statics $(STATICS)
 
 ## The whole test suite (CI runs this through .ci/run).
 test: $(STAMP)
@@ -38,13 +40,14 @@ check-drift: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py --out build/bench.json
 
+## Both proofs: concealed named effects, then physics outside the vocabulary (both tables, even if the first fails).
 prove: $(STAMP)
-	$(FLEXARM) prove
+	$(FLEXARM) prove; status=$$?; $(FLEXARM) prove --open-world || exit 1; exit $$status
 
 ## Cortex-M4F and ARM Linux cross builds (qemu vs host), sanitizers, a bounded fuzz run.
 EMBEDDED_FLAGS ?=
 embedded: $(STAMP)
-	$(PY) -m flexarm.runtime.embedded --out build/embedded $(EMBEDDED_FLAGS)
+	$(PY) embedded/build.py --out build/embedded $(EMBEDDED_FLAGS)
 
 clean:
 	rm -rf build

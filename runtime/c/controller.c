@@ -74,15 +74,15 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
     c->iterations = 0;
 }
 
-/* The generated IK's status (OK 0, UNREACHABLE 1, NONFINITE 2, BAD_BRANCH 3) as the loop's. */
+/* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
+ * numeric IK's NO_CONVERGENCE means no command, i.e. UNREACHABLE; BAD_ARGUMENT (c->branch
+ * edited to neither +1 nor -1) is passed on, not taken for an unreachable target. */
 static int ik_status(int st)
 {
-    switch (st) {
-    case 0: return FA_CONVERGED;
-    case 2: return FA_NONFINITE;
-    case 3: return FA_BAD_ARGUMENT;     /* c->branch edited to neither 1 nor -1 */
-    default: return FA_UNREACHABLE;
+    if (st == FA_OK || st == FA_NONFINITE || st == FA_BAD_ARGUMENT) {
+        return st;
     }
+    return FA_UNREACHABLE;
 }
 
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
@@ -139,7 +139,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         return FA_NONFINITE;
     }
     st = c->fk(q_meas, c->D, c->T, c->pose);
-    if (st != 0) {
+    if (st != FA_OK) {
         return FA_NONFINITE;
     }
     c->error = pose_error(c->pose, c->target, c->orientation);

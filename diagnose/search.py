@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm import tolerances as tol
-from flexarm.sim import selection as S
-from flexarm.sim.effects import Candidate, RecordingModel, candidates
-from flexarm.sim.fitting import Fit, Fitter
+from flexarm.diagnose import selection as S
+from flexarm.diagnose.effects import Candidate, candidates
+from flexarm.diagnose.model import RecordingModel
+from flexarm.diagnose.fitting import Fit, Fitter
 
 
 @dataclass
@@ -33,6 +34,7 @@ class Step:
     aliases: list                 # [(Candidate, reason)]
     cv_prev: float
     cv_new: float
+    earned: float | None = None   # EBIC of the final model without this effect minus with it (prune)
 
 
 @dataclass
@@ -87,15 +89,13 @@ def run(model: RecordingModel) -> Search:
         aliases = _aliases(best, c, col, ranked, trials)
         steps.append(Step(best, cur, c, aliases, cv_cur["crit"], cv_new["crit"]))
         cur, cv_cur = best, cv_new
-    return Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead))
-
-
-# A play, a joint spring, a shear flexibility and a missing weight cannot be negative.
-POSITIVE = {"joint_compliance", "joint_backlash", "shear", "tip_weight"}
+    from flexarm.diagnose.prune import prune     # prune builds on this module's Search and held_out
+    return prune(Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead)))
 
 
 def _physical(fit: Fit) -> bool:
-    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.effect in POSITIVE)
+    """A play, a joint spring, a shear flexibility, a missing weight cannot be negative (registry)."""
+    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.kind.positive)
 
 
 def scaled(fit: Fit, fitter: Fitter):
