@@ -595,9 +595,9 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         raise _Err(f["name"].line, "name", f"longer than {tol.ARM_NAME_MAX} characters "
                    "(it names files and C functions)")
     if name in RESERVED_NAMES:
-        raise _Err(f["name"].line, "name", f"{name!r} is reserved: generated/{name}/"
+        raise _Err(f["name"].line, "name", f"{name!r} is reserved: generated/{name}/ "
                    + ("is Python's cache folder" if name.startswith("_") else
-                      f"{name}.h would shadow the system header <{name}.h>") + "; choose another name")
+                      f"contains {name}.h, which would shadow the system header <{name}.h>") + "; choose another name")
     units = {}
     if "units" in f:
         u = _fields(f["units"], "units", UNIT_FIELDS, set())

@@ -67,7 +67,9 @@ class RecordingModel:
         would drop out of every residual unseen: refused here, by its line."""
         with np.errstate(all="ignore"):
             pose, strains, _ = self.predict(self.base)
-        bad = ~np.all(np.isfinite(pose), axis=1) | ~np.all(np.isfinite(strains.reshape(self.rec.n, -1)), axis=1)
+        bad = ~np.all(np.isfinite(pose), axis=1)
+        if self.has_strain_channel:        # only gauged links have modelled readings
+            bad |= ~np.all(np.isfinite(strains[:, self.gauged, :].reshape(self.rec.n, -1)), axis=1)
         if np.any(bad):
             i = int(np.argmax(bad))
             column = "payload" if self.payload_known and np.isfinite(self.rec.payload[i]) else None

@@ -115,15 +115,15 @@ def replace_folder(option: str, folder, files: dict[str, bytes], owned) -> None:
 
     The new content is written into a sibling temporary folder and swapped in by renames, so the
     folder is always one whole writing (an interrupt leaves the old one). A file already in the
-    folder that `owned(path)` does not recognise as written by this command (a user's notes) is
-    never deleted: the writing is refused, naming it, before anything is touched. Caches
-    (__pycache__) are dropped with the old folder.
+    folder that is not among `files` and that `owned(path)` does not recognise as written by this
+    command (a user's notes) is never deleted: the writing is refused, naming it, before anything
+    is touched. Caches (__pycache__) are dropped with the old folder.
     """
     folder = Path(folder)
     if folder.exists():
         for p in sorted(folder.iterdir()):
-            if p.name == "__pycache__" and p.is_dir():
-                continue
+            if (p.name == "__pycache__" and p.is_dir()) or (p.name in files and p.is_file()):
+                continue            # a cache, or a file this writing replaces anyway
             if p.is_dir() or not owned(p):
                 raise InputError(f"{option}: {p} was not written by flexarm; it would be lost when "
                                  f"{folder} is replaced: move it elsewhere first")
