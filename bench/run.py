@@ -95,10 +95,15 @@ def cases(arm, m: int, seed: int = 6) -> dict:
     c = sample_cases(arm, m, seed)
     x, y, phi = c["pose"].T
     mod = importlib.import_module(f"flexarm.generated.{arm.name}.kinematics")
+    # a redundant arm's seeds: random in +-180 deg (none of them its solution), branch 0 (nearer)
+    seeds = np.random.default_rng(seed + 2).uniform(-np.pi, np.pi, c["q"].shape)
+    if mod.IK_METHOD != "closed-form":
+        branch = np.zeros(m, int)
+        return {**c, "seed": seeds, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
     q_plus = mod.ik_batch(*((x, y, phi) if arm.n >= 3 else (x, y)), c["D"], c["T"], 1)[0]
     back = np.abs(np.angle(np.exp(1j * (q_plus[..., -1] - c["q"][..., -1])))) < 1e-6
     branch = np.where(back, 1, -1)
-    return {**c, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
+    return {**c, "seed": seeds, "branch": branch.astype(np.int32), "branch_d": branch.astype(float)}
 
 
 def floor_rows(calls, c: dict) -> np.ndarray:
@@ -156,7 +161,7 @@ def recorded_arguments(dll, f: str, calls, c: dict):
     copy of the C): library calls cost what their arguments make them cost (atan2's branches
     differ by quadrant and ratio), so the floor calls with those. None if they do not match."""
     m = len(c["q"])
-    cap = m * (len(calls.nodes) + 8)
+    cap = m * (2 * len(calls.nodes) + 16)     # sin and cos of one node are two calls
     fn = np.zeros(cap, dtype=np.int32)
     args = np.zeros(2 * cap)
     count = np.zeros(m, dtype=np.int64)
@@ -178,7 +183,7 @@ def recorded_arguments(dll, f: str, calls, c: dict):
 
 def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
     m = len(c["q"])
-    q, D, T, pose = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose"))
+    q, D, T, pose, sd = (np.ascontiguousarray(c[k]) for k in ("q", "D", "T", "pose", "seed"))
     br, brd = np.ascontiguousarray(c["branch"]), np.ascontiguousarray(c["branch_d"])
     br_p = br.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
     floors = {f: floor_rows(calls[f], c) for f in calls}
@@ -198,8 +203,8 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
         ("fk", "floor_inline"): lambda: dll.bench_floor(0, _p(floors["fk"]), M, R),
         ("fk", "floor_independent"): lambda: dll.bench_floor(2, _p(floors["fk"]), M, R),
         ("fk", "floor"): lambda: dll.bench_floor_call(0, _p(floors["fk"]), width["fk"], M, R),
-        ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, M, R),
-        ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), M, R),
+        ("ik", "generated_c"): lambda: dll.bench_ik(_p(pose), _p(D), _p(T), br_p, _p(sd), M, R),
+        ("ik", "casadi_c"): lambda: dll.bench_casadi_ik(_p(pose), _p(D), _p(T), _p(brd), _p(sd), M, R),
         ("ik", "floor_inline"): lambda: dll.bench_floor(1, _p(floors["ik"]), M, R),
         ("ik", "floor_independent"): lambda: dll.bench_floor(3, _p(floors["ik"]), M, R),
         ("ik", "floor"): lambda: dll.bench_floor_call(1, _p(floors["ik"]), width["ik"], M, R),
@@ -234,7 +239,7 @@ def check_agreement(dll, c: dict) -> float:
     worst = 0.0
     n = c["q"].shape[1]
     for i in range(len(c["q"])):
-        qa, qb = np.zeros(n), np.zeros(n)
+        qa, qb = np.array(c["seed"][i]), np.zeros(n)
         st = dll.bench_check_ik(_p(np.ascontiguousarray(c["pose"][i])), _p(np.ascontiguousarray(c["D"][i])),
                                 _p(np.ascontiguousarray(c["T"][i])), int(c["branch"][i]), _p(qa), _p(qb))
         if st:
@@ -254,7 +259,10 @@ def time_numpy(arm, points: int, repeats: int) -> dict:
         fn()
         return (time.thread_time_ns() - t0) / points
     return {"fk": best(lambda: run(lambda: mod.fk(c["q"], c["D"], c["T"])), repeats),
-            "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])), repeats)}
+            "ik": best(lambda: run(lambda: mod.ik(*pose_args, c["D"], c["T"], c["branch"])
+                                   if mod.IK_METHOD == "closed-form"
+                                   else mod.ik(*pose_args, c["D"], c["T"], c["seed"], c["branch"])),
+                       repeats)}
 
 
 def time_derive(names) -> dict:
@@ -323,6 +331,55 @@ def time_diagnose(limit: int) -> dict:
         out[rec.name] = (round(dt, 3) if proc.returncode == 0
                          else f"failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
     return out
+
+
+def open_world_recording(out: Path, N: int = 100) -> tuple[Path, Path]:
+    """A 100-pose feng3 recording with a transmission error outside the vocabulary (made by the
+    plant with the error as a term), for the open search's time in a fresh process."""
+    import numpy as np
+    from flexarm.derive.armfile import loads_arm
+    from flexarm.sim.plant import Plant
+    base = (REPO / "arms" / "feng3.yaml").read_text()
+    truth = loads_arm(base + 'effects:\n  - {effect: te, joint: 2, quantity: joint_angle, '
+                             'expression: "0.3*sin(3*q2*pi/180 + 0.4)"}\n', "bench truth")
+    rng = np.random.default_rng(11)
+    qd = rng.uniform([-20, -150, -90], [110, -15, 90], size=(N, 3))
+    pay = rng.choice([0.0, 5.0, 10.0, 15.0], size=N)
+    st = Plant(truth).solve(np.radians(qd), pay)
+    rows = ["# noise: x=0.005, y=0.005, phi=0.02, eps=2.0",
+            "sample,q1,q2,q3," + ",".join(f"eps{i}_{g}" for i in (1, 2, 3) for g in (1, 2)) + ",payload,x,y,phi"]
+    for k in range(N):
+        e = (st.strains[k].ravel() + rng.normal(0, 2e-6, 6)) * 1e6
+        vals = [k + 1, *np.round(qd[k], 2), *e, pay[k], st.pose[k, 0] + rng.normal(0, 0.005),
+                st.pose[k, 1] + rng.normal(0, 0.005), np.degrees(st.pose[k, 2]) + rng.normal(0, 0.02)]
+        rows.append(",".join(f"{v:.5f}" for v in vals))
+    out.mkdir(parents=True, exist_ok=True)
+    rec = out / "open_world_100.recording.csv"
+    rec.write_text("\n".join(rows) + "\n")
+    return REPO / "arms" / "feng3.yaml", rec
+
+
+def time_open_world(out: Path, repeats: int = 3) -> dict:
+    """Wall time of `flexarm diagnose` (fresh process) on a 100-pose recording whose mismatch is
+    outside the vocabulary, so the open search runs; best of `repeats`, and whether it found the term."""
+    import resource
+    arm, rec = open_world_recording(out)
+    best, cpu, found = None, None, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        proc = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(arm), str(rec), "--json"],
+                              capture_output=True, text=True, cwd=REPO)
+        dt = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            return {"failed": proc.stderr.strip()[-300:]}
+        best = dt if best is None else min(best, dt)
+        c = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+        cpu = c if cpu is None else min(cpu, c)
+        found = [f["effect"] for f in json.loads(proc.stdout)["findings"]]
+    # CPU time beside wall time: on a shared machine the wall time also counts the others' jobs.
+    return {"seconds": round(best, 3), "cpu_seconds": round(cpu, 3), "findings": found, "limit_s": 3.0}
 
 
 def print_table(name: str, r: dict):
@@ -399,6 +456,9 @@ def main(argv=None) -> int:
     if not args.no_diagnose:
         results["diagnose_s"] = time_diagnose(limit=2 if args.quick else 20)
         print(f"flexarm diagnose (s per recording): {results['diagnose_s']}")
+        results["open_world_100"] = time_open_world(Path(args.out).parent / "bench_open_world")
+        print(f"flexarm diagnose, 100 poses, open search (s, fresh process, best of 3; issue 11 asks <= 3 s): "
+              f"{results['open_world_100']}")
     out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(f"\nbench: written {out}")
     return 0

@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
+from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError, located
@@ -24,6 +25,8 @@ from flexarm.numbers import is_decimal
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 from flexarm.derive.positivity import first_violation
+
+EI_PLACEHOLDER = "FILL IN:"      # what `flexarm import-urdf` writes where URDF has no stiffness
 
 TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
 TOP_REQUIRED = {"name", "links"}
@@ -267,11 +270,14 @@ class _Err(Exception):
 # --------------------------------------------------------------------------- reader
 
 def load_arm(path) -> Arm:
-    path = Path(path)
+    """An arm file by path, or a shipped arm by name (`feng3`, see flexarm.arms)."""
+    path = shipped_arms.resolve(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}") from None
+        hint = (f" (nor is it a shipped arm: {', '.join(shipped_arms.names())})"
+                if shipped_arms.is_bare_name(path) else "")
+        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}{hint}") from None
     return loads_arm(raw, path)
 
 
@@ -488,6 +494,10 @@ def gauge_condition(gauges, length: float) -> float:
 def _link(node: _Node, where: str, origin: str = "") -> Link:
     f = _fields(node, where, LINK_FIELDS, {"length"})
     length = _num(f["length"], f"{where}.length", positive=True)
+    if "EI" in f and isinstance(f["EI"].value, str) and f["EI"].value.startswith(EI_PLACEHOLDER):
+        raise _Err(f["EI"].line, f"{where}.EI", "not filled in: URDF carries no stiffness, so "
+                   "`flexarm import-urdf` left this placeholder; give the link's bending stiffness "
+                   "(a number, an expression in l, or segments) or its identified Z constants")
     EI = _profile(f["EI"], f"{where}.EI", length, positive=True) if "EI" in f else None
     weight = (_profile(f["weight_per_length"], f"{where}.weight_per_length", length, positive=False)
               if "weight_per_length" in f else Profile((Segment(0.0, length, "0", sp.Integer(0)),)))

@@ -13,7 +13,6 @@ same table every run.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -27,7 +26,7 @@ ACCEPT_SIZE = 0.30
 ACCEPT_FDR = 0.05
 # Recordings with a confident finding beyond the truth, at most this share per kind of case.
 ACCEPT_EXTRA = {"single": 0.02, "pair": 0.05, "sparse": 0.05}
-KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null")
+KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null", "open world", "open null")
 
 _ARMS = None
 
@@ -105,6 +104,17 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
     return out
 
 
+def _worker_case(run, *args):
+    """`run` in a worker process. Bad input there comes back as the plain one-line InputError
+    one process gives: its subclasses (ArmFileError, ...) take other arguments than their message,
+    so the pool could not unpickle them and would break with a traceback instead."""
+    from flexarm.errors import InputError
+    try:
+        return run(*args)
+    except InputError as exc:
+        raise InputError(str(exc)) from None
+
+
 def _extras(findings, truths) -> list[dict]:
     """Findings beyond the concealed effects: neither a truth nor a stand-in that names one as alias."""
     names = {_label(e) for e in truths}
@@ -136,13 +146,8 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
     """`run(seed, *case, size_scale)` for every case (default: this module's `run_case`)."""
     run = run or run_case
     results = []
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(cases), desc="prove", unit="case", file=sys.stderr)
-        except ImportError:
-            bar = None
+    from flexarm.progress import bar as progress_bar
+    bar = progress_bar(len(cases), "prove", unit="case", quiet=not progress)
     if jobs <= 1:
         for c in cases:
             results.append(run(seed, *c, size_scale))
@@ -150,7 +155,7 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run, seed, *c, size_scale) for c in cases]
+            futs = [ex.submit(_worker_case, run, seed, *c, size_scale) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:
@@ -277,10 +282,10 @@ def table(summary) -> str:
 def _beyond_table(beyond) -> list[str]:
     head = "".join(f"{g:>12}" for g in GRADES)
     lines = ["", "recordings with a finding beyond the concealed effects, by the grade of the strongest one",
-             f"  {'kind':<10}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
+             f"  {'kind':<12}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
     for kind, b in beyond.items():
         acc = f"  (acceptance <= {ACCEPT_EXTRA[kind]:.0%})" if kind in ACCEPT_EXTRA else ""
-        lines.append(f"  {kind:<10}{b['cases']:>6}{b['with_extra']:>5}" + "".join(f"{b['by_grade'][g]:>12}" for g in GRADES)
+        lines.append(f"  {kind:<12}{b['cases']:>6}{b['with_extra']:>5}" + "".join(f"{b['by_grade'][g]:>12}" for g in GRADES)
                      + f"   {b['confident']}/{b['cases']} = {b['confident_share']:.1%}{acc}")
     lines.append("")
     return lines

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
+from scipy.special import gammaincc     # chi-square survival, without scipy.stats' import cost
 
 from flexarm import tolerances as tol
 
@@ -77,13 +77,18 @@ def smoother_test(blocks: dict, variables: dict, *, k: int = tol.STRUCTURE_NEIGH
     total = float(np.sum(z * z))
 
     def shares(zz):
-        pred = zz[idx].mean(axis=2)                        # (V, N, m)
-        return 1.0 - np.sum((zz[None] - pred) ** 2, axis=(1, 2)) / total
+        # How much of the residual its neighbours' mean predicts: sum_i z_i . mean(z_neighbours).
+        # Under noise this is zero on average whatever each pose's own noise level (the cross
+        # terms of independent residuals vanish), so poses whose noise is larger (the encoders'
+        # quantisation grows with the reach) do not fake structure.
+        return np.sum(zz[None] * zz[idx].mean(axis=2), axis=(1, 2)) / total
 
     s = shares(z)
     best = int(np.argmax(s))
+    # Sign flips of whole poses keep each pose's noise level and the correlation between its
+    # coordinates: exact for independent, symmetric noise.
     rng = np.random.default_rng(seed)
-    null = np.array([np.max(shares(z[rng.permutation(N)])) for _ in range(permutations)])
+    null = np.array([np.max(shares(z * rng.choice((-1.0, 1.0), size=(N, 1)))) for _ in range(permutations)])
     p = (1.0 + float(np.sum(null >= s[best]))) / (permutations + 1.0)
     return {"p": p, "share": float(s[best]), "variable": names[best], "tested": len(names)}
 
@@ -111,7 +116,7 @@ def declared_check(blocks: dict, noise: dict | None) -> list[dict]:
             continue
         chi2 = float(np.sum(z * z))
         ratio = math.sqrt(chi2 / z.size)
-        p = float(stats.chi2.sf(chi2, z.size))
+        p = float(gammaincc(z.size / 2.0, chi2 / 2.0))
         out.append({"block": b, "ratio": ratio, "p": p,
                     "excess": bool(p < tol.NOISE_EXCESS_P and ratio > tol.NOISE_EXCESS_RATIO),
                     "suspicious": bool(ratio < tol.NOISE_SUSPICIOUS_RATIO)})

@@ -9,6 +9,11 @@ MAX_EXPRESSION_DEPTH = 60
 MAX_YAML_DEPTH = 20            # arm files nest four levels; deeper is a mistake (or an attack on the reader)
 MAX_YAML_NODES = 100000        # values in one arm file, counting what aliases expand to
 
+# URDF import (flexarm import-urdf)
+URDF_PARALLEL_DEG = 1e-3       # joint axes this close count as parallel, a plane this close to vertical (or horizontal) as such (rpy="1.5708" is 2e-4 deg off)
+URDF_COM_REL = 1e-6            # a centre of mass within this share of the link's length of its middle (its line) is there
+URDF_MIN_LENGTH_M = 1e-9       # two joints closer than this in the plane are at one place
+
 # Beam model
 SYMBOLIC_TIMEOUT_S = 8.0       # per link: past this, Castigliano integrals fall back to quadrature
 QUAD_EPSREL = 1e-12            # numeric fallback's relative tolerance
@@ -16,6 +21,8 @@ QUAD_EPSABS = 0.0
 QUAD_LIMIT = 200               # subintervals scipy.quad may split one piece into
 SYMBOLIC_STOP_ATTEMPTS = 20    # times a timed-out derivation is asked to stop before it is abandoned
 SYMBOLIC_STOP_WAIT_S = 0.05    # wait after each ask
+PROGRESS_DELAY_S = 0.5         # work shorter than this shows no progress bar (flexarm.progress)
+PROGRESS_POLL_S = 0.1          # how often the bar of a symbolic attempt under its timeout moves
 
 # Identification from calibration loadings (flexarm.derive.identify, thesis ch. III)
 CALIB_RANK_REL = 1e-10         # singular values of the column-scaled design below this share of the largest count as zero
@@ -35,11 +42,10 @@ IK_REACH_REL = 1e-10           # discriminant a^2+b^2-k^2 down to -IK_REACH_REL*
 IK_ONE_LINK_RADIUS_REL = 1e-9  # 1-link arm: |r^2 - (L^2+D^2)| up to this share of L^2+D^2 is on the reachable circle
 IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding is ~1e-7)
 IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
-IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
-IK_NUMERIC_TOL_FLOAT = 1e-4    # the same in the C float variant (a 50 in arm's float ulp is ~4e-6)
-IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change part converges only linearly
-IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
-IK_NUMERIC_MAX_ITER = 200
+IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius or a determinant counts as zero (no division by it)
+IK_TINY_FLOAT = 1e-30
+IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
+IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
@@ -81,7 +87,8 @@ MAX_TARGETS = 1000             # simulate --target, repeated
 # Open world (flexarm.diagnose.structure, .dictionary, .open_search)
 STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
 STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
-STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained")
+STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained") ...
+STRUCTURE_MIN_SHARE = 0.15     # ... when the neighbours share at least this much of the residual (smaller structure, about 0.4 of the noise's RMS, is noted, not modelled)
 STRUCTURE_MAX_ROWS = 1500      # the smoother test looks at a fixed random subset of larger recordings
 NOISE_EXCESS_P = 1e-3          # declared noise: chi-square p below this ...
 NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is structure left (encoder quantisation is not in a sensor's noise)

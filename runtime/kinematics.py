@@ -6,9 +6,9 @@ always (x, y, phi) and a two-link arm ignores phi when solving.
 """
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
+
+from flexarm.runtime import locate
 
 
 class Unreachable(ValueError):
@@ -17,6 +17,10 @@ class Unreachable(ValueError):
 
 class NonFinite(ValueError):
     pass
+
+
+class NoConvergence(ValueError):
+    """An iteration stopped before its tolerance (kept for the status; no generated IK iterates)."""
 
 
 class Kinematics:
@@ -30,23 +34,30 @@ class Kinematics:
         x, y, phi = self.module.fk(q, D, T)
         return np.stack([x, y, phi], axis=-1)
 
-    def ik(self, pose, D, T, branch) -> np.ndarray:
+    def ik(self, pose, D, T, branch, seed=None) -> np.ndarray:
+        """seed: joint angles a redundant arm (4-6 links) stays near (its default otherwise);
+        closed-form arms ignore it."""
         pose = np.asarray(pose, dtype=float)
         args = (pose[..., 0], pose[..., 1]) + ((pose[..., 2],) if self.orientation else ())
-        q, status = self.module.ik_batch(*args, D, T, branch)
+        if self.module.IK_METHOD == "closed-form":
+            q, status = self.module.ik_batch(*args, D, T, branch)
+        else:
+            q, status = self.module.ik_batch(*args, D, T, seed=seed, branch=branch)
         status = np.asarray(status)
         if np.any(status == self.module.STATUS_NONFINITE):
             raise NonFinite("ik: non-finite input")
+        if np.any(status == self.module.STATUS_NO_CONVERGENCE):
+            raise NoConvergence("ik: not converged")
         if np.any(status != self.module.STATUS_OK):
             raise Unreachable("ik: target outside the workspace for these deflections")
         return q
 
 
-def load(name: str) -> Kinematics:
-    """The committed generated kinematics of arm `name` (generated/<name>/kinematics.py)."""
-    try:
-        module = importlib.import_module(f"flexarm.generated.{name}.kinematics")
-    except ModuleNotFoundError as exc:
-        raise ModuleNotFoundError(f"no generated kinematics for arm {name!r}: run `flexarm derive "
-                                  f"arms/{name}.yaml`") from exc
-    return Kinematics(module)
+def load(path_or_name) -> Kinematics:
+    """The generated kinematics of one arm, from wherever `flexarm derive` wrote them: its folder
+    (`generated/my_arm`) or its name (./generated/<name>/, else flexarm.generated.<name>);
+    see flexarm.runtime.locate."""
+    return Kinematics(locate.import_part(path_or_name, "kinematics"))
+
+
+derived = locate.derived          # every arm `load` finds by name

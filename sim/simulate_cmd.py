@@ -24,7 +24,7 @@ from flexarm.runtime.kinematics import Unreachable
 
 
 def add_arguments(p):
-    p.add_argument("arm", help="arm file (YAML)")
+    p.add_argument("arm", help="arm file (YAML), or a shipped arm's name (flexarm arms)")
     p.add_argument("--target", nargs="+", action="append", type=option_float, metavar="X Y [PHI]",
                    required=True, help="target position (and orientation in deg for 3+ links); repeatable")
     p.add_argument("--payload", type=option_float, default=None, help="payload at the end-effector (default: the arm file's)")
@@ -68,6 +68,10 @@ def run(args) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: must be a finite number of seconds > 0, got {args.duration}")
     targets = _targets(args, len(arm.links))
+    for i, link in enumerate(arm.links):       # the loop turns two strains per link into deflections
+        if not link.gauges and link.Z is None:
+            raise InputError(f"{args.arm}: links[{i}].gauges: missing: the compensation loop reads "
+                             "two strain gauges per link (or identified Z constants)")
     if args.plot:
         outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=(args.arm,))
     # Out-of-range input (a payload of 1e300) overflows inside the plant: the results are then

@@ -7,7 +7,6 @@ folder it would write into is compared before and after (`tree`): nothing writte
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import re
 import shutil

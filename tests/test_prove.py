@@ -1,6 +1,5 @@
 """A small `flexarm prove`: concealed effects come back, null recordings stay empty. The full
 run (>= 200 cases, `make prove`) is reported, not tested; this one keeps the suite quick."""
-import ast
 import pathlib
 import subprocess
 import sys
@@ -8,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from tests._imports import imported_names
 from flexarm.diagnose import generate as G
 from flexarm.diagnose import prove as P
 
@@ -16,15 +16,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_generator_does_not_use_the_diagnosis():
     """Non-circular: effects go in as the plant's physics, never through the effect library."""
-    tree = ast.parse((ROOT / "diagnose" / "generate.py").read_text())
-    imported = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            imported.add(node.module)
-            imported.update(f"{node.module}.{a.name}" for a in node.names)
-        elif isinstance(node, ast.Import):
-            imported.update(a.name for a in node.names)
-    ours = {m for m in imported if m and m.startswith("flexarm")}
+    imported = imported_names(ROOT / "diagnose" / "generate.py")
+    ours = {m for m in imported if m.startswith("flexarm")}
     assert ours, imported
     # The plant, the arm-file reader and the declared vocabulary only: nothing of the diagnosis.
     assert not any(m.startswith("flexarm.diagnose") for m in ours), ours
@@ -60,7 +53,8 @@ def test_backlash_cases_have_both_torque_signs():
 def test_small_prove_meets_the_acceptance_rates():
     cases = P.plan(16, 8, 2, 2, 2)
     results = P._run_all(2024, cases, jobs=1, progress=False)
-    tot = P.summarise(results)["total"]
+    summary = P.summarise(results)
+    tot = summary["total"]
     assert tot["concealed"] == 16 and tot["null"] == 8
     assert tot["recovery"] >= P.ACCEPT_RECOVERY
     assert tot["size_rate"] >= P.ACCEPT_RECOVERY
@@ -68,6 +62,9 @@ def test_small_prove_meets_the_acceptance_rates():
     assert tot["corrupted_wrong"] == 0
     assert tot["pairs_both_found"] == 2
     assert tot["aliased_named"] == 2
+    # Nothing confident beyond the concealed effects (issue 16: at most 2 % of 16 is none).
+    beyond = summary["beyond_truth"]
+    assert all(b["confident"] == 0 for b in beyond.values()), beyond
 
 
 def test_prove_bad_arguments_exit_2():

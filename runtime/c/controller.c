@@ -74,6 +74,8 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
     c->iterations = 0;
 }
 
+static void copy(fa_real *dst, const fa_real *src, int m);
+
 /* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
  * numeric IK's NO_CONVERGENCE means no command, i.e. UNREACHABLE; BAD_ARGUMENT (c->branch
  * edited to neither +1 nor -1) is passed on, not taken for an unreachable target. */
@@ -88,6 +90,7 @@ static int ik_status(int st)
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
+    copy(q_cmd, zero, c->n);        /* a redundant arm's seed: the middle of the joint ranges */
     return ik_status(c->ik(c->target, zero, zero, c->branch, q_cmd));
 }
 
@@ -152,6 +155,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     if (c->iterations >= c->max_iterations) {
         return FA_NO_CONVERGENCE;
     }
+    copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
     st = ik_status(c->ik(c->target, c->D, c->T, c->branch, q_new));
     if (st != FA_CONVERGED) {
         return st;
