@@ -2,10 +2,8 @@
 an arm file accepts (`flexarm simulate feng3 --target 40 20 0`)."""
 from __future__ import annotations
 
-import json
-import sys
-
 from flexarm import arms as shipped
+from flexarm import jsonout
 from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 
@@ -32,8 +30,7 @@ def run(args) -> int:
                      "simulate": all(k.EI is not None for k in arm.links),
                      "about": _summary(path), "path": str(path)})
     if args.json:
-        json.dump({"arms": rows, "examples": str(SPEC_EXAMPLES)}, sys.stdout, indent=2)
-        print()
+        jsonout.emit({"arms": rows, "examples": str(SPEC_EXAMPLES)}, "flexarm arms")
         return 0
     width = max(len(r["name"]) for r in rows)
     for r in rows:

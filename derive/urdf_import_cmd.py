@@ -7,9 +7,11 @@ import re
 import sys
 from pathlib import Path
 
+from flexarm import outpaths
 from flexarm.derive.armfile import loads_arm
 from flexarm.derive.urdf_import import UNITS, import_urdf
 from flexarm.errors import InputError
+from flexarm.numbers import option_float, parse_decimal
 
 
 def add_arguments(ap):
@@ -19,7 +21,7 @@ def add_arguments(ap):
     ap.add_argument("--out", metavar="ARM.yaml", help="write the arm file here (default: stdout)")
     ap.add_argument("--EI", metavar="VALUE", help="bending stiffness of every link, in the arm "
                     "file's units (lbf*in^2 or N*m^2); without it each EI is a placeholder to fill")
-    ap.add_argument("--gauges", nargs=3, type=float, metavar=("H1", "H2", "U"),
+    ap.add_argument("--gauges", nargs=3, type=option_float, metavar=("H1", "H2", "U"),
                     help="two strain gauges on every link (URDF has none), at H1*L and H2*L from "
                          "its free end, U from the neutral surface (length unit of the file)")
     ap.add_argument("--name", help="arm name (default: the robot's name, made [a-z0-9_-])")
@@ -29,7 +31,7 @@ def run(args) -> int:
     EI = None
     if args.EI is not None:
         try:
-            EI = float(args.EI)
+            EI = parse_decimal(args.EI)
         except ValueError:
             raise InputError(f"--EI: expected a number, got {args.EI!r}") from None
         if not (math.isfinite(EI) and EI > 0):
@@ -41,16 +43,15 @@ def run(args) -> int:
         if not (0 <= h1 <= 1 and 0 <= h2 <= 1 and h1 != h2 and math.isfinite(u) and u != 0):
             raise InputError(f"--gauges: H1, H2 must be two different fractions in [0, 1] and U a "
                              f"nonzero offset, got {h1:g} {h2:g} {u:g}")
+    if args.out:
+        outpaths.check_file("--out", args.out, inputs=(args.urdf,))
     text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges)
     if EI is not None:                          # what was written reads back as an arm file
         loads_arm(text, args.out or "<import-urdf output>")
     for n in notes + [f"link {i}: {n}" for i, k in enumerate(links, 1) for n in k.notes]:
         print(f"flexarm import-urdf: note: {n}", file=sys.stderr)
     if args.out:
-        try:
-            Path(args.out).write_text(text)
-        except OSError as exc:
-            raise InputError(f"{args.out}: cannot write: {exc.strerror}") from None
+        outpaths.write_file("--out", args.out, lambda p: Path(p).write_text(text))
         print(f"{args.out}: {len(links)} links from {Path(args.urdf).name}", file=sys.stderr)
     else:
         sys.stdout.write(text)

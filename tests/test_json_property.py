@@ -151,3 +151,9 @@ def test_diagnose_json(data_):
         p = pathlib.Path(d) / "r.csv"
         p.write_bytes(rec.encode("utf-8", "replace"))
         run(["diagnose", SPEC / "example_joint_compliance.arm.yaml", p, "--json"])
+
+
+@settings(max_examples=10, **SETTINGS)
+@given(st.lists(st.sampled_from(["--json", "--all", "feng3", "", "-"]), max_size=2))
+def test_arms_json(extra):
+    run(["arms", "--json", *extra])
