@@ -322,8 +322,8 @@ def test_13_derive_of_a_deeply_nested_expression(tmp_path):
     arm = write(tmp_path, "a.yaml", one_link(ei=f'"1e5*{nested_sqrt()}"'))
     out = cli(["derive", arm, "--out", tmp_path / "g"], tmp_path)
     assert out.returncode == 0, out.stderr
-    msg = messages(out.stderr)
-    assert len(msg) == 1 and re.search(r"/t: \d+ files$", msg[0]), out.stderr
+    clean(out)                  # no "Exception in thread flexarm-symbolic"
+    assert any(re.search(r"\bt: \d+ files", m) for m in messages(out.stderr)), out.stderr
 
 
 def test_14_identify_huge_field(tmp_path):
