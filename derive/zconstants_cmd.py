@@ -1,14 +1,14 @@
 """`flexarm zconstants ARM.yaml [--json] [--symbolic]`: per link Z1..Z6 and the compliances."""
 from __future__ import annotations
 
-import json
-import sys
 
 import sympy as sp
 
+from flexarm import jsonout
 from flexarm import tolerances as tol
 from flexarm.derive import beam
 from flexarm.errors import InputError
+from flexarm.numbers import option_float
 from flexarm.derive.armfile import load_arm
 
 
@@ -17,14 +17,14 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument("--symbolic", action="store_true",
                    help="also print the closed forms of a uniform link in the geometry symbols")
-    p.add_argument("--timeout", type=float, default=tol.SYMBOLIC_TIMEOUT_S, metavar="SECONDS",
+    p.add_argument("--timeout", type=option_float, default=tol.SYMBOLIC_TIMEOUT_S, metavar="SECONDS",
                    help="per link: past this, the integrals are done by quadrature "
                         f"(default {tol.SYMBOLIC_TIMEOUT_S:g})")
 
 
 def run(args) -> int:
-    if not args.timeout > 0:
-        raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout:g}")
+    if not 0 < args.timeout <= 3600:
+        raise InputError(f"--timeout: must be between 0 and 3600 seconds, got {args.timeout:g}")
     arm = load_arm(args.arm)
     beams = beam.arm_beams(arm, timeout=args.timeout)
     out = {"arm": arm.name, "links": [b.as_dict() for b in beams]}
@@ -34,8 +34,7 @@ def run(args) -> int:
         g = beam.general_symbolic()
         out["general_forms"] = {f"Z{i + 1}": str(sp.simplify(z)) for i, z in enumerate(g.Z)}
     if args.json:
-        json.dump(out, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        jsonout.emit(out, args.arm)
         return 0
     print(f"arm {arm.name}: {len(beams)} link(s)")
     for i, (k, b) in enumerate(zip(arm.links, beams), 1):

@@ -1,9 +1,9 @@
 """`flexarm diagnose ARM.yaml RECORDING.csv [--json] [--plot FILE.png] [--improved FILE.yaml] [--statics ...]`"""
 from __future__ import annotations
 
-import json
 import sys
 
+from flexarm import jsonout, outpaths
 from flexarm.conventions import PLANT_STATICS
 from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.diagnosis import diagnose
@@ -30,21 +30,24 @@ def add_arguments(p):
 def run(args) -> int:
     if args.improved_tentative and not args.improved:
         raise InputError("--improved-tentative: needs --improved FILE.yaml")
+    inputs = (args.arm, args.recording)
+    if args.improved:       # checked before the search: a bad path must not cost a diagnosis
+        outpaths.check_file("--improved", args.improved, inputs=inputs)
+    if args.plot:
+        outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=inputs)
     arm = load_arm(args.arm).with_statics(args.statics)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)
+    report = res.as_json()
+    jsonout.check_finite(report, args.recording)
+    # written under a temporary name and renamed (flexarm.outpaths): never half a file
     if args.improved:
-        try:
-            write_improved(arm, res, args.improved, tentative=args.improved_tentative)
-        except OSError as exc:
-            raise InputError(f"{args.improved}: cannot write: {exc.strerror}") from None
+        outpaths.write_file("--improved", args.improved,
+                            lambda p: write_improved(arm, res, p, tentative=args.improved_tentative))
     if args.plot:
-        try:
-            plot(res, args.plot)
-        except OSError as exc:
-            raise InputError(f"{args.plot}: cannot write: {exc.strerror}") from None
+        outpaths.write_file("--plot", args.plot, lambda p: plot(res, p))
     if args.json:
-        sys.stdout.write(json.dumps(res.as_json(), indent=2) + "\n")
+        jsonout.emit(report, args.recording)
     else:
         sys.stdout.write(report_text(res))
         if args.improved:

@@ -18,6 +18,7 @@ import sympy as sp
 
 from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
+from flexarm.diagnose.recording import RecordingError
 from flexarm.sim.plant import Physics, Plant, check_term_columns
 
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
@@ -59,6 +60,22 @@ class RecordingModel:
         # What terms may use besides q, tau and payload: the recording order and its extra columns.
         check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
         self.term_values = {"sample": rec.sample, **rec.extra}
+        self._check_in_range()
+
+    def _check_in_range(self):
+        """A row the nominal model cannot predict (a payload of 1e300 overflows the statics)
+        would drop out of every residual unseen: refused here, by its line."""
+        with np.errstate(all="ignore"):
+            pose, strains, _ = self.predict(self.base)
+        bad = ~np.all(np.isfinite(pose), axis=1)
+        if self.has_strain_channel:        # only gauged links have modelled readings
+            bad |= ~np.all(np.isfinite(strains[:, self.gauged, :].reshape(self.rec.n, -1)), axis=1)
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            column = "payload" if self.payload_known and np.isfinite(self.rec.payload[i]) else None
+            raise RecordingError(self.rec.path, int(self.rec.lines[i]), column,
+                                 f"the model predicts no finite pose for this row (payload "
+                                 f"{self.payload[i]:g}): the row is beyond the model's range")
 
     def blocks_layout(self) -> dict[str, int]:
         out = {"xy": 2}

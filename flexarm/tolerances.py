@@ -29,6 +29,7 @@ CALIB_RANK_REL = 1e-10         # singular values of the column-scaled design bel
 CALIB_NULL_SHARE = 1e-8        # a constant with a larger component in the design's null space is not determined
 CALIB_SAME_C = 1e-9            # loadings whose c = cos(theta) differ by less than this are at one orientation
 CALIB_C_ZERO = 1e-12           # |cos(theta)| below this is a vertical link (cos(90 deg) rounds to 6e-17, not 0)
+CALIB_VALUE_MAX = 1e150        # largest |value| in a loadings table: least squares squares it, and sqrt(DBL_MAX) ~ 1e154
 CALIB_CONDITION_WARN = 1e8     # column-scaled condition number beyond which the fit is called ill-conditioned
 
 # Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)
@@ -77,6 +78,12 @@ FIT_STEP_TOL = 1e-7            # largest step (scaled units) at which a fit has 
 DEAD_COLUMN_REL = 1e-6         # an effect whose weighted Jacobian column is below this share of the median column has no signature on the data
 STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out rerun of the whole search
 
+# Hostile input (issue 12): bounds on what a file or an option may make the program do
+PROFILE_BOX_REL = 1e-9         # positivity proof of EI/G: a box this share of the link wide that stays unsettled holds a zero or a pole
+PROFILE_MAX_BOXES = 20000      # boxes the proof may halve before it calls the profile unprovable
+ARM_NAME_MAX = 64              # characters of an arm name (file names <name>_constants.h etc. must fit the file system)
+MAX_PATH_STEPS = 10000         # simulate --steps: path points per segment
+MAX_TARGETS = 1000             # simulate --target, repeated
 # Open world (flexarm.diagnose.structure, .dictionary, .open_search)
 STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
 STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
