@@ -16,8 +16,8 @@ from flexarm.errors import InputError
 # name -> (module, one-line help)
 COMMANDS = {
     "zconstants": ("flexarm.derive.zconstants_cmd", "Z1..Z6 and compliances of every link of an arm file"),
-    "identify": ("flexarm.derive.identify", "fit Z1..Z6 by least squares from calibration loadings (thesis ch. III)"),
-    "derive": ("flexarm.derive.codegen", "derive kinematics and write generated/<name>/ (Python, CasADi, C)"),
+    "identify": ("flexarm.derive.identify_cmd", "fit Z1..Z6 by least squares from calibration loadings (thesis ch. III)"),
+    "derive": ("flexarm.derive.derive_cmd", "derive kinematics and write generated/<name>/ (Python, CasADi, C)"),
     "import-urdf": ("flexarm.derive.urdf_import_cmd", "an arm file from a planar serial chain in URDF (lengths, weights; EI to fill)"),
     "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
     "diagnose": ("flexarm.diagnose.command", "find, name and fit the physics a recording shows the model left out"),
