@@ -101,7 +101,7 @@ class Link:
     tip_weight: float = 0.0
     gauges: tuple[Gauge, ...] = ()
     Z: tuple[float, ...] | None = None
-    origin: str = ""          # "file:line: links[i]", for errors found past the reader
+    origin: str = field(default="", compare=False)   # "file:line: links[i]", for errors found past the reader (not part of the link)
 
 
 @dataclass(frozen=True)
