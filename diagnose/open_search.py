@@ -16,7 +16,7 @@ first: a joint offset stays a joint offset.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -110,7 +110,7 @@ def skipped(search, why: str) -> OpenSearch:
 
 def run(search) -> OpenSearch:
     model, fitter = search.model, search.fitter
-    cur = search.final
+    cur = replace(search.final)   # a copy: its crit is re-based on the pool, the named search's stays
     tau = model.state(cur.physics).tau
     groups = DI.build(model, tau)
     DI.linear_columns(fitter, [b for _, bs in groups for b in bs], tau)

@@ -59,7 +59,7 @@ def test_backward_elimination_takes_out_what_the_data_do_not_need(jc, order):
     assert pruned.final.cands == (JC,)
     # Rebuilt from the nominal model: the kept finding's gain is its own, not the forced one's.
     assert pruned.steps[0].prev is res.search.nominal
-    assert pruned.final.crit == pytest.approx(res.search.final.crit, abs=1e-6)
+    assert pruned.final.crit == pytest.approx(res.search.fitter.fit([JC], res.search.K).crit, abs=1e-6)
     # Exchanged for a better one first or taken out directly: either way said, not dropped silently.
     assert idle in [c for c, _ in pruned.rejected]
     assert any("taken out" in why for _, why in pruned.rejected)
