@@ -104,6 +104,17 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
     return out
 
 
+def _worker_case(run, *args):
+    """`run` in a worker process. Bad input there comes back as the plain one-line InputError
+    one process gives: its subclasses (ArmFileError, ...) take other arguments than their message,
+    so the pool could not unpickle them and would break with a traceback instead."""
+    from flexarm.errors import InputError
+    try:
+        return run(*args)
+    except InputError as exc:
+        raise InputError(str(exc)) from None
+
+
 def _extras(findings, truths) -> list[dict]:
     """Findings beyond the concealed effects: neither a truth nor a stand-in that names one as alias."""
     names = {_label(e) for e in truths}
@@ -144,7 +155,7 @@ def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
                 bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = [ex.submit(run, seed, *c, size_scale) for c in cases]
+            futs = [ex.submit(_worker_case, run, seed, *c, size_scale) for c in cases]
             for fu in futs:
                 results.append(fu.result())
                 if bar:

@@ -41,11 +41,10 @@ IK_REACH_REL = 1e-10           # discriminant a^2+b^2-k^2 down to -IK_REACH_REL*
 IK_ONE_LINK_RADIUS_REL = 1e-9  # 1-link arm: |r^2 - (L^2+D^2)| up to this share of L^2+D^2 is on the reachable circle
 IK_REACH_REL_FLOAT = 1e-5      # the same in the C float variant (float rounding is ~1e-7)
 IK_ONE_LINK_RADIUS_REL_FLOAT = 1e-4
-IK_NUMERIC_TOL = 1e-12         # redundant arms' numeric IK: pose residual (length units, rad) counted as converged
-IK_NUMERIC_TOL_FLOAT = 1e-4    # the same in the C float variant (a 50 in arm's float ulp is ~4e-6)
-IK_NUMERIC_STEP_TOL = 1e-12    # ... and its last step (rad): the least-change part converges only linearly
-IK_NUMERIC_STEP_TOL_FLOAT = 1e-5
-IK_NUMERIC_MAX_ITER = 200
+IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius or a determinant counts as zero (no division by it)
+IK_TINY_FLOAT = 1e-30
+IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
+IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
@@ -81,7 +80,8 @@ STABILITY_MAX_ROWS = 30        # recordings this small also get a leave-one-out 
 # Open world (flexarm.diagnose.structure, .dictionary, .open_search)
 STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
 STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value
-STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained")
+STRUCTURE_P = 0.01             # smoother test: p below this is structure left ("not explained") ...
+STRUCTURE_MIN_SHARE = 0.15     # ... when the neighbours share at least this much of the residual (smaller structure, about 0.4 of the noise's RMS, is noted, not modelled)
 STRUCTURE_MAX_ROWS = 1500      # the smoother test looks at a fixed random subset of larger recordings
 NOISE_EXCESS_P = 1e-3          # declared noise: chi-square p below this ...
 NOISE_EXCESS_RATIO = 1.25      # ... and RMS above this many declared sigmas is structure left (encoder quantisation is not in a sensor's noise)

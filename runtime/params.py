@@ -7,7 +7,6 @@ the backends print that dict into params.py and the constants header -> `load(na
 """
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,11 +72,8 @@ class Params:
                            weight=self.weight, moment=self.moment, tip_weight=self.tip_weight)
 
 
-def load(name: str) -> Params:
-    """The committed generated/<name>/params.py."""
-    try:
-        module = importlib.import_module(f"flexarm.generated.{name}.params")
-    except ModuleNotFoundError as exc:
-        raise ModuleNotFoundError(f"no generated params for arm {name!r}: run `flexarm derive "
-                                  f"arms/{name}.yaml`") from exc
-    return Params.from_module(module)
+def load(path_or_name) -> Params:
+    """generated/<name>/params.py, from wherever `flexarm derive` wrote it (as
+    flexarm.runtime.kinematics.load: a folder, or a name; see flexarm.runtime.locate)."""
+    from flexarm.runtime import locate
+    return Params.from_module(locate.import_part(path_or_name, "params"))

@@ -1,7 +1,8 @@
-"""`make demo`: Tables X and XI beside the thesis' printed values, Fig. 16 (path mode) as a PNG,
-and the two-link experiment (Tables XVII-XX) on the assumed arms/feng2_sim.yaml.
+"""`flexarm demo` (`make demo`): Tables X and XI beside the thesis' printed values, Fig. 16
+(path mode) as a PNG, and the two-link experiment (Tables XVII-XX) on the assumed
+arms/feng2_sim.yaml. Reads only what the package ships, so it runs from any folder.
 
-    python -m flexarm.sim.demo --out build/demo [--statics linear|second-order]
+    flexarm demo --out build/demo [--statics linear|second-order]
 
 `--statics` picks the plant's statics for the whole demo (default linear: the thesis' model);
 the controller keeps the linear Z constants and rigid-length kinematics either way, so with
@@ -9,7 +10,6 @@ the controller keeps the linear Z constants and rigid-length kinematics either w
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -18,10 +18,10 @@ import sys
 
 import numpy as np
 
+from flexarm.arms import HERE as ARMS
 from flexarm.data import THESIS_TABLES
 from flexarm.conventions import PLANT_STATICS
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES
 FIG16_PATH = ((20.0, 10.0, 0.0), (40.0, 20.0, 0.0))    # our choice: the thesis does not give it
 FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD = 20.0, 40, 10.0
@@ -35,7 +35,7 @@ def _rows(name):
 def tables_x_xi(out, statics="linear"):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
-    setup = Setup.of(load_arm(ROOT / "arms" / "feng3.yaml").with_statics(statics), branch=-1)
+    setup = Setup.of(load_arm(ARMS / "feng3.yaml").with_statics(statics), branch=-1)
     lines, data = [], []
     lines.append("Tables X and XI: 3-link Al arm of Table IX, own weight, branch q2 < 0 "
                  f"(thesis value / this simulation), {statics} plant")
@@ -111,7 +111,7 @@ def figure_16(setup, out):
 def two_link(out, statics="linear"):
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, point_to_point
-    arm_path = ROOT / "arms" / "feng2_sim.yaml"
+    arm_path = ARMS / "feng2_sim.yaml"
     arm = load_arm(arm_path).with_statics(statics)
     setup = Setup.of(arm, branch=-1)
     assumptions = [ln[2:] for ln in arm_path.read_text().splitlines() if ln.startswith("#")]
@@ -145,7 +145,7 @@ def _thesis_z(setup, by):
     instead of the Z of the assumed geometry: what a Z mismatch leaves after compensation."""
     from flexarm.derive.armfile import load_arm
     from flexarm.sim.experiment import Setup, params_for, point_to_point
-    thesis = params_for(load_arm(ROOT / "arms" / "feng2.yaml"))     # generated/feng2/params.py
+    thesis = params_for(load_arm(ARMS / "feng2.yaml"))     # generated/feng2/params.py
     other = Setup(setup.arm, setup.plant, setup.kin, thesis, setup.branch)
     out = ["Controller with the thesis' Z (Tables XII-XIII) on the same plant:"]
     for pt, algs in sorted(by.items()):
@@ -175,14 +175,25 @@ def _two_link_motion(setup, arm, row, out):
             f"at the end {err:.1e} in"]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="build/demo")
+def add_arguments(ap):
+    ap.add_argument("--out", default="build/demo", help="folder for tables.txt, tables.json and the figures")
     ap.add_argument("--statics", choices=PLANT_STATICS, default="linear",
                     help="the plant's statics for the whole demo (the controller stays linear)")
-    args = ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    """`python -m flexarm.sim.demo`, the same as `flexarm demo`."""
+    from flexarm.cli import main as cli
+    return cli(["demo", *(sys.argv[1:] if argv is None else argv)])
+
+
+def run(args) -> int:
     out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from flexarm.errors import InputError
+        raise InputError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     l1, d1, setup = tables_x_xi(out, args.statics)
     l2, png = figure_16(setup, out)
     l3, d3 = two_link(out, args.statics)
