@@ -32,6 +32,7 @@ import functools
 import math
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,7 @@ from scipy import integrate as spi
 
 from flexarm import progress
 from flexarm import tolerances as tol
+from flexarm.errors import InputError
 from flexarm.derive.expr import l
 
 # Loads at the tip and the orientation factor: the variables of the linear model.
@@ -308,14 +310,34 @@ def _with_timeout(fn, seconds, label=""):
     the time spent against the bound (flexarm.progress).
     """
     box = {}
+    # One stop request at a time, sent under `lock` only while the worker has neither finished
+    # nor taken a request; on finishing, the worker withdraws any request still pending. Else a
+    # late request fires in threading's own code after fn returned, and Python prints
+    # "Exception in thread ..." on stderr. The handlers make no calls: nothing fires inside them.
+    lock = threading.Lock()
+
+    def finish():
+        while True:
+            try:
+                with lock:
+                    box["done"] = True
+                    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(threading.get_ident()), None)
+                return
+            except _Timeout:
+                box["timeout"] = True
 
     def work():
         try:
-            box["value"] = fn()
-        except _Timeout:
+            try:
+                box["value"] = fn()
+            except _Timeout:
+                box["timeout"] = True
+            except BaseException as exc:  # handed to the caller, in its own thread
+                box["error"] = exc
+            finally:
+                finish()
+        except _Timeout:                  # fired on the way into finish (then it is spent)
             box["timeout"] = True
-        except BaseException as exc:      # handed to the caller, in its own thread
-            box["error"] = exc
 
     worker = threading.Thread(target=work, name="flexarm-symbolic", daemon=True)
     worker.start()
@@ -326,12 +348,14 @@ def _with_timeout(fn, seconds, label=""):
             worker.join(min(left, tol.PROGRESS_POLL_S))
             shown.update(seconds - max(deadline - time.monotonic(), 0.0) - shown.n)
     for _ in range(tol.SYMBOLIC_STOP_ATTEMPTS):
-        if not worker.is_alive():
-            break
-        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
+        with lock:
+            if box.get("done") or "timeout" in box:
+                break
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
         worker.join(tol.SYMBOLIC_STOP_WAIT_S)
-    if worker.is_alive() or "timeout" in box:
-        raise _Timeout()
+    worker.join(tol.SYMBOLIC_STOP_WAIT_S)
+    if "timeout" in box or not box.get("done"):
+        raise _Timeout()          # stopped, or abandoned (a daemon thread): its result is not used
     if "error" in box:
         raise box["error"]
     return box["value"]
@@ -363,9 +387,12 @@ def _scalar_function(profile):
 
 
 class _Quadrature:
-    """Adaptive quadrature (scipy.quad) over a link, piecewise at the profiles' breaks."""
+    """Adaptive quadrature (scipy.quad) over a link, piecewise at the profiles' breaks.
 
-    def __init__(self, link):
+    What quad warns about (a subdivision limit reached, roundoff) goes into `notes`, not stderr."""
+
+    def __init__(self, link, notes=None):
+        self.notes = notes if notes is not None else []
         self.ei = _scalar_function(link.EI) if link.EI is not None else None
         self.G = _scalar_function(link.weight)
         ends = [s.end for s in link.weight.segments]
@@ -374,8 +401,14 @@ class _Quadrature:
 
     def quad(self, f, a, b):
         pts = [p for p in self.brk if a < p < b]
-        v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,
-                        epsabs=tol.QUAD_EPSABS, epsrel=tol.QUAD_EPSREL)
+        with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
+            warnings.simplefilter("always")
+            v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,
+                            epsabs=tol.QUAD_EPSABS, epsrel=tol.QUAD_EPSREL)
+        for w in caught:
+            note = f"quadrature: {str(w.message).split('.')[0]}; the numbers may be inaccurate"
+            if note not in self.notes:
+                self.notes.append(note)
         return v
 
     def W(self, x):
@@ -385,9 +418,9 @@ class _Quadrature:
         return sum(self.quad(f, a, b) for a, b in zip(self.brk[:-1], self.brk[1:]))
 
 
-def _numeric(link, label=""):
+def _numeric(link, label="", notes=None):
     """The same integrals by adaptive quadrature: compliance and sensitivity."""
-    q = _Quadrature(link)
+    q = _Quadrature(link, notes)
     ei, W = q.ei, q.W
     integrands = [lambda x: 1.0 / ei(x), lambda x: x / ei(x), lambda x: x * x / ei(x)]
     if not link.weight.is_zero:       # the weight's integrals hold a quadrature inside: the slow ones
@@ -407,10 +440,10 @@ def _numeric(link, label=""):
     return C, S
 
 
-def _numeric_c33(link) -> float:
+def _numeric_c33(link, notes=None) -> float:
     if link.weight.is_zero:
         return 0.0
-    q = _Quadrature(link)
+    q = _Quadrature(link, notes)
     return q.integral(lambda x: q.W(x) ** 2 / q.ei(x))
 
 
@@ -472,16 +505,31 @@ def link_beam(link, *, timeout: float = tol.SYMBOLIC_TIMEOUT_S, force_numeric: b
             method = "numeric"
     if C is None:
         method = "numeric"
-        C, S = _numeric(link, label)
-        c33 = _numeric_c33(link)
+        C, S = _numeric(link, label, notes)
+        c33 = _numeric_c33(link, notes)
     if Zd is None and S is not None:
-        Zd = tuple(float(z) for z in z_from(C, S))
+        try:
+            with np.errstate(all="ignore"):
+                Zd = tuple(float(z) for z in z_from(C, S))
+        except np.linalg.LinAlgError:
+            _refuse(link, "the gauges' strains cannot be solved for the tip loads in double precision "
+                    "(singular sensitivity: an offset or EI far out of range?)")
+    for what, v in (("compliance", C), ("gauge sensitivity", S), ("Z constants", Zd),
+                    ("own weight", (weight, moment)), ("weight compliance c33", c33)):
+        if v is not None and not np.all(np.isfinite(np.asarray(v, dtype=float))):
+            _refuse(link, f"its {what} is not finite in double precision (length, EI, offsets or "
+                    "weight out of range: use other units)")
     if link.Z is not None:
         Z, src = tuple(link.Z), "file"
         notes.append("Z from the file (identified) overrides the derived one")
     else:
         Z, src = Zd, "derived" if Zd is not None else "none"
     return LinkBeam(C, S, Z, Zd, src, method, tuple(notes), weight, moment, c33)
+
+
+def _refuse(link, message):
+    where = link.origin or "link"
+    raise InputError(f"{where}: {message}")
 
 
 def arm_beams(arm, **kw) -> list[LinkBeam]:

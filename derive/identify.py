@@ -23,16 +23,16 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
-import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.conventions import DEFAULT_GRAVITY, MICRO, transverse_share
 from flexarm.errors import InputError, located
+from flexarm.numbers import parse_decimal
 
 REQUIRED = ("load", "P_lbf", "A_in", "eps1_microstrain", "eps2_microstrain", "dLt_in", "dtheta_rad")
 OPTIONAL = ("theta_deg",)
@@ -56,7 +56,7 @@ class Loadings:
 
 def read_loadings(path) -> Loadings:
     try:
-        raw = open(path, "rb").read()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise InputError(located(path, None, "", f"cannot read: {exc.strerror}")) from None
     try:
@@ -66,9 +66,24 @@ def read_loadings(path) -> Loadings:
     return parse_loadings(text, str(path))
 
 
+def _records(text: str, path: str) -> list[tuple[int, list[str]]]:
+    """(file line where the record starts, fields) of every non-blank CSV record."""
+    reader = csv.reader(io.StringIO(text))
+    out, start = [], 1
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            return out
+        except csv.Error as exc:        # e.g. a field beyond csv's size limit
+            raise InputError(located(path, start, "", f"CSV: {exc}")) from None
+        if r and not (len(r) == 1 and not r[0].strip()):
+            out.append((start, r))
+        start = reader.line_num + 1
+
+
 def parse_loadings(text: str, path: str = "<loadings>") -> Loadings:
-    rows = [(i, r) for i, r in enumerate(csv.reader(io.StringIO(text)), 1)
-            if r and not (len(r) == 1 and not r[0].strip())]
+    rows = _records(text, path)
     if not rows:
         raise InputError(located(path, None, "", "empty file: expected a header and loadings"))
     hline, header = rows[0]
@@ -94,11 +109,14 @@ def parse_loadings(text: str, path: str = "<loadings>") -> Loadings:
                 data[h].append(v)
                 continue
             try:
-                x = float(v)
+                x = parse_decimal(v)
             except ValueError:
-                raise InputError(located(path, line, h, f"expected a number, got {v!r}")) from None
+                raise InputError(located(path, line, h, f"expected a number, got {v[:40]!r}" + ("..." if len(v) > 40 else ""))) from None
             if not math.isfinite(x):
                 raise InputError(located(path, line, h, f"must be finite, got {v!r}"))
+            if abs(x) > tol.CALIB_VALUE_MAX:
+                raise InputError(located(path, line, h, f"{x:g} is beyond +-{tol.CALIB_VALUE_MAX:g}: "
+                                         "least squares squares it (overflow)"))
             data[h].append(x)
     n = len(rows) - 1
     if n == 0:
@@ -216,61 +234,3 @@ def fit(ld: Loadings, offset: bool = False) -> Fit:
                      "the constants; vary the load's place and orientation more")
     return Fit(cols, Z, stderr, off, off_se, residuals, rank, dof, condition, condition_unscaled,
                undetermined, tuple(ties), tuple(notes))
-
-
-# --------------------------------------------------------------------------- command
-
-def add_arguments(p):
-    p.add_argument("loadings", help="CSV with columns " + ", ".join(REQUIRED) + " [, theta_deg]")
-    p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
-    p.add_argument("--offset", action="store_true",
-                   help="also fit a constant offset of each deflection measurement")
-
-
-def _finite_or_none(x):
-    return None if x is None or not math.isfinite(x) else x
-
-
-def as_dict(ld: Loadings, f: Fit) -> dict:
-    out = {
-        "Z": f.Z,
-        "stderr": f.stderr,
-        "residuals": [{"load": i, "dLt": float(r[0]), "dtheta": float(r[1])} for i, r in zip(ld.ids, f.residuals)],
-        "condition": _finite_or_none(f.condition),
-        "condition_unscaled": _finite_or_none(f.condition_unscaled),
-        "rank": f.rank,
-        "dof": f.dof,
-        "undetermined": list(f.undetermined),
-        "ties": list(f.ties),
-        "notes": list(f.notes),
-    }
-    if f.offset is not None:
-        out["offset"] = {"dLt": f.offset[0], "dtheta": f.offset[1]}
-        out["offset_stderr"] = {"dLt": f.offset_stderr[0], "dtheta": f.offset_stderr[1]}
-    return out
-
-
-def run(args) -> int:
-    ld = read_loadings(args.loadings)
-    f = fit(ld, offset=args.offset)
-    if args.json:
-        json.dump(as_dict(ld, f), sys.stdout, indent=2)
-        sys.stdout.write("\n")
-        return 0
-    print(f"{len(ld.ids)} loading(s) from {args.loadings}; rank {f.rank}, {f.dof} residual dof, "
-          f"condition {f.condition:.4g} (column-scaled), {f.condition_unscaled:.4g} (raw)")
-    for name, z, se in zip(Z_NAMES, f.Z, f.stderr):
-        zs = "not determined" if z is None else f"{z:.6g}"
-        ses = "" if z is None else ("  (stderr undefined)" if se is None else f"  +- {se:.3g}")
-        print(f"  {name} = {zs}{ses}")
-    if f.offset is not None:
-        for name, v in zip(("dLt offset", "dtheta offset"), f.offset):
-            print(f"  {name} = {'not determined' if v is None else f'{v:.6g}'}")
-    print("  residuals (measured - fitted):")
-    for i, r in zip(ld.ids, f.residuals):
-        print(f"    load {i}: dLt {r[0]:+.4g}, dtheta {r[1]:+.4g}")
-    for t in f.ties:
-        print(f"  tie: {t}")
-    for n in f.notes:
-        print(f"  note: {n}")
-    return 0

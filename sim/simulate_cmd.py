@@ -11,26 +11,27 @@ the same link lengths.
 """
 from __future__ import annotations
 
-import json
 import math
-import sys
 
 import numpy as np
 
+from flexarm import jsonout, outpaths
+from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError
+from flexarm.numbers import option_float
 from flexarm.runtime.kinematics import Unreachable
 
 
 def add_arguments(p):
     p.add_argument("arm", help="arm file (YAML), or a shipped arm's name (flexarm arms)")
-    p.add_argument("--target", nargs="+", action="append", type=float, metavar="X Y [PHI]",
+    p.add_argument("--target", nargs="+", action="append", type=option_float, metavar="X Y [PHI]",
                    required=True, help="target position (and orientation in deg for 3+ links); repeatable")
-    p.add_argument("--payload", type=float, default=None, help="payload at the end-effector (default: the arm file's)")
+    p.add_argument("--payload", type=option_float, default=None, help="payload at the end-effector (default: the arm file's)")
     p.add_argument("--branch", type=int, choices=(1, -1), default=-1, help="IK branch (-1: q2 < 0, as in the thesis)")
     p.add_argument("--mode", choices=("point", "path"), default="point")
     p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
-    p.add_argument("--duration", type=float, default=20.0, help="path mode: seconds per segment")
+    p.add_argument("--duration", type=option_float, default=20.0, help="path mode: seconds per segment")
     p.add_argument("--statics", choices=PLANT_STATICS, default=None,
                    help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
@@ -39,6 +40,8 @@ def add_arguments(p):
 
 
 def _targets(args, n_links):
+    if len(args.target) > tol.MAX_TARGETS:
+        raise InputError(f"--target: at most {tol.MAX_TARGETS} targets, got {len(args.target)}")
     out = []
     for k, t in enumerate(args.target, start=1):
         want = "X Y PHI" if n_links >= 3 else "X Y"
@@ -54,20 +57,31 @@ def _targets(args, n_links):
 
 def run(args) -> int:
     from flexarm.derive.armfile import load_arm
-    from flexarm.sim import experiment as ex
 
     arm = load_arm(args.arm).with_statics(args.statics)
     from flexarm.sim.plant import check_term_columns
     check_term_columns(arm.terms, set(), "a simulation (it has no recording columns)", args.arm)
     if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
         raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
-    if args.steps < 1 or not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError("--steps must be >= 1 and --duration > 0")
+    if not 1 <= args.steps <= tol.MAX_PATH_STEPS:
+        raise InputError(f"--steps: must be between 1 and {tol.MAX_PATH_STEPS}, got {args.steps}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration: must be a finite number of seconds > 0, got {args.duration}")
     targets = _targets(args, len(arm.links))
     for i, link in enumerate(arm.links):       # the loop turns two strains per link into deflections
         if not link.gauges and link.Z is None:
             raise InputError(f"{args.arm}: links[{i}].gauges: missing: the compensation loop reads "
                              "two strain gauges per link (or identified Z constants)")
+    if args.plot:
+        outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=(args.arm,))
+    # Out-of-range input (a payload of 1e300) overflows inside the plant: the results are then
+    # not finite and refused (jsonout), which says more than numpy's warnings would.
+    with np.errstate(all="ignore"):
+        return _run(args, arm, targets)
+
+
+def _run(args, arm, targets) -> int:
+    from flexarm.sim import experiment as ex
     try:
         setup = ex.Setup.of(arm, branch=args.branch)
     except ModuleNotFoundError as exc:
@@ -81,13 +95,14 @@ def run(args) -> int:
             results.append(ex.point_to_point(setup, t, payload, predictive=args.predictive))
         except Unreachable:
             raise InputError(f"--target #{k} ({t[0]:g}, {t[1]:g}): outside the workspace of {arm.name}") from None
+    data = [r.as_dict() for r in results]
+    jsonout.check_finite(data, f"{args.arm} (payload {payload:g})")
     if args.plot:
         from flexarm.sim.figures import arm_figure
-        arm_figure(setup.plant, results, payload, args.plot, title=f"{arm.name}, payload {payload:g}")
+        outpaths.write_file("--plot", args.plot, lambda p: arm_figure(
+            setup.plant, results, payload, p, title=f"{arm.name}, payload {payload:g}"))
     if args.json:
-        data = [r.as_dict() for r in results]
-        json.dump(data[0] if len(data) == 1 else data, sys.stdout, indent=2)
-        print()
+        jsonout.emit(data[0] if len(data) == 1 else data, args.arm)
     else:
         for r in results:
             _print_point(r, setup.kin.orientation)
@@ -117,16 +132,17 @@ def _path(args, setup, targets, payload):
     except Unreachable:
         raise InputError("--mode path: the path leaves the workspace") from None
     res = _join(parts, args.duration)
-    if args.plot:
-        from flexarm.sim.figures import path_figure
-        path_figure(res, args.plot, title=f"{setup.arm.name}: path mode, payload {payload:g}")
     deg = np.degrees
     rows = {"t": res.t.tolist(), "target": _poses(res.targets), "rigid_arm": _poses(res.rigid_arm),
             "flexible": _poses(res.flexible), "compensated": _poses(res.compensated),
             "iterations": res.iterations.tolist(), "status": [s.name.lower() for s in res.status]}
+    jsonout.check_finite(rows, args.arm)
+    if args.plot:
+        from flexarm.sim.figures import path_figure
+        outpaths.write_file("--plot", args.plot, lambda p: path_figure(
+            res, p, title=f"{setup.arm.name}: path mode, payload {payload:g}"))
     if args.json:
-        json.dump(rows, sys.stdout, indent=2)
-        print()
+        jsonout.emit(rows, args.arm)
     else:
         print(f"{'t':>6} {'x_des':>8} {'y_des':>8} {'phi_des':>8} | {'x_flex':>8} {'y_flex':>8} {'phi_flex':>8} | "
               f"{'x_comp':>8} {'y_comp':>8} {'phi_comp':>8} | it")

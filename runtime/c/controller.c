@@ -34,7 +34,9 @@ int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z,
 {
     int i, k;
     if (c == 0 || Z == 0 || gravity == 0 || fk == 0 || ik == 0 || n < 1 || n > FA_MAX_LINKS
-        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0) {
+        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0
+        || !finite_all(Z, 6 * n) || !finite_all(gravity, 2)) {
+        /* a NaN Z or gravity would make every step report NONFINITE as if the sensors were bad */
         return FA_BAD_ARGUMENT;
     }
     c->n = n;
@@ -74,20 +76,26 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
 
 static void copy(fa_real *dst, const fa_real *src, int m);
 
+/* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
+ * numeric IK's NO_CONVERGENCE means no command, i.e. UNREACHABLE; BAD_ARGUMENT (c->branch
+ * edited to neither +1 nor -1) is passed on, not taken for an unreachable target. */
+static int ik_status(int st)
+{
+    if (st == FA_OK || st == FA_NONFINITE || st == FA_BAD_ARGUMENT) {
+        return st;
+    }
+    return FA_UNREACHABLE;
+}
+
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
-    int st;
     copy(q_cmd, zero, c->n);        /* a redundant arm's seed: the middle of the joint ranges */
-    st = c->ik(c->target, zero, zero, c->branch, q_cmd);
-    if (st == FA_OK) {
-        return FA_CONVERGED;
-    }
-    return st == FA_NONFINITE ? FA_NONFINITE : FA_UNREACHABLE;
+    return ik_status(c->ik(c->target, zero, zero, c->branch, q_cmd));
 }
 
-void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
-                             fa_real D[], fa_real T[])
+int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                            fa_real D[], fa_real T[])
 {
     /* c_i = g . n_i needs link i's root angle, which includes the tip rotations before it. */
     fa_real phi = 0;
@@ -99,6 +107,7 @@ void FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[],
         D[i] = c->Z[i][0] * e1 + c->Z[i][1] * e2 + c->Z[i][2] * cs;
         T[i] = c->Z[i][3] * e1 + c->Z[i][4] * e2 + c->Z[i][5] * cs;
     }
+    return finite_all(D, c->n) && finite_all(T, c->n) ? FA_CONVERGED : FA_NONFINITE;
 }
 
 static fa_real pose_error(const fa_real pose[3], const fa_real target[3], int orientation)
@@ -128,7 +137,10 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         c->error = (fa_real)NAN;
         return FA_NONFINITE;
     }
-    FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T);
+    c->error = (fa_real)NAN;            /* until a pose is computed: never a stale error */
+    if (FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T) != FA_CONVERGED) {
+        return FA_NONFINITE;
+    }
     st = c->fk(q_meas, c->D, c->T, c->pose);
     if (st != FA_OK) {
         return FA_NONFINITE;
@@ -144,12 +156,9 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         return FA_NO_CONVERGENCE;
     }
     copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
-    st = c->ik(c->target, c->D, c->T, c->branch, q_new);
-    if (st == FA_NONFINITE) {
-        return FA_NONFINITE;
-    }
-    if (st != FA_OK) {       /* UNREACHABLE, or a numeric IK's NO_CONVERGENCE: no command */
-        return FA_UNREACHABLE;
+    st = ik_status(c->ik(c->target, c->D, c->T, c->branch, q_new));
+    if (st != FA_CONVERGED) {
+        return st;
     }
     copy(q_cmd, q_new, c->n);
     c->iterations += 1;

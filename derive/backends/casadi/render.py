@@ -7,6 +7,7 @@ from pathlib import Path
 import casadi as ca
 
 from flexarm.derive import ir
+from flexarm.names import identifier
 from flexarm.derive.backends.casadi.printer import SXPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
 
@@ -85,7 +86,8 @@ def render(mod: ir.Module) -> dict[str, str | bytes]:
     head = comment_lines(mod.header, "#")
     files: dict[str, str | bytes] = {f"{name}.casadi": saved(f) for name, f in sorted(fns.items())}
     # CasADi's C of the same graphs.
-    cg = ca.CodeGenerator(f"{mod.name}_casadi.c", {"prefix": f"{mod.name}_casadi_"})
+    ident = identifier(mod.name)       # CasADi checks both are C identifiers
+    cg = ca.CodeGenerator(f"{ident}_casadi.c", {"prefix": f"{ident}_casadi_"})
     for name, f in sorted(fns.items()):
         cg.add(f)
     files[f"{mod.name}_casadi.c"] = "/*\n" + comment_lines(mod.header, " *") + "\n */\n" + cg.dump()
