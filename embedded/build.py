@@ -247,20 +247,42 @@ def parse_results(text: str) -> list[tuple]:
     return out
 
 
-def compare(reference: list, other: list, scaled: bool) -> list[str]:
+def compare(reference: list, other: list, scaled: bool, redundant=None, cases=None) -> list[str]:
     """Differences of `other` from `reference`: statuses must agree, values to the tolerances.
 
     scaled=False (interior cases): double to EMBEDDED_DOUBLE_ABS absolute; scaled=True (hostile
     inputs, outputs may be huge): the same bound relative to max(1, |value|). Float always relative.
+    `redundant` (an ArmC of 4-6 links) with `cases` (the input lines): the IK of a redundant arm has
+    many exact answers, and the last bit of a libm can pick another one near a choice (ADR 0009),
+    so its joint angles are checked by the pose they reach (the generated numpy fk, to
+    EMBEDDED_DOUBLE_ABS or EMBEDDED_FLOAT_REL), and the controller's commands, IKs of a corrected
+    target, by their statuses.
     """
     if len(reference) != len(other):
         return [f"{len(other)} results, expected {len(reference)}"]
     bad = []
+    fk = None
+    if redundant is not None:
+        fk = importlib.import_module(f"flexarm.generated.{redundant.name}.kinematics").fk
     for i, ((op, st, ref), (op2, st2, val)) in enumerate(zip(reference, other)):
         if op != op2 or st != st2:
             bad.append(f"case {i + 1}: {op2} status {st2}, host {op} status {st}")
             continue
         if not _succeeded(op, st):
+            continue
+        if fk is not None and (op in ("ctl", "ctlf") or (scaled and op in ("ik", "ikf"))):
+            continue          # hostile inputs of a redundant arm: the statuses are the contract
+        if fk is not None and op in ("ik", "ikf"):
+            n = redundant.n
+            args = [float(v) if "0x" not in v else float.fromhex(v) for v in cases[i].split()[1:]]
+            pose, D, T = args[:3], args[3:3 + n], args[3 + n:3 + 2 * n]
+            reach = np.array(fk(np.array(val), np.array(D), np.array(T)), dtype=float)
+            d = np.abs(reach - np.array(pose))
+            d[2] = abs((reach[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi)
+            limit = (tol.EMBEDDED_FLOAT_REL if op.endswith("f") else tol.EMBEDDED_DOUBLE_ABS) * max(1.0, *map(abs, pose))
+            if not np.all(d <= limit):
+                bad.append(f"case {i + 1} {op}: its answer reaches {reach.tolist()}, not the target {pose} "
+                           f"(|diff| {float(np.max(d)):.3g} > {limit:.3g})")
             continue
         for j, (a, b) in enumerate(zip(ref, val)):
             scale = max(1.0, abs(a)) if (scaled or op.endswith("f")) else 1.0
@@ -367,7 +389,7 @@ def compare_runs(arm: ArmC, what: str, host_cmd, target_cmd, lines: list[str], h
         text = "\n".join(cases) + "\n"
         ref = parse_results(run(host_cmd, stdin=text).stdout)
         got = parse_results(run(target_cmd, stdin=text).stdout)
-        bad = compare(ref, got, scaled)
+        bad = compare(ref, got, scaled, arm if arm.n >= 4 else None, cases)
         if bad:
             raise StepFailed(f"{arm.name} {label}: {what} differs from host in {len(bad)} "
                              "place(s):\n  " + "\n  ".join(bad[:10]))

@@ -301,3 +301,19 @@ def test_bench_harness_runs_on_tiny_counts(tmp_path):
     assert r["controller_check"]["statuses"] == "all MOVE (IK solved)"
     assert r["ik_agreement"] < 1e-12          # generated and CasADi's C solve the same IK
     assert "gen/CasADi" in proc.stdout
+
+
+def test_redundant_ik_is_compared_by_the_pose_it_reaches():
+    """A 4-link IK may give another exact answer on another libm: accepted; a wrong one is not."""
+    from flexarm.generated.chain4 import kinematics as k
+    arm = next(a for a in E.find_arms() if a.name == "chain4")
+    q = np.array([0.3, -0.4, 0.5, -0.2])
+    D, T = np.full(4, 0.02), np.full(4, 0.001)
+    pose = np.array(k.fk(q, D, T), dtype=float)
+    other = np.array(k.ik(*pose, D=D, T=T, seed=np.array([1.0, 1.0, -1.0, 0.5])), dtype=float)
+    assert np.max(np.abs(other - q)) > 1e-3                 # really another solution
+    line = "ik " + E._fmt([*pose, *D, *T, 0])
+    ref, same, wrong = [("ik", 0, list(q))], [("ik", 0, list(other))], [("ik", 0, list(q + 1e-6))]
+    assert E.compare(ref, same, False, arm, [line]) == []
+    assert E.compare(ref, wrong, False, arm, [line])
+    assert E.compare(ref, same, False)                      # value by value they differ
