@@ -1,6 +1,6 @@
 /* One arm's generated C under fixed names, so that the drivers in this folder serve every arm.
  * Compiled with -DARM_HEADER='"name.h"' -DARM_N=n -DARM_PREFIX=name -DARM_UPPER=NAME
- * (flexarm.runtime.embedded.ArmC.defines).
+ * (embedded/build.py ArmC.defines).
  */
 #ifndef ARM_GLUE_H
 #define ARM_GLUE_H

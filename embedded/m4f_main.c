@@ -1,5 +1,5 @@
 /* Bare-metal Cortex-M4F image of one arm's float kinematics and the float C controller: links
- * them alone against newlib so that flexarm.runtime.embedded can check that the image needs no
+ * them alone against newlib so that embedded/build.py can check that the image needs no
  * double-precision helper (__aeabi_d*: software double on a single-precision FPU) and report
  * its size. Volatile inputs and outputs keep the calls from being folded away.
  * Compiled with -DFA_FLOAT and the defines of embedded/arm_glue.h.

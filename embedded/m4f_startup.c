@@ -1,7 +1,7 @@
 /* Bare-metal start of the Cortex-M4F test image on QEMU's MPS2 AN386 board (embedded/mps2_an386.ld):
  * the vector table, the FPU switched on before any float instruction, .bss cleared, newlib's
  * semihosting handles opened (stdin, stdout and the exit status go through the debugger
- * interface QEMU emulates), then main and exit. Used by flexarm.runtime.embedded only.
+ * interface QEMU emulates), then main and exit. Used by embedded/build.py only.
  */
 #include <stdlib.h>
 

@@ -2,7 +2,7 @@
  *
  * Reads one case a line from stdin and prints the status and the outputs as hex floats, so
  * that runs on different machines (host, ARM under qemu, sanitizer builds) can be compared
- * exactly by flexarm.runtime.embedded. Lines:
+ * exactly by embedded/build.py. Lines:
  *     fk  q[N] D[N] T[N]              ->  fk  status pose[3]
  *     ik  pose[3] D[N] T[N] branch    ->  ik  status q[N]
  *     ctl target[3] q[N] strains[2N] branch -> ctl status q_cmd[N] D[N] T[N] pose[3] error
