@@ -95,7 +95,7 @@ def diagnose(arm, rec) -> Result:
         notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
                      + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
     if arm.terms:
-        notes.append(f"the arm file's term(s) are part of the nominal model: "
+        notes.append("the arm file's term(s) are part of the nominal model: "
                      + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
     left = OS.leftover(search.model, search.final, search)
     osr = None

@@ -75,6 +75,12 @@ class Basis:
             self.__dict__["_kind"] = k
         return k
 
+    @classmethod
+    def unit(cls, quantity: str, index: tuple, scale: float) -> "Basis":
+        """The constant 1 at a place: the correction every basis there scales pose by pose."""
+        return cls(quantity, index, "constant", "1", (), "1",
+                   (lambda v: np.ones_like(v["sample"], dtype=float)), 1.0, 0.0, scale)
+
     def candidate(self) -> Candidate:
         return Candidate("term", term=self, **self.place)
 
@@ -125,19 +131,26 @@ def _funcs(n: int, quantity: str, idx: tuple, names: list[str]):
     return out
 
 
-def build(model, tau: np.ndarray) -> list[tuple[str, list[Basis]]]:
-    """Every group of the dictionary on this recording: [(group label, [Basis, ...])]."""
+def basis_values(model, tau: np.ndarray) -> dict:
+    """Per pose, every variable a basis may use: q (deg), tau, sample, payload, extra columns."""
     rec, n = model.rec, model.n
     values = {f"q{j + 1}": np.degrees(rec.q[:, j]) for j in range(n)}
     values.update({f"tau{j + 1}": tau[:, j] for j in range(n)})
     values["sample"] = np.asarray(rec.sample, dtype=float)
+    values["payload"] = model.payload
+    values.update(rec.extra)
+    return values
+
+
+def build(model, tau: np.ndarray) -> list[tuple[str, list[Basis]]]:
+    """Every group of the dictionary on this recording: [(group label, [Basis, ...])]."""
+    rec, n = model.rec, model.n
+    values = basis_values(model, tau)
     names = ["sample"]
     if model.payload_known and np.ptp(model.payload) > 0:
-        values["payload"] = model.payload
         names.append("payload")
     for c, v in rec.extra.items():
         if c.isidentifier() and np.ptp(v) > 0:
-            values[c] = v
             names.append(c)
     span = float(np.sum(model.arm.lengths))
     places = [("joint_angle", (j,)) for j in range(n)] + [("link_length", (i,)) for i in range(n)]
@@ -169,13 +182,7 @@ def linear_columns(fitter, bases: list[Basis], tau: np.ndarray) -> None:
     one plant solve per place (a joint offset, a length, a constant gauge reading) instead of
     one per basis. Torque-dependent bases are linearised at the current torques; the fits
     evaluate the full model."""
-    model = fitter.model
-    rec, n = model.rec, model.n
-    values = {f"q{j + 1}": np.degrees(rec.q[:, j]) for j in range(n)}
-    values.update({f"tau{j + 1}": tau[:, j] for j in range(n)})
-    values["sample"] = np.asarray(rec.sample, dtype=float)
-    values["payload"] = model.payload
-    values.update(rec.extra)
+    values = basis_values(fitter.model, tau)
     unit_cols = {}
     for b in bases:
         c = b.candidate()
@@ -184,9 +191,7 @@ def linear_columns(fitter, bases: list[Basis], tau: np.ndarray) -> None:
         fitter.scales[c] = b.scale
         key = (b.quantity, b.index)
         if key not in unit_cols:
-            unit = Basis(b.quantity, b.index, "constant", "1", (), "1",
-                         (lambda v: np.ones_like(v["sample"], dtype=float)), 1.0, 0.0, b.scale)
-            uc = unit.candidate()
+            uc = Basis.unit(b.quantity, b.index, b.scale).candidate()
             fitter.scales[uc] = b.scale
             unit_cols[key] = fitter.raw_column(uc)
         f = b(values)

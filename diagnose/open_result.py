@@ -105,8 +105,7 @@ def _gain(st) -> float:
 def _evidence(search, osr, b0: Basis, var: str, values: dict, st) -> dict:
     """Per pose, the correction at the term's place that would explain that pose alone."""
     fitter = search.fitter
-    unit = Basis(b0.quantity, b0.index, "constant", "1", (), "1",
-                 (lambda v: np.ones_like(v["sample"], dtype=float)), 1.0, 0.0, b0.scale).candidate()
+    unit = Basis.unit(b0.quantity, b0.index, b0.scale).candidate()
     sigma = (st.fit if st else osr.final).sigma
     prev = st.prev if st else search.final
     _, before = EV.apparent(fitter, prev, unit, sigma)
