@@ -80,6 +80,11 @@ def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recordi
     amp = float(f["expression"].split("*")[0])
     assert amp == pytest.approx(0.3, rel=0.05) and "3*pi/180*q2" in f["expression"]
     assert res.rms_after["pose"] < 0.0065 < res.rms_before["pose"] / 5
+    # The plot draws the term's evidence against the variable it depends on.
+    from flexarm.diagnose.plot import plot
+    assert res.evidence[0]["variable"] == "q2"
+    plot(res, tmp_path / "term.png")
+    assert (tmp_path / "term.png").stat().st_size > 1000
     # The check a user makes: the improved arm file on another recording of the same arm.
     improved = tmp_path / "improved.yaml"
     write_improved(arm, res, improved)
