@@ -185,7 +185,7 @@ static int ctl_init(fa_controller c[2])
     for (k = 0; k < 2; ++k) {
         /* No iteration limit: every step that misses the tolerance solves the IK. */
         int st = fa_control_init(&c[k], ARM_N, &params.Z[0][0], params.gravity, FK, IK,
-                                 k == 0 ? 1 : -1, FA_SHIM_TOLERANCE, INT_MAX);
+                                 k == 0 ? 1 : -1, params.reach, params.tolerance, INT_MAX);
         if (st != FA_CONVERGED) {
             return st;
         }

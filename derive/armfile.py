@@ -28,7 +28,8 @@ from flexarm.derive.positivity import first_violation
 
 EI_PLACEHOLDER = "FILL IN:"      # what `flexarm import-urdf` writes where URDF has no stiffness
 
-TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics", "controller"}
+CONTROLLER_FIELDS = {"tolerance"}
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}
@@ -173,6 +174,12 @@ class Arm:
     source_bytes: bytes = b""
     terms: tuple[Term, ...] = ()
     statics: str = "linear"
+    tolerance: float | None = None     # `controller: {tolerance}`; None: relative to the reach
+
+    @property
+    def horizontal(self) -> bool:
+        """`gravity: none`: the arm moves in a horizontal plane, no weight loads a link in it."""
+        return self.gravity == (0.0, 0.0)
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -618,10 +625,13 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         if units.get("angle", "deg") not in ("deg", "rad"):
             raise _Err(u["angle"].line, "units.angle", "must be deg or rad")
     gravity = (0.0, -1.0)
-    if "gravity" in f:
+    if "gravity" in f and f["gravity"].value == "none":
+        # a horizontal arm: weights act along the joint axes, in no link's plane of bending
+        gravity = (0.0, 0.0)
+    elif "gravity" in f:
         g = f["gravity"]
         if not isinstance(g.value, list) or len(g.value) != 2:
-            raise _Err(g.line, "gravity", "expected two numbers [gx, gy]")
+            raise _Err(g.line, "gravity", "expected two numbers [gx, gy], or none (an arm in a horizontal plane)")
         gx, gy = (_num(v, f"gravity[{i}]") for i, v in enumerate(g.value))
         norm = math.hypot(gx, gy)
         if norm == 0:
@@ -648,4 +658,12 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         if st.value not in PLANT_STATICS:
             raise _Err(st.line, "statics", f"must be one of {', '.join(PLANT_STATICS)}, got {st.value!r}")
         statics = st.value
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics)
+    tolerance = None
+    if "controller" in f:
+        c = _fields(f["controller"], "controller", CONTROLLER_FIELDS, set())
+        if "tolerance" in c:
+            tolerance = _num(c["tolerance"], "controller.tolerance", positive=True)
+            if tolerance >= sum(k.length for k in links):
+                raise _Err(c["tolerance"].line, "controller.tolerance",
+                           f"{tolerance:g} is not below the arm's reach (the sum of the link lengths)")
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics, tolerance)

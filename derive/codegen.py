@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import outpaths
+from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.errors import InputError
 from flexarm.derive import kinematics as K
@@ -94,7 +95,7 @@ def arm_params(arm) -> dict:
          "compliance": [], "has_compliance": [], "sensitivity": [], "has_sensitivity": [],
          "n_gauges": [], "gauge_at": [], "gauge_offset": [], "weight": [], "moment": [], "c33": [],
          "tip_weight": [], "gravity": [float(g) for g in arm.gravity],
-         "payload": float(arm.payload or 0.0), "n": n}
+         "payload": float(arm.payload or 0.0), **_loop_scale(arm.lengths, arm.tolerance), "n": n}
     for i, link in enumerate(arm.links, 1):
         b = link_beam(link, label=f"{arm.name} link {i}: ")
         p["has_Z"].append(int(b.Z is not None))
@@ -154,7 +155,14 @@ def default_params(lengths) -> dict:
             "gauge_at": [[0.0, 0.0]] * n, "gauge_offset": [[0.0, 0.0]] * n,
             "weight": [0.0] * n, "moment": [0.0] * n, "c33": [0.0] * n, "tip_weight": [0.0] * n,
             "gravity": [0.0, -1.0],
-            "payload": 0.0, "n": n}
+            "payload": 0.0, **_loop_scale(lengths), "n": n}
+
+
+def _loop_scale(lengths, tolerance=None) -> dict:
+    """The reach (sum of the link lengths) and the loop's pose tolerance: the arm file's
+    `controller: {tolerance}`, else POSE_TOLERANCE_REL of the reach (flexarm.tolerances)."""
+    reach = float(sum(float(v) for v in lengths))
+    return {"reach": reach, "tolerance": float(tol.POSE_TOLERANCE_REL * reach if tolerance is None else tolerance)}
 
 
 def build_module(arm, prov: dict, t0: float) -> ir.Module:

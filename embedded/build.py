@@ -92,7 +92,7 @@ class ArmC:
         """Preprocessor flags of embedded/arm_glue.h and embedded/controller_shim.c for this arm."""
         ident = identifier(self.name)
         return [f'-DARM_HEADER="{self.name}.h"', f"-DARM_N={self.n}", f"-DARM_PREFIX={ident}",
-                f"-DARM_UPPER={ident.upper()}", f"-DFA_SHIM_TOLERANCE={tol.POSE_TOLERANCE!r}",
+                f"-DARM_UPPER={ident.upper()}",
                 f"-DFA_SHIM_MAX_ITERATIONS={tol.MAX_CONTROL_ITERATIONS}",
                 f"-I{self.directory}", f"-I{CONTROLLER_C}", f"-I{FUZZ}"]
 

@@ -2,7 +2,7 @@
  * that one driver can run the double and the float controller side by side (controller.h picks
  * its precision once per translation unit). Built once plainly and once with -DFA_FLOAT.
  * Configuration as the Python controller's defaults: the arm's Z and gravity from its generated
- * constants header, tolerance FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS commands.
+ * constants header, tolerance and reach of the constants header, FA_SHIM_MAX_ITERATIONS commands.
  */
 #include "controller.h"
 #include "arm_glue.h"
@@ -37,7 +37,7 @@ int FA_NAME(shim_ctl_step)(const double in[CTL_IN], int branch, double out[CTL_O
         strains[2 * i + 1] = (fa_real)in[3 + ARM_N + 2 * i + 1];
     }
     st = FA_NAME(fa_control_init)(&c, ARM_N, Z, g, SHIM_FK, SHIM_IK, branch,
-                                  (fa_real)FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS);
+                                  (fa_real)params.reach, (fa_real)params.tolerance, FA_SHIM_MAX_ITERATIONS);
     if (st != FA_CONVERGED) {
         /* Rejected configuration (e.g. the branch): no step, and no command, as a failed step. */
         for (i = 0; i < ARM_N; ++i) {

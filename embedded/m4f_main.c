@@ -28,7 +28,7 @@ int main(void)
         target[k] = m4f_in[k];
     }
     m4f_status = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, 1,
-                                   1e-4f, 50);
+                                   params.reach, params.tolerance, 50);
     fa_control_reset_f(&c, target);
     m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
     m4f_status += ARM_FK_F(q_cmd, D, T, pose);

@@ -32,9 +32,14 @@ CALIB_C_ZERO = 1e-12           # |cos(theta)| below this is a vertical link (cos
 CALIB_VALUE_MAX = 1e150        # largest |value| in a loadings table: least squares squares it, and sqrt(DBL_MAX) ~ 1e154
 CALIB_CONDITION_WARN = 1e8     # column-scaled condition number beyond which the fit is called ill-conditioned
 
-# Kinematics / control (thesis eq. 5.1: sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4)
-POSE_TOLERANCE = 1e-4
+# Kinematics / control. Thesis eq. 5.1, sqrt(dx^2 + dy^2 + dphi^2) <= 1e-4, mixes inches and rad;
+# here the orientation error counts as the arc it sweeps at the reach R (the sum of the link
+# lengths), sqrt(dx^2 + dy^2 + (R dphi)^2) <= POSE_TOLERANCE_REL * R, so that an arm in metres,
+# inches or millimetres is compensated to the same relative accuracy (spec arm-file.md). On the
+# thesis' feng3 (R = 55 in) that is 5.5e-5 in and 1e-6 rad: tighter than eq. 5.1 on both.
+POSE_TOLERANCE_REL = 1e-6
 REACH_MARGIN = 0.0             # distance inside the workspace boundary counted as reachable
+PRINT_REL = 1e-5               # text reports print lengths to the decimal that resolves this share of the reach
 MAX_CONTROL_ITERATIONS = 50
 
 # Generated inverse kinematics (flexarm.derive.kinematics)

@@ -36,7 +36,7 @@ size_t fa_sizeof_controller(void) { return sizeof(fa_controller); }
 
 class _Ctl(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("Z", (_REAL * 6) * MAX_LINKS), ("gravity", _REAL * 2),
-                ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("tolerance", _REAL),
+                ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("reach", _REAL), ("tolerance", _REAL),
                 ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("target", _REAL * 3),
                 ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
                 ("T", _REAL * MAX_LINKS), ("pose", _REAL * 3)]
@@ -71,8 +71,9 @@ def _arr(v, n):
 
 
 class CController:
-    def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, tolerance=1e-4,
+    def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, *, reach, tolerance,
                  max_iterations=50):
+        """reach, tolerance: as Controller's (the generated params' `reach` and `tolerance`)."""
         self.lib = ctypes.CDLL(str(lib_path))
         self.lib.fa_sizeof_controller.restype = ctypes.c_size_t
         if self.lib.fa_sizeof_controller() != ctypes.sizeof(_Ctl):
@@ -86,7 +87,7 @@ class CController:
         z, zp = _arr(Z, 6 * n)
         g, gp = _arr(gravity, 2)
         st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,
-                                      int(branch), _REAL(tolerance), int(max_iterations))
+                                      int(branch), _REAL(reach), _REAL(tolerance), int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_control_init: status {st}")
 

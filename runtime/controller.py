@@ -49,13 +49,15 @@ def deflections(Z, strains, q, gravity):
     return D, dth
 
 
-def pose_error(pose, target, orientation=True) -> float:
-    """Eq. (5.1): sqrt(dx^2 + dy^2 + dphi^2), phi in rad and wrapped; no phi for 2-link arms."""
+def pose_error(pose, target, orientation, reach) -> float:
+    """Eq. (5.1) made unit-free: sqrt(dx^2 + dy^2 + (reach dphi)^2), phi in rad and wrapped (the
+    orientation error as the arc it sweeps at the arm's reach, flexarm.tolerances); no phi for
+    2-link arms. In the arm's length unit."""
     dx = pose[0] - target[0]
     dy = pose[1] - target[1]
     if not orientation:
         return math.sqrt(dx * dx + dy * dy)
-    dp = math.remainder(pose[2] - target[2], 2 * math.pi)
+    dp = reach * math.remainder(pose[2] - target[2], 2 * math.pi)
     return math.sqrt(dx * dx + dy * dy + dp * dp)
 
 
@@ -80,16 +82,19 @@ class Result:
 
 
 class Controller:
-    """Fig. 13 for one arm: Z constants (n x 6, changeable at run time), gravity, branch."""
+    """Fig. 13 for one arm: Z constants (n x 6, changeable at run time), gravity, branch.
+    `tolerance` (the arm's length unit; default POSE_TOLERANCE_REL of the reach, the sum of the
+    link lengths) bounds `pose_error`, whose orientation part is scaled by the same reach."""
 
     def __init__(self, kinematics: Kinematics, Z, gravity=cv.DEFAULT_GRAVITY, branch=-1,
-                 tolerance=tol.POSE_TOLERANCE, max_iterations=tol.MAX_CONTROL_ITERATIONS,
+                 tolerance=None, max_iterations=tol.MAX_CONTROL_ITERATIONS,
                  predictor=None):
         self.kin = kinematics
         self.Z = np.array(Z, dtype=float).reshape(kinematics.n, 6)
         self.gravity = tuple(float(v) for v in gravity)
         self.branch = int(branch)
-        self.tolerance = float(tolerance)
+        self.reach = float(sum(kinematics.lengths))
+        self.tolerance = tol.POSE_TOLERANCE_REL * self.reach if tolerance is None else float(tolerance)
         self.max_iterations = int(max_iterations)
         self.predictor = predictor
         self.target = None
@@ -109,6 +114,7 @@ class Controller:
         """From an arm's `flexarm.runtime.params.Params`; `predictive` adds the Predictor on the
         nominal statics of the same params."""
         pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
+        kw.setdefault("tolerance", params.tolerance)
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
     def rigid_command(self, target) -> np.ndarray:
@@ -123,14 +129,21 @@ class Controller:
         self.iterations = 0
 
     def step(self, q_meas, strains) -> Step:
+        """q_meas (n,) rad; strains (n, 2) per link, or flat (2n,) as the C controller takes them."""
         q_meas = np.asarray(q_meas, dtype=float)
         strains = np.asarray(strains, dtype=float)
-        nan = np.full(self.kin.n, np.nan)
+        n = self.kin.n
+        if q_meas.shape != (n,):
+            raise ValueError(f"q_meas: expected {n} joint angles, got shape {q_meas.shape}")
+        if strains.size != 2 * n or strains.shape not in ((n, 2), (2 * n,)):
+            raise ValueError(f"strains: expected two per link, shape ({n}, 2) or ({2 * n},), got {strains.shape}")
+        strains = strains.reshape(n, 2)
+        nan = np.full(n, np.nan)
         if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
         D, dth = deflections(self.Z, strains, q_meas, self.gravity)
         pose = self.kin.fk(q_meas, D, dth)
-        err = pose_error(pose, self.target, self.kin.orientation)
+        err = pose_error(pose, self.target, self.kin.orientation, self.reach)
         if err <= self.tolerance:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
         if self.iterations >= self.max_iterations:

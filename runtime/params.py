@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.runtime.statics import StaticModel
 
@@ -34,8 +35,10 @@ class Params:
     moment: np.ndarray           # (n,) its first moment about the root
     c33: np.ndarray              # (n,) integral W^2 / EI dl
     tip_weight: np.ndarray       # (n,)
-    gravity: np.ndarray          # (2,)
+    gravity: np.ndarray          # (2,); (0, 0) for an arm in a horizontal plane (`gravity: none`)
     payload: float
+    reach: float                 # sum of the link lengths: the scale of every length tolerance
+    tolerance: float             # the compensation loop's pose tolerance (arm file `controller:`, else relative)
 
     @property
     def n(self) -> int:
@@ -44,9 +47,13 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
+        scalars = ("name", "arm_sha256", "payload", "reach", "tolerance")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
-                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload")}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), **arrays)
+                  for k in cls.__dataclass_fields__ if k not in scalars}
+        # a folder derived before these were written: the same defaults as arm_params'
+        reach = float(d.get("reach", np.sum(arrays["length"])))
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), reach=reach,
+                   tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)), **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":

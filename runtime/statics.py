@@ -160,7 +160,7 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     Wb = Wsum - Wt                                # everything beyond link i's tip
     yielding = bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
     jterm, lterm = model.joint_term, model.length_term
-    scale = max(1.0, float(np.sum(model.lengths)))
+    scale = float(np.sum(model.lengths))      # lengths are compared as shares of the reach: any unit
     tau = np.zeros(shape + (n,))
     L = model.lengths if lterm is None else model.lengths + lterm(tau)
 

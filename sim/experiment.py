@@ -89,8 +89,14 @@ class PointResult:
     q: np.ndarray
     pose: np.ndarray
     iterations: int
-    error: float                     # eq. 5.1 of the pose the plant really reached
+    error: float                     # pose_error (eq. 5.1, unit-free) of the pose the plant really reached
     history: list = field(default_factory=list)
+    reach: float = float("nan")      # the arm's: the scale of `error` and of the orientation in it
+
+    @property
+    def rigid_error(self) -> float:
+        """pose_error of the pose the rigid command reaches."""
+        return rc.pose_error(self.rigid_pose, self.target, len(self.q) >= 3, self.reach)
 
     def as_dict(self):
         deg = np.degrees
@@ -117,9 +123,9 @@ def point_to_point(setup: Setup, target, payload=None, predictive=False, control
     rigid = setup.plant.solve(q_rigid, payload)
     res = ctrl.run(target, setup.sense(payload), q_rigid)
     final = setup.plant.solve(res.q, payload)
-    err = rc.pose_error(final.pose, target, setup.kin.orientation)
+    err = rc.pose_error(final.pose, target, setup.kin.orientation, sum(setup.kin.lengths))
     return PointResult(target, q_rigid, rigid.pose, res.status, res.q, final.pose,
-                       res.iterations, err, res.history)
+                       res.iterations, err, res.history, sum(setup.kin.lengths))
 
 
 @dataclass
@@ -134,13 +140,13 @@ class PathResult:
 
 
 def path(setup: Setup, start, end, duration, steps, payload=None, predictive=False,
-         controller=None) -> PathResult:
+         controller=None, tolerance=None) -> PathResult:
     """Straight line at uniform speed, compensated at every path point (Fig. 16). The loop at
     point k starts from the configuration reached at point k-1: the current deflections stand in
     for those at the next point."""
     payload = setup.arm.payload if payload is None else payload
     t, targets = trajectory.straight_line(start, end, duration, steps)
-    ctrl = controller or setup.controller(predictive)
+    ctrl = controller or setup.controller(predictive, **({} if tolerance is None else {"tolerance": tolerance}))
     q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
     rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid))
     flexible = setup.plant.solve(q_rigid, payload).pose

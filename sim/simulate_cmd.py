@@ -35,6 +35,9 @@ def add_arguments(p):
     p.add_argument("--statics", choices=PLANT_STATICS, default=None,
                    help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
+    p.add_argument("--tolerance", type=option_float, default=None,
+                   help="the loop's pose tolerance in the arm's length unit (default: the arm file's "
+                        "controller.tolerance, else 1e-6 of the reach)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw the result")
 
@@ -68,6 +71,10 @@ def run(args) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: must be a finite number of seconds > 0, got {args.duration}")
     targets = _targets(args, len(arm.links))
+    reach = sum(arm.lengths)
+    if args.tolerance is not None and not (math.isfinite(args.tolerance) and 0 < args.tolerance < reach):
+        raise InputError(f"--tolerance: must be a length above 0 and below the arm's reach ({reach:g}), "
+                         f"got {args.tolerance}")
     for i, link in enumerate(arm.links):       # the loop turns two strains per link into deflections
         if not link.gauges and link.Z is None:
             raise InputError(f"{args.arm}: links[{i}].gauges: missing: the compensation loop reads "
@@ -92,7 +99,7 @@ def _run(args, arm, targets) -> int:
     results = []
     for k, t in enumerate(targets, start=1):
         try:
-            results.append(ex.point_to_point(setup, t, payload, predictive=args.predictive))
+            results.append(ex.point_to_point(setup, t, payload, predictive=args.predictive, **_tolerance(args)))
         except Unreachable:
             raise InputError(f"--target #{k} ({t[0]:g}, {t[1]:g}): outside the workspace of {arm.name}") from None
     data = [r.as_dict() for r in results]
@@ -104,21 +111,39 @@ def _run(args, arm, targets) -> int:
     if args.json:
         jsonout.emit(data[0] if len(data) == 1 else data, args.arm)
     else:
+        digits = decimals(sum(arm.lengths))
         for r in results:
-            _print_point(r, setup.kin.orientation)
+            _print_point(r, setup.kin.orientation, digits, _unit(arm))
     return 0 if all(r.status.name == "CONVERGED" for r in results) else 1
 
 
-def _print_point(r, orientation):
+def decimals(reach: float) -> int:
+    """Decimals that resolve PRINT_REL of the reach: 4 for feng3 (55 in), 5 for 1.85 m, 2 for 1850 mm."""
+    return max(0, math.ceil(-math.log10(tol.PRINT_REL * reach)))
+
+
+def _unit(arm) -> str:
+    return arm.units.get("length", "")
+
+
+def _tolerance(args) -> dict:
+    return {} if args.tolerance is None else {"tolerance": args.tolerance}
+
+
+def _print_point(r, orientation, digits, unit):
     d = r.as_dict()
+    w = digits + 6
     ph = (lambda v: f" phi {v:8.3f} deg") if orientation else (lambda v: "")
     t, a, c = d["target"], d["rigid"], d["compensated"]
-    print(f"target      x {t[0]:8.3f}  y {t[1]:8.3f}" + ph(t[2]))
-    print(f"rigid       x {a['x']:8.3f}  y {a['y']:8.3f}" + ph(a["phi_deg"]) +
-          "   q_deg " + " ".join(f"{v:8.3f}" for v in a["q_deg"]))
-    print(f"compensated x {c['x']:8.3f}  y {c['y']:8.3f}" + ph(c["phi_deg"]) +
+    reach = r.reach
+    print(f"target      x {t[0]:{w}.{digits}f}  y {t[1]:{w}.{digits}f}" + ph(t[2]))
+    print(f"rigid       x {a['x']:{w}.{digits}f}  y {a['y']:{w}.{digits}f}" + ph(a["phi_deg"]) +
+          "   q_deg " + " ".join(f"{v:8.3f}" for v in a["q_deg"]) +
+          f"   error {r.rigid_error:.2e} {unit} ({r.rigid_error / reach:.1e} of the reach)".replace("  (", " ("))
+    print(f"compensated x {c['x']:{w}.{digits}f}  y {c['y']:{w}.{digits}f}" + ph(c["phi_deg"]) +
           "   q_deg " + " ".join(f"{v:8.3f}" for v in c["q_deg"]) +
-          f"   iterations {c['iterations']}  {c['status']}  error {c['error']:.2e}")
+          f"   iterations {c['iterations']}  {c['status']}  error {c['error']:.2e} {unit} "
+          f"({c['error'] / reach:.1e} of the reach)".replace("  (", " ("))
 
 
 def _path(args, setup, targets, payload):
@@ -128,7 +153,8 @@ def _path(args, setup, targets, payload):
     parts = []
     try:
         for a, b in zip(targets[:-1], targets[1:]):
-            parts.append(ex.path(setup, a, b, args.duration, args.steps, payload, args.predictive))
+            parts.append(ex.path(setup, a, b, args.duration, args.steps, payload, args.predictive,
+                                 tolerance=args.tolerance))
     except Unreachable:
         raise InputError("--mode path: the path leaves the workspace") from None
     res = _join(parts, args.duration)
@@ -144,12 +170,14 @@ def _path(args, setup, targets, payload):
     if args.json:
         jsonout.emit(rows, args.arm)
     else:
-        print(f"{'t':>6} {'x_des':>8} {'y_des':>8} {'phi_des':>8} | {'x_flex':>8} {'y_flex':>8} {'phi_flex':>8} | "
-              f"{'x_comp':>8} {'y_comp':>8} {'phi_comp':>8} | it")
+        dg = decimals(sum(setup.arm.lengths))
+        w = dg + 6
+        print(f"{'t':>6} {'x_des':>{w}} {'y_des':>{w}} {'phi_des':>8} | {'x_flex':>{w}} {'y_flex':>{w}} {'phi_flex':>8} | "
+              f"{'x_comp':>{w}} {'y_comp':>{w}} {'phi_comp':>8} | it")
         for k in range(len(res.t)):
             a, f, c = res.targets[k], res.flexible[k], res.compensated[k]
-            print(f"{res.t[k]:6.2f} {a[0]:8.3f} {a[1]:8.3f} {deg(a[2]):8.3f} | {f[0]:8.3f} {f[1]:8.3f} "
-                  f"{deg(f[2]):8.3f} | {c[0]:8.3f} {c[1]:8.3f} {deg(c[2]):8.3f} | {res.iterations[k]}")
+            print(f"{res.t[k]:6.2f} {a[0]:{w}.{dg}f} {a[1]:{w}.{dg}f} {deg(a[2]):8.3f} | {f[0]:{w}.{dg}f} {f[1]:{w}.{dg}f} "
+                  f"{deg(f[2]):8.3f} | {c[0]:{w}.{dg}f} {c[1]:{w}.{dg}f} {deg(c[2]):8.3f} | {res.iterations[k]}")
     return 0 if all(s.name == "CONVERGED" for s in res.status) else 1
 
 

@@ -31,6 +31,7 @@ def setup():
 
 
 def _c(lib, setup, **kw):
+    kw = {"reach": setup.params.reach, "tolerance": setup.params.tolerance, **kw}
     return CController(lib, "feng3", 3, setup.Z, setup.arm.gravity, setup.branch, **kw)
 
 
@@ -84,7 +85,7 @@ def test_non_convergence_is_bounded(lib):
     text = (ROOT / "arms/feng3.yaml").read_text().replace("10e6*pi", "0.1e6*pi")
     soft = Setup.of(loads_arm(text), branch=-1)
     py = soft.controller()
-    c = CController(lib, "feng3", 3, soft.Z, soft.arm.gravity, -1)
+    c = _c(lib, soft)
     q0 = py.rigid_command((30, 10, 0))
     a, b = py.run((30, 10, 0), soft.sense(10.0), q0), c.run((30, 10, 0), soft.sense(10.0), q0)
     assert a.status == b.status == Status.NO_CONVERGENCE
@@ -123,7 +124,7 @@ int main(void) {{
     fa_controller{suffix} c;
     int i, k, st;
     for (i = 0; i < FENG3_N_LINKS; ++i) for (k = 0; k < 6; ++k) Z[6 * i + k] = ({real})p.Z[i][k];
-    if (fa_control_init{suffix}(&c, FENG3_N_LINKS, Z, g, feng3_fk{suffix}, feng3_ik{suffix}, -1, ({real})1e-4, 50)) return 1;
+    if (fa_control_init{suffix}(&c, FENG3_N_LINKS, Z, g, feng3_fk{suffix}, feng3_ik{suffix}, -1, ({real})55, ({real})5.5e-5, 50)) return 1;
     fa_control_reset{suffix}(&c, t);
     if (fa_rigid_command{suffix}(&c, q)) return 2;
     st = fa_control_step{suffix}(&c, q, e, qc);
@@ -162,7 +163,8 @@ def test_redundant_arm_same_commands_in_c(name, tmp_path):
     arm = load_arm(ROOT / f"arms/{name}.yaml")
     setup = Setup.of(arm, branch=1)
     n = len(arm.links)
-    c = CController(build(name, tmp_path), name, n, setup.Z, arm.gravity, 1)
+    c = CController(build(name, tmp_path), name, n, setup.Z, arm.gravity, 1,
+                    reach=setup.params.reach, tolerance=setup.params.tolerance)
     reach = sum(arm.lengths)
     for target in ((0.5 * reach, 0.2 * reach, 0.3), (0.3 * reach, -0.4 * reach, -1.0)):
         py = setup.controller()

@@ -35,7 +35,7 @@ def test_strains_give_back_the_plants_deflections(setup):
 def test_fk_of_converged_command_is_target(setup):
     res = point_to_point(setup, (30.0, 15.0, math.radians(10)), 12.0)
     assert res.status == Status.CONVERGED
-    assert pose_error(res.pose, res.target) <= tol.POSE_TOLERANCE
+    assert pose_error(res.pose, res.target, True, setup.params.reach) <= setup.params.tolerance
 
 
 def test_unreachable_target(setup):
@@ -94,7 +94,7 @@ def test_predictive_with_model_mismatch_still_converges(setup):
         res = point_to_point(wrong, (40.0, 20.0, 0.0), 10.0, predictive=pred)
         assert res.status == Status.CONVERGED
     # encoder-based FK cannot see the joint's yield: the reached pose is off by the yield
-    assert res.error > tol.POSE_TOLERANCE
+    assert res.error > setup.params.tolerance
 
 
 def test_path_mode_straight_line(setup):
@@ -102,13 +102,15 @@ def test_path_mode_straight_line(setup):
     assert all(s == Status.CONVERGED for s in res.status)
     np.testing.assert_allclose(res.rigid_arm, res.targets, atol=1e-9)
     err = np.hypot(*(res.compensated - res.targets)[:, :2].T)
-    assert err.max() <= tol.POSE_TOLERANCE
+    assert err.max() <= setup.params.tolerance
     assert np.hypot(*(res.flexible - res.targets)[:, :2].T).min() > 0.1
     # uniform speed: equal steps along the line
     steps = np.diff(res.targets[:, :2], axis=0)
     np.testing.assert_allclose(np.hypot(*steps.T), math.hypot(20, 10) / 40)
-    # one more command than the rigid arm (thesis V.3) at every point after the first, at this step
-    assert set(res.iterations[1:].tolist()) == {2}
+    # one more command than the rigid arm (thesis V.3) at every point after the first, at this
+    # step: two under eq. 5.1's 1e-4 in; the reach-relative tolerance (1e-6 of 55 in, issue 23)
+    # is twice as tight and takes a third on some points
+    assert set(res.iterations[1:].tolist()) <= {2, 3} and 2 in res.iterations[1:]
 
 
 def test_cubic_trajectory_eqs_6_5_to_6_10():
@@ -158,4 +160,4 @@ def test_loop_reaches_random_targets(setup, r, a, phi, P):
     assume(12.0 < wrist < 48.0)                # away from both workspace boundaries (|L1-L2|, L1+L2)
     res = point_to_point(setup, target, P)
     assert res.status == Status.CONVERGED
-    assert res.error <= tol.POSE_TOLERANCE
+    assert res.error <= setup.params.tolerance

@@ -27,7 +27,7 @@ def test_json_for_one_target(capsys):
     assert {"x", "y", "phi_deg", "q_deg", "iterations"} <= set(d["compensated"])
     assert d["rigid"]["y"] == pytest.approx(18.44, abs=0.01)          # Table XI, point 2
     c = d["compensated"]
-    assert math.hypot(c["x"] - 40, c["y"] - 20) <= tol.POSE_TOLERANCE
+    assert math.hypot(c["x"] - 40, c["y"] - 20) <= tol.POSE_TOLERANCE_REL * 55.0     # feng3's reach
     assert c["iterations"] >= 1 and len(c["q_deg"]) == 3
 
 
@@ -88,7 +88,7 @@ def test_two_link_experiment_on_assumed_arm():
         th_c = np.array([float(c["theta1_deg"]), float(c["theta2_deg"])])
         np.testing.assert_allclose(np.degrees(res.rigid_q), th_r, atol=0.01)
         np.testing.assert_allclose(np.degrees(res.q - res.rigid_q), th_c - th_r, atol=0.1)
-        assert res.status.name == "CONVERGED" and res.error <= tol.POSE_TOLERANCE
+        assert res.status.name == "CONVERGED" and res.error <= setup.params.tolerance
         # the rigid command misses low, as measured
         assert res.rigid_pose[1] < float(r["desired_y"]) - 0.1
 

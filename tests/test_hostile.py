@@ -427,12 +427,12 @@ int main(void) {
     int i, k, st[7];
     for (i = 0; i < 3; ++i) for (k = 0; k < 6; ++k) Z[6 * i + k] = p.Z[i][k];
     Z[4] = NAN;
-    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);  /* NaN Z */
+    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);  /* NaN Z */
     Z[4] = p.Z[0][4];
     g[1] = INFINITY;
-    st[1] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);  /* inf gravity */
+    st[1] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);  /* inf gravity */
     g[1] = -1;
-    st[2] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);
+    st[2] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);
     fa_control_reset(&c, t);
     c.branch = 0;                                            /* edited between steps */
     st[3] = fa_rigid_command(&c, q);

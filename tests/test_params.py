@@ -21,7 +21,8 @@ GCC = shutil.which("gcc")
 FIELDS = {"length": "r", "Z": "r", "has_Z": "i", "compliance": "r", "has_compliance": "i",
           "sensitivity": "r", "has_sensitivity": "i", "n_gauges": "i", "gauge_at": "r",
           "gauge_offset": "r", "weight": "r", "moment": "r", "c33": "r", "tip_weight": "r",
-          "gravity": "r", "payload": "r"}
+          "gravity": "r", "payload": "r", "reach": "r", "tolerance": "r"}
+SCALARS = ("payload", "reach", "tolerance")
 
 
 def _header_values(name: str, tmp_path, precision: str) -> dict:
@@ -31,8 +32,8 @@ def _header_values(name: str, tmp_path, precision: str) -> dict:
              f"int main(void) {{ static const {struct} p = {name.upper()}_PARAMS{suffix}_DEFAULTS;",
              "  const int *k; size_t j;" + ("  const double *d;" if precision == "double" else "")]
     for f, kind in FIELDS.items():
-        if f == "payload":
-            lines.append(f'  printf("payload %.17g\\n", (double)p.payload);')
+        if f in SCALARS:
+            lines.append(f'  printf("{f} %.17g\\n", (double)p.{f});')
         elif kind == "i":
             lines.append(f'  printf("{f}"); k = (const int *)&p.{f};'
                          f'  for (j = 0; j < sizeof p.{f} / sizeof(int); ++j) printf(" %d", k[j]);'

@@ -30,7 +30,7 @@ def test_rigid_and_compensated(setup, row):
     assert abs(math.degrees(phi) - float(row["uncompensated_phi_deg"])) <= PRINTED_DEG
     assert res.status.name == "CONVERGED"
     assert 1 <= res.iterations <= 5
-    assert res.error <= tol.POSE_TOLERANCE          # the pose the plant really reaches
+    assert res.error <= setup.params.tolerance          # the pose the plant really reaches
     assert abs(res.pose[0] - float(row["compensated_x"])) <= PRINTED_IN
     assert abs(res.pose[1] - float(row["compensated_y"])) <= PRINTED_IN
     # the rigid command is the rigid IK: q2 < 0 (the thesis' branch)
@@ -42,7 +42,7 @@ def test_predictive_needs_no_more_iterations(setup, row):
     target = (float(row["desired_x"]), float(row["desired_y"]), 0.0)
     base = point_to_point(setup, target, float(row["payload_lbf"]))
     pred = point_to_point(setup, target, float(row["payload_lbf"]), predictive=True)
-    assert pred.status.name == "CONVERGED" and pred.error <= tol.POSE_TOLERANCE
+    assert pred.status.name == "CONVERGED" and pred.error <= setup.params.tolerance
     assert pred.iterations <= base.iterations
 
 

@@ -225,7 +225,8 @@ def test_controllers_built_from_a_derived_folder(installed, g3):
         from flexarm.sim.experiment import Setup, point_to_point
         py = Controller.from_generated("g3/feng3", branch=-1)        # kinematics.py, params.py
         p = params.load("g3/feng3")
-        c = CController(build("g3/feng3", "ctl"), "feng3", 3, p.require_Z(), p.gravity, -1)
+        c = CController(build("g3/feng3", "ctl"), "feng3", 3, p.require_Z(), p.gravity, -1,
+                        reach=p.reach, tolerance=p.tolerance)
         plant = Setup.of(load_arm("feng3"))                          # the flexible arm it drives
         a = point_to_point(plant, (40.0, 20.0, 0.0), 10.0, controller=py)
         b = point_to_point(plant, (40.0, 20.0, 0.0), 10.0, controller=c)

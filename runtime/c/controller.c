@@ -30,11 +30,12 @@ static int finite_all(const fa_real *v, int m)
 
 int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                              FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
-                             fa_real tolerance, int max_iterations)
+                             fa_real reach, fa_real tolerance, int max_iterations)
 {
     int i, k;
     if (c == 0 || Z == 0 || gravity == 0 || fk == 0 || ik == 0 || n < 1 || n > FA_MAX_LINKS
-        || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0
+        || (branch != 1 && branch != -1) || !(reach > 0) || !isfinite(reach)
+        || !(tolerance >= 0) || max_iterations < 0
         || !finite_all(Z, 6 * n) || !finite_all(gravity, 2)) {
         /* a NaN Z or gravity would make every step report NONFINITE as if the sensors were bad */
         return FA_BAD_ARGUMENT;
@@ -49,6 +50,7 @@ int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z,
     c->gravity[1] = gravity[1];
     c->branch = branch;
     c->orientation = n >= 3;
+    c->reach = reach;
     c->tolerance = tolerance;
     c->max_iterations = max_iterations;
     c->fk = fk;
@@ -110,11 +112,12 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
     return finite_all(D, c->n) && finite_all(T, c->n) ? FA_CONVERGED : FA_NONFINITE;
 }
 
-static fa_real pose_error(const fa_real pose[3], const fa_real target[3], int orientation)
+/* flexarm.runtime.controller.pose_error: the orientation error as the arc it sweeps at the reach */
+static fa_real pose_error(const fa_real pose[3], const fa_real target[3], int orientation, fa_real reach)
 {
     fa_real dx = pose[0] - target[0], dy = pose[1] - target[1], dp = 0;
     if (orientation) {
-        dp = R_REMAINDER(pose[2] - target[2], 2 * R_PI);
+        dp = reach * R_REMAINDER(pose[2] - target[2], 2 * R_PI);
     }
     return R_SQRT(dx * dx + dy * dy + dp * dp);
 }
@@ -145,7 +148,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     if (st != FA_OK) {
         return FA_NONFINITE;
     }
-    c->error = pose_error(c->pose, c->target, c->orientation);
+    c->error = pose_error(c->pose, c->target, c->orientation, c->reach);
     if (!isfinite(c->error)) {
         return FA_NONFINITE;
     }

@@ -53,7 +53,8 @@ typedef struct {
     fa_real gravity[2];
     int branch;                 /* +1 or -1, as in the generated IK */
     int orientation;            /* 1: phi is controlled (3+ links); 0: x, y only */
-    fa_real tolerance;          /* eq. 5.1 */
+    fa_real reach;              /* sum of the link lengths: the orientation error counts as reach * dphi */
+    fa_real tolerance;          /* on sqrt(dx^2 + dy^2 + (reach dphi)^2), eq. 5.1 unit-free; length unit */
     int max_iterations;
     FA_NAME(fa_fk_fn) fk;
     FA_NAME(fa_ik_fn) ik;
@@ -66,10 +67,13 @@ typedef struct {
     fa_real pose[3];            /* pose computed at the last step */
 } FA_NAME(fa_controller);
 
-/* Z: n rows of Z1..Z6 (e.g. &params.Z[0][0] of the generated constants struct). */
+/* Z: n rows of Z1..Z6 (e.g. &params.Z[0][0] of the generated constants struct); reach and
+ * tolerance: params.reach and params.tolerance of the same struct (the tolerance is relative to
+ * the reach unless the arm file sets it), so that an arm in m, mm or in gets the same relative
+ * accuracy. reach > 0 and tolerance >= 0, else FA_BAD_ARGUMENT. */
 int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                              FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
-                             fa_real tolerance, int max_iterations);
+                             fa_real reach, fa_real tolerance, int max_iterations);
 void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3]);
 
 /* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */

@@ -54,7 +54,7 @@ int FA_NAME(consumer_run)(FILE *in) {
         if (strcmp(cmd, "init") == 0) {
             if (fscanf(in, "%d", &branch) != 1 || !read_reals(in, &tolerance, 1)
                 || fscanf(in, "%d", &max_iter) != 1) return 3;
-            st = FA_NAME(fa_control_init)(&c, N, Z, p.gravity, ARM_FK, ARM_IK, branch, tolerance, max_iter);
+            st = FA_NAME(fa_control_init)(&c, N, Z, p.gravity, ARM_FK, ARM_IK, branch, p.reach, tolerance, max_iter);
             printf("init %d\n", st);
         } else if (strcmp(cmd, "ik") == 0) {
             if (!read_reals(in, pose, 3) || fscanf(in, "%d", &branch) != 1) return 3;
