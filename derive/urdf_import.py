@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import tolerances as tol
+from flexarm.comments import comment_safe
 from flexarm.derive.armfile import EI_PLACEHOLDER as _FILL
 from flexarm.errors import InputError, located
 
@@ -384,7 +385,8 @@ def arm_yaml(name: str, source: str, links: list[Link], notes: list, units: dict
             out.append(f"    gauges: [{{at: {_num(h1 * k.length)}, offset: {_num(u)}}}, "
                        f"{{at: {_num(h2 * k.length)}, offset: {_num(u)}}}]")
         out += [f"    # link {i}, turned by joint {k.joint!r}: {n}" for n in k.notes]
-    return "\n".join(out) + "\n"
+    # URDF names reach the comments (XML keeps `&#10;` a newline): each stays on its line
+    return "\n".join(comment_safe(s) if s.lstrip().startswith("#") else s for s in out) + "\n"
 
 
 def _num(v: float) -> str:

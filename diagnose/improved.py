@@ -5,6 +5,7 @@ from pathlib import Path
 
 import yaml
 
+from flexarm.comments import comment_safe
 from flexarm.diagnose.diagnosis import Result
 
 
@@ -33,6 +34,6 @@ def write_improved(arm, res: Result, path, tentative: bool = False) -> None:
                      + (f" (tentative: {f['strength']} evidence only)" if f["tentative"] else "")}
         effects.append(e)
     data["effects"] = effects
-    head = (f"# {arm.name} with the effects diagnosed from {Path(res.search.model.rec.path).name}\n"
+    head = (f"# {arm.name} with the effects diagnosed from {comment_safe(Path(res.search.model.rec.path).name)}\n"
             f"# (written by flexarm diagnose; the effects' physics is in flexarm.sim.plant)\n")
     Path(path).write_text(head + yaml.safe_dump(data, sort_keys=False))

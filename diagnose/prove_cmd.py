@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import os
 import time
+from pathlib import Path
 
+from flexarm import outpaths
 from flexarm.diagnose.prove import _jsonable, _run_all, listing, plan, summarise, table
 from flexarm.errors import InputError
 
@@ -42,12 +44,8 @@ def run(args) -> int:
             raise InputError(f"--{name.replace('_', '-')}: must not be negative")
     if args.jobs < 1:
         raise InputError("--jobs: must be at least 1")
-    out = None
-    if args.json:
-        try:
-            out = open(args.json, "w")     # before the run: a bad path should not cost minutes
-        except OSError as exc:
-            raise InputError(f"{args.json}: cannot write: {exc.strerror}") from None
+    if args.json:           # before the run: a bad path should not cost minutes
+        outpaths.check_file("--json", args.json)
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
     t0 = time.perf_counter()
@@ -68,7 +66,7 @@ def run(args) -> int:
             print(listing(results))
     print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
           + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
-    if out is not None:
-        with out:
-            json.dump({"summary": summary, "cases": results}, out, indent=1, default=_jsonable)
+    if args.json:           # written whole at the end (flexarm.outpaths): an old FILE stays until then
+        text = json.dumps({"summary": summary, "cases": results}, indent=1, default=_jsonable)
+        outpaths.write_file("--json", args.json, lambda p: Path(p).write_text(text))
     return 0 if summary["total"]["accepted"] else 1

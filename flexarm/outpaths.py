@@ -40,7 +40,7 @@ def _writable_dir(option: str, folder: Path, shown) -> None:
 def check_file(option: str, path, *, suffixes=None, inputs=()) -> Path:
     """A file the command will (re)write at `path`: refuse now what would fail or destroy later."""
     p = Path(path)
-    if str(path) == "" or p.name in ("", ".", ".."):
+    if str(path) == "" or p.name in ("", ".", "..") or str(path).endswith(("/", os.sep)):
         raise InputError(f"{option} {str(path)!r}: not a file name")
     if p.is_dir():
         raise InputError(f"{option} {path}: is a directory (give a file name)")
@@ -76,8 +76,10 @@ def write_file(option: str, path, write) -> None:
             tmp.unlink()
 
 
-def check_folder_root(option: str, root, name: str) -> Path:
-    """The folder `root`, in which `name/` will be replaced: it exists or can be made."""
+def check_folder_root(option: str, root, name: str, inputs=()) -> Path:
+    """The folder `root`, in which `name/` will be replaced: it exists, or it is one new folder
+    in an existing one (a mistyped `typo/deep/er` is refused, not made). No input file may sit
+    in `name/`: replacing the folder would replace or drop it."""
     r = Path(root)
     probe = r
     while not probe.exists():
@@ -86,6 +88,8 @@ def check_folder_root(option: str, root, name: str) -> Path:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise InputError(f"{option} {root}: {probe} is a file, not a directory")
+    if probe != r and probe != r.parent:
+        raise InputError(f"{option} {root}: no such directory: {r.parent} (only {r.name} would be made)")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise InputError(f"{option} {root}: cannot write in {probe} (permission denied)")
     if len(os.fsencode(name)) + len(_TMP) + 16 > _name_max(probe):
@@ -93,6 +97,14 @@ def check_folder_root(option: str, root, name: str) -> Path:
     target = r / name
     if target.exists() and not target.is_dir():
         raise InputError(f"{option} {root}: {target} is a file, not a folder")
+    if target.exists():
+        inside = target.resolve()
+        for src in inputs:
+            with contextlib.suppress(OSError):
+                real = Path(src).resolve()
+                if inside == real or inside in real.parents:
+                    raise InputError(f"{option} {root}: {target} holds the input file {src}, which "
+                                     "writing it would replace; write elsewhere")
     return r
 
 
@@ -120,11 +132,13 @@ def replace_folder(option: str, folder, files: dict[str, bytes], owned) -> None:
     is touched. Caches (__pycache__) are dropped with the old folder.
     """
     folder = Path(folder)
+    if folder.is_symlink():         # the renames act on the folder the link points to, not the link
+        folder = folder.resolve()
     if folder.exists():
         for p in sorted(folder.iterdir()):
             if (p.name == "__pycache__" and p.is_dir()) or (p.name in files and p.is_file()):
                 continue            # a cache, or a file this writing replaces anyway
-            if p.is_dir() or not owned(p):
+            if p.is_dir() or p.is_symlink() or not owned(p):
                 raise InputError(f"{option}: {p} was not written by flexarm; it would be lost when "
                                  f"{folder} is replaced: move it elsewhere first")
     tmp, old = _tmp_sibling(folder), _tmp_sibling(folder, ".old")

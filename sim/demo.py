@@ -98,7 +98,7 @@ def figure_16(setup, out):
     from flexarm.sim.figures import path_figure
     res = path(setup, FIG16_PATH[0], FIG16_PATH[1], FIG16_SECONDS, FIG16_STEPS, FIG16_PAYLOAD)
     png = out / "fig16_path_mode.png"
-    path_figure(res, png, title=f"Fig. 16: path mode, {FIG16_PATH[0][:2]} -> {FIG16_PATH[1][:2]}, "
+    _written(png, path_figure, res, title=f"Fig. 16: path mode, {FIG16_PATH[0][:2]} -> {FIG16_PATH[1][:2]}, "
                                 f"{FIG16_PAYLOAD:g} lbf payload")
     lines = [f"Fig. 16 ({png}): straight line {FIG16_PATH[0][:2]} -> {FIG16_PATH[1][:2]} in "
              f"{FIG16_SECONDS:g} s, {FIG16_STEPS} steps; compensated commands per path point: "
@@ -167,12 +167,21 @@ def _two_link_motion(setup, arm, row, out):
     t, q = joint_motion(cmds, math.radians(5.0), 100.0)
     poses = setup.plant.solve(q, arm.payload).pose
     png = out / "two_link_motion.png"
-    motion_figure(t, q, poses, target, png, f"Two-link point 1: cubic joint moves (eqs. 6.5-6.10), "
+    _written(png, motion_figure, t, q, poses, target, title=f"Two-link point 1: cubic joint moves (eqs. 6.5-6.10), "
                                           f"rest -> rigid -> compensated")
     err = np.hypot(*(poses[-1, :2] - np.array(target[:2])))
     return [f"Motion of point 1 ({png}): {len(cmds) - 1} cubic moves in {t[-1]:.1f} s (5 deg/s average, "
             f"100 Hz); end-effector error after the rigid move {np.hypot(*(res.rigid_pose[:2] - target[:2])):.3f} in, "
             f"at the end {err:.1e} in"]
+
+
+OUTPUTS = ("tables.txt", "tables.json", "fig16_path_mode.png", "two_link_motion.png")
+
+
+def _written(png, figure, *args, **kw):
+    """A figure written whole under a temporary name (a link in --out is replaced, never followed)."""
+    from flexarm import outpaths
+    outpaths.write_file("--out", png, lambda p: figure(*args, p, **kw))
 
 
 def add_arguments(ap):
@@ -188,19 +197,23 @@ def main(argv=None) -> int:
 
 
 def run(args) -> int:
+    from flexarm import outpaths
     out = pathlib.Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         from flexarm.errors import InputError
         raise InputError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
+    for name in OUTPUTS:        # before the work: a directory or an unwritable place in the way
+        outpaths.check_file("--out", out / name)
     l1, d1, setup = tables_x_xi(out, args.statics)
     l2, png = figure_16(setup, out)
     l3, d3 = two_link(out, args.statics)
     text = "\n".join(l1 + [""] + l2 + [""] + l3) + "\n"
     sys.stdout.write(text)
-    (out / "tables.txt").write_text(text)
-    (out / "tables.json").write_text(json.dumps({"tables_x_xi": d1, "two_link": d3}, indent=1, default=str))
+    js = json.dumps({"tables_x_xi": d1, "two_link": d3}, indent=1, default=str)
+    for name, content in (("tables.txt", text), ("tables.json", js)):
+        outpaths.write_file("--out", out / name, lambda p, c=content: pathlib.Path(p).write_text(c))
     return 0
 
 

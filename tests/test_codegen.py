@@ -194,6 +194,10 @@ def test_check_reports_drift_and_extra_files(tmp_path):
     assert codegen.drift(out, files) == ["differs: kinematics.py", "extra: stale.c"]
     assert codegen.stale_reasons(out, files) == [
         "kinematics.py was edited after the derivation (its sha256 is not the manifest's)"]
+    # the manifest does not list stale.c: its mark alone is no proof derive wrote it (issue 24)
+    with pytest.raises(InputError, match="stale.c was not written by flexarm"):
+        codegen.write(out, files)
+    (out / "stale.c").unlink()
     codegen.write(out, files)
     assert codegen.drift(out, files) == []
     assert codegen.stale_reasons(out, files) == []
