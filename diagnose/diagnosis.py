@@ -241,7 +241,8 @@ def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Res
                 notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "
                              "the declaration looks too large")
     located = EV.locate(search)
-    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located)
+    declared = {d["block"]: d["ratio"] for d in (left or {}).get("declared", ())}
+    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located, declared)
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
                   flagged_lines, notes, evid, remaining)
 

@@ -18,11 +18,12 @@ import sympy as sp
 
 from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
-from flexarm.diagnose.recording import RecordingError
+from flexarm.diagnose.recording import RecordingError, encoder_sigma
 from flexarm.sim.plant import Physics, Plant, check_term_columns
 
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
 _RIGID_EI = 1e30
+ENCODER_STEP = 1e-6             # rad: central differences of the pose in the encoder angles (error ~h^2)
 
 
 def plant_arm(arm):
@@ -85,12 +86,13 @@ class RecordingModel:
             out["strain"] = 2 * int(self.gauged.sum())
         return out
 
-    def state(self, physics: Physics):
-        return self.plant.with_physics(physics).solve(self.rec.q, self.payload, self.term_values)
+    def state(self, physics: Physics, q=None):
+        """The plant's equilibrium at the recorded encoder angles (or at `q`, (N, n) rad)."""
+        return self.plant.with_physics(physics).solve(self.rec.q if q is None else q, self.payload, self.term_values)
 
-    def predict(self, physics: Physics):
-        """(pose (N, 3), strain readings (N, n, 2), state)."""
-        st = self.state(physics)
+    def predict(self, physics: Physics, q=None):
+        """(pose (N, 3), strain readings (N, n, 2), state); `q` in place of the recorded angles."""
+        st = self.state(physics, q)
         if self.use_strain_path:
             e = (self.rec.eps - st.gauge_offset) / (1.0 + physics.gauge_gain)
             Z = self.Z
@@ -104,6 +106,26 @@ class RecordingModel:
         else:
             pose = st.pose
         return pose, st.strains, st
+
+    def encoder_covariance(self, physics: Physics) -> dict[str, np.ndarray] | None:
+        """What the declared encoder noise (`q`, `q2` of the noise line) adds to the noise of the
+        predicted pose: {"xy": (N, 2, 2), "phi": (N,)} variances, carried through the kinematics
+        and through the deflections the angles change (the weights' share c = g . n moves with
+        them), by central differences of the prediction; None when no encoder noise is declared."""
+        sq = encoder_sigma(self.rec.noise, self.n)
+        if not np.any(sq > 0):
+            return None
+        N = self.rec.n
+        xy, ph = np.zeros((N, 2, 2)), np.zeros(N)
+        for j in np.flatnonzero(sq > 0):
+            h = np.zeros(self.n)
+            h[j] = ENCODER_STEP
+            up, _, _ = self.predict(physics, self.rec.q + h)
+            down, _, _ = self.predict(physics, self.rec.q - h)
+            d = (up - down) / (2.0 * ENCODER_STEP)                 # (N, 3) per rad of joint j
+            xy += sq[j] ** 2 * d[:, :2, None] * d[:, None, :2]
+            ph += sq[j] ** 2 * d[:, 2] ** 2
+        return {"xy": xy, "phi": ph}
 
     def residuals(self, physics: Physics) -> dict[str, np.ndarray]:
         """Measured - predicted, per block; each block is (N, m) with one row per pose."""

@@ -46,7 +46,7 @@ def leftover(model, fit, search=None) -> dict:
     """Is structure left in `fit`'s residual? ({"left", "why", "smoother", "declared", "correlation"})."""
     corr = EV.remaining_structure(search) if search is not None else []
     sm = ST.smoother_test(fit.blocks, test_variables(model, fit))
-    dec = ST.declared_check(fit.blocks, model.rec.noise)
+    dec = ST.declared_check(fit.blocks, model.rec.noise, model.encoder_covariance(fit.physics))
     why = []
     if corr:
         z, coord, var, r = corr[0]
@@ -60,7 +60,8 @@ def leftover(model, fit, search=None) -> dict:
                 f"structure below {tol.STRUCTURE_MIN_SHARE:.0%} of the residual, not modelled")
     for d in dec:
         if d["excess"]:
-            why.append(f"the {d['block']} residual is {d['ratio']:.2f} times the declared noise (p = {d['p']:.2g})")
+            # the ratio itself is printed once, beside the residual's RMS (flexarm.diagnose.summary)
+            why.append(f"the {d['block']} residual exceeds the declared noise (p = {d['p']:.2g})")
     return {"left": bool(why), "why": why, "smoother": sm, "declared": dec, "correlation": corr, "weak": weak}
 
 

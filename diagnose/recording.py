@@ -111,7 +111,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
             if _NOISE.match(s):
                 if noise is not None:
                     raise RecordingError(path, lineno, "noise", f"a second noise line (the first is line {noise_line})")
-                noise, noise_line = _noise(s, path, lineno), lineno
+                noise, noise_line = _noise(s, path, lineno, n), lineno
                 continue
             comments += 1
             continue
@@ -215,11 +215,34 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
 
 
 _NOISE = re.compile(r"^#\s*noise\s*:", re.IGNORECASE)
-_NOISE_CHANNELS = {"x": 1.0, "y": 1.0, "phi": math.pi / 180.0, "eps": MICRO}   # file unit -> computation unit
+_NOISE_CHANNELS = {"x": 1.0, "y": 1.0, "phi": math.pi / 180.0, "eps": MICRO, "q": math.pi / 180.0}   # file unit -> computation unit
+_NOISE_ONE = re.compile(r"(q)([1-9][0-9]*)|(eps)([1-9][0-9]*)_([12])")     # one encoder, one gauge
 
 
-def _noise(line: str, path, lineno) -> dict:
-    """`# noise: x=0.005, y=0.005, phi=0.02, eps=2.0`: standard deviations in the columns' units."""
+def _noise_key(key: str, n: int, path, lineno):
+    """The channel's unit factor, or an error naming the line: every encoder/gauge or one of them."""
+    if key in _NOISE_CHANNELS:
+        return _NOISE_CHANNELS[key]
+    m = _NOISE_ONE.fullmatch(key)
+    if m and 1 <= int(m.group(2) or m.group(4)) <= n:
+        return _NOISE_CHANNELS["q" if m.group(1) else "eps"]
+    if m:
+        raise RecordingError(path, lineno, "noise", f"{key}: the arm has {n} joint(s) and link(s)")
+    raise RecordingError(path, lineno, "noise", f"{key!r}: expected CHANNEL=VALUE with CHANNEL one of "
+                         + ", ".join(_NOISE_CHANNELS) + f", q1..q{n} or eps1_1..eps{n}_2")
+
+
+def encoder_sigma(noise: dict | None, n: int) -> np.ndarray:
+    """(n,) standard deviation of each encoder (rad) from a declared noise: `q{i}` where given,
+    else `q`, else 0 (encoders taken as exact)."""
+    if not noise:
+        return np.zeros(n)
+    return np.array([noise.get(f"q{i}", noise.get("q", 0.0)) for i in range(1, n + 1)])
+
+
+def _noise(line: str, path, lineno, n: int) -> dict:
+    """`# noise: x=0.005, y=0.005, phi=0.02, eps=2.0, q=0.01`: standard deviations in the columns'
+    units (`q` every encoder, `q2` one; `eps` every gauge, `eps1_2` one)."""
     body = line.split(":", 1)[1].strip()
     out, given = {}, {}
     if not body:
@@ -227,9 +250,10 @@ def _noise(line: str, path, lineno) -> dict:
     for part in body.split(","):
         key, eq, val = part.partition("=")
         key, val = key.strip(), val.strip()
-        if not eq or key not in _NOISE_CHANNELS:
+        if not eq:
             raise RecordingError(path, lineno, "noise", f"{part.strip()!r}: expected CHANNEL=VALUE with CHANNEL one of "
-                                 + ", ".join(_NOISE_CHANNELS))
+                                 + ", ".join(_NOISE_CHANNELS) + f", q1..q{n} or eps1_1..eps{n}_2")
+        unit = _noise_key(key, n, path, lineno)
         if key in given:
             raise RecordingError(path, lineno, "noise", f"{key} given twice")
         try:
@@ -239,7 +263,7 @@ def _noise(line: str, path, lineno) -> dict:
         if v is None or not math.isfinite(v) or v <= 0:
             raise RecordingError(path, lineno, "noise", f"{key}={val}: a standard deviation must be a positive number")
         given[key] = v
-        out[key] = v * _NOISE_CHANNELS[key]
+        out[key] = v * unit
     out["as_given"] = given
     return out
 

@@ -96,8 +96,14 @@ def smoother_test(blocks: dict, variables: dict, *, k: int = tol.STRUCTURE_NEIGH
 CHANNEL_OF = {"xy": ("x", "y"), "phi": ("phi",), "strain": ("eps",)}
 
 
-def declared_check(blocks: dict, noise: dict | None) -> list[dict]:
-    """Per block with a declared noise: RMS / declared, chi-square p, excess, suspicious."""
+def declared_check(blocks: dict, noise: dict | None, encoders: dict | None = None) -> list[dict]:
+    """Per block with a declared noise: ratio, chi-square p, excess, suspicious.
+
+    `ratio` is the one meaning of "times the declared noise": the RMS of the residual in units of
+    its declared standard deviation, sqrt(chi^2 / entries). A pose's standard deviation is the
+    sensor's (x, y, phi of the noise line) with what the encoders' declared noise does to the
+    predicted pose added (`encoders`: RecordingModel.encoder_covariance, per-pose covariances);
+    the xy residual of a pose is whitened by its 2x2 covariance."""
     if not noise:
         return []
     out = []
@@ -106,11 +112,15 @@ def declared_check(blocks: dict, noise: dict | None) -> list[dict]:
         if not keys:
             continue
         r = np.asarray(r, dtype=float)
+        extra = None if encoders is None else encoders.get(b)
         if b == "xy":
-            sig = np.array([noise.get("x", noise.get("y")), noise.get("y", noise.get("x"))])
-            z = r / sig[None, :]
+            cov = np.zeros((len(r), 2, 2)) if extra is None else np.array(extra, dtype=float)
+            cov[:, 0, 0] += noise.get("x", noise.get("y")) ** 2
+            cov[:, 1, 1] += noise.get("y", noise.get("x")) ** 2
+            z = np.linalg.solve(np.linalg.cholesky(cov), r[..., None])[..., 0]
         else:
-            z = r / noise[keys[0]]
+            var = noise[keys[0]] ** 2 + (0.0 if extra is None else np.asarray(extra, dtype=float).reshape(-1, 1))
+            z = r / np.sqrt(var)
         z = z[np.isfinite(z)]
         if z.size < 5:
             continue

@@ -20,7 +20,11 @@ def _describe(f) -> str:
     return s
 
 
-def summary_text(search, findings, remaining, before, after, held, noise, located) -> str:
+def summary_text(search, findings, remaining, before, after, held, noise, located, declared=None) -> str:
+    """`noise`: per channel, the noise estimated from the residual; `declared`: per residual block
+    with a declared noise, the residual's RMS in its declared standard deviations (encoders
+    included: flexarm.diagnose.structure.declared_check), printed instead of the estimate."""
+    declared = declared or {}
     arm = search.model.arm
     L = arm.units.get("length", "")
     parts = []
@@ -48,10 +52,12 @@ def summary_text(search, findings, remaining, before, after, held, noise, locate
         else:
             parts.append(f"Evidence: in the {f0['channel']} channel, {f0['evidence']}.")
     pieces = []
-    for ch, u in (("pose", L), ("phi", "deg"), ("strain", "microstrain")):
+    for ch, block, u in (("pose", "xy", L), ("phi", "phi", "deg"), ("strain", "strain", "microstrain")):
         if ch in before:
+            level = (f"{declared[block]:.2f} times the declared noise" if block in declared
+                     else f"noise {noise.get(ch, float('nan')):.3g}")
             pieces.append(f"{ch} RMS {before[ch]:.3g} -> {after[ch]:.3g} {u} (held out {held.get(ch, float('nan')):.3g}, "
-                          f"noise {noise.get(ch, float('nan')):.3g})")
+                          f"{level})")
     parts.append("Residuals: " + "; ".join(pieces) + ".")
     model = search.model
     if model.rigid_links and not model.rec.has_strain and findings:
