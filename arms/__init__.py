@@ -21,6 +21,18 @@ def is_bare_name(path_or_name) -> bool:
     return len(p.parts) == 1 and not p.suffix
 
 
+def read(path_or_name) -> tuple[Path, bytes]:
+    """The arm file's path and bytes, or the reader's error (flexarm.errors.ArmFileError). Light:
+    a command calls it before it imports what the arm is for, so a missing file is said at once."""
+    from flexarm.errors import ArmFileError
+    path = resolve(path_or_name)
+    try:
+        return path, path.read_bytes()
+    except OSError as exc:
+        hint = f" (nor is it a shipped arm: {', '.join(names())})" if is_bare_name(path) else ""
+        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}{hint}") from None
+
+
 def resolve(path_or_name) -> Path:
     """The arm file to read: the given path if a file is there, else the shipped arm of that
     name, else the path unchanged (reading it then fails with the usual message)."""

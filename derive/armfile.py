@@ -19,7 +19,7 @@ import yaml
 from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
-from flexarm.errors import InputError, located
+from flexarm.errors import ArmFileError, InputError, located  # noqa: F401 - ArmFileError: its home was here
 from flexarm.names import NAME_RE, RESERVED_NAMES
 from flexarm.numbers import is_decimal
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
@@ -37,14 +37,6 @@ SEGMENT_FIELDS = {"until", "value"}
 UNIT_FIELDS = {"length", "force", "angle"}
 
 EFFECT_FIELDS = {"effect", "joint", "link", "gauge", "value", "unit", "stderr", "note"}
-
-
-class ArmFileError(InputError):
-    """A mistake in an arm file; str() is `file:line: field: message`."""
-
-    def __init__(self, path, line, fieldname, message):
-        self.path, self.line, self.field, self.message = str(path), line, fieldname, message
-        super().__init__(located(self.path, line, fieldname, message))
 
 
 @dataclass(frozen=True)
@@ -278,13 +270,7 @@ class _Err(Exception):
 
 def load_arm(path) -> Arm:
     """An arm file by path, or a shipped arm by name (`feng3`, see flexarm.arms)."""
-    path = shipped_arms.resolve(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        hint = (f" (nor is it a shipped arm: {', '.join(shipped_arms.names())})"
-                if shipped_arms.is_bare_name(path) else "")
-        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}{hint}") from None
+    path, raw = shipped_arms.read(path)
     return loads_arm(raw, path)
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from flexarm import arms as shipped
 from flexarm import jsonout
 from flexarm.data import SPEC_EXAMPLES
-from flexarm.derive.armfile import load_arm
 
 
 def add_arguments(p):
@@ -21,6 +20,7 @@ def _summary(path) -> str:
 
 
 def run(args) -> int:
+    from flexarm.derive.armfile import load_arm
     rows = []
     for name in shipped.names():
         path = shipped.HERE / f"{name}.yaml"

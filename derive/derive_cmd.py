@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flexarm.derive.codegen import GENERATED, REPO, derive, drift, stale_reasons, write
+from flexarm import arms as shipped
 
 
 def add_arguments(ap: argparse.ArgumentParser):
@@ -17,6 +17,8 @@ def add_arguments(ap: argparse.ArgumentParser):
 
 
 def run(args) -> int:
+    shipped.read(args.arm)                 # a missing file is said before SymPy is imported
+    from flexarm.derive.codegen import derive, drift, stale_reasons, write
     out_dir, files = derive(args.arm, None if args.out is None else Path(args.out), writing=not args.check)
     shown = _shown(out_dir)
     if args.check:
@@ -40,6 +42,7 @@ def run(args) -> int:
 def _hint_package_list(out_dir: Path):
     """Inside the clone only: a new folder of the committed generated/ is a package the wheel
     carries only if pyproject.toml lists it (tests/test_layout.py). Loading it needs no listing."""
+    from flexarm.derive.codegen import GENERATED, REPO
     pyproject = REPO / "pyproject.toml"
     if out_dir.parent.resolve() != GENERATED.resolve() or not pyproject.exists():
         return

@@ -8,15 +8,13 @@ import sys
 from pathlib import Path
 
 from flexarm import outpaths
-from flexarm.derive.armfile import loads_arm
-from flexarm.derive.urdf_import import UNITS, import_urdf
 from flexarm.errors import InputError
 from flexarm.numbers import option_float, parse_decimal
 
 
 def add_arguments(ap):
     ap.add_argument("urdf", help="URDF file of a planar serial arm")
-    ap.add_argument("--units", choices=sorted(UNITS), default="in",
+    ap.add_argument("--units", choices=("in", "m"), default="in",          # urdf_import.UNITS
                     help="units of the arm file: in (inch, lbf) or m (metre, N); default in")
     ap.add_argument("--out", metavar="ARM.yaml", help="write the arm file here (default: stdout)")
     ap.add_argument("--EI", metavar="VALUE", help="bending stiffness of every link, in the arm "
@@ -45,8 +43,10 @@ def run(args) -> int:
                              f"nonzero offset, got {h1:g} {h2:g} {u:g}")
     if args.out:
         outpaths.check_file("--out", args.out, inputs=(args.urdf,))
+    from flexarm.derive.urdf_import import import_urdf
     text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges)
     if EI is not None:                          # what was written reads back as an arm file
+        from flexarm.derive.armfile import loads_arm
         loads_arm(text, args.out or "<import-urdf output>")
     for n in notes + [f"link {i}: {n}" for i, k in enumerate(links, 1) for n in k.notes]:
         print(f"flexarm import-urdf: note: {n}", file=sys.stderr)

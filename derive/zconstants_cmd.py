@@ -1,15 +1,11 @@
 """`flexarm zconstants ARM.yaml [--json] [--symbolic]`: per link Z1..Z6 and the compliances."""
 from __future__ import annotations
 
-
-import sympy as sp
-
+from flexarm import arms as shipped
 from flexarm import jsonout
 from flexarm import tolerances as tol
-from flexarm.derive import beam
 from flexarm.errors import InputError
 from flexarm.numbers import option_float
-from flexarm.derive.armfile import load_arm
 
 
 def add_arguments(p):
@@ -25,6 +21,11 @@ def add_arguments(p):
 def run(args) -> int:
     if not 0 < args.timeout <= 3600:
         raise InputError(f"--timeout: must be between 0 and 3600 seconds, got {args.timeout:g}")
+    shipped.read(args.arm)                 # a missing file is said before SymPy is imported
+    import sympy as sp
+
+    from flexarm.derive import beam
+    from flexarm.derive.armfile import load_arm
     arm = load_arm(args.arm)
     beams = beam.arm_beams(arm, timeout=args.timeout)
     out = {"arm": arm.name, "links": [b.as_dict() for b in beams]}

@@ -3,14 +3,9 @@ from __future__ import annotations
 
 import sys
 
+from flexarm import arms as shipped
 from flexarm import jsonout, outpaths
 from flexarm.conventions import PLANT_STATICS
-from flexarm.derive.armfile import load_arm
-from flexarm.diagnose.diagnosis import diagnose
-from flexarm.diagnose.improved import write_improved
-from flexarm.diagnose.plot import plot
-from flexarm.diagnose.recording import load_recording
-from flexarm.diagnose.report import report_text
 from flexarm.errors import InputError
 
 
@@ -27,6 +22,16 @@ def add_arguments(p):
                    help="the model's statics (default: the arm file's, else linear)")
 
 
+def _readable(path):
+    """As flexarm.diagnose.recording.load_recording says it (RecordingError's form), at once."""
+    from flexarm.errors import located
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise InputError(located(path, None, None, f"cannot read: {exc.strerror}")) from None
+
+
 def run(args) -> int:
     if args.improved_tentative and not args.improved:
         raise InputError("--improved-tentative: needs --improved FILE.yaml")
@@ -35,6 +40,14 @@ def run(args) -> int:
         outpaths.check_file("--improved", args.improved, inputs=inputs)
     if args.plot:
         outpaths.check_file("--plot", args.plot, suffixes=outpaths.PLOT_SUFFIXES, inputs=inputs)
+    shipped.read(args.arm)               # missing files are said before the model is imported
+    _readable(args.recording)
+    from flexarm.derive.armfile import load_arm
+    from flexarm.diagnose.diagnosis import diagnose
+    from flexarm.diagnose.improved import write_improved
+    from flexarm.diagnose.plot import plot
+    from flexarm.diagnose.recording import load_recording
+    from flexarm.diagnose.report import report_text
     arm = load_arm(args.arm).with_statics(args.statics)
     rec = load_recording(args.recording, arm)
     res = diagnose(arm, rec)

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 from flexarm import outpaths
-from flexarm.diagnose.prove import _jsonable, _run_all, listing, plan, summarise, table
 from flexarm.errors import InputError
 
 
@@ -49,6 +48,7 @@ def run(args) -> int:
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
     t0 = time.perf_counter()
+    from flexarm.diagnose.prove import _jsonable, _run_all, listing, plan, summarise, table
     if args.open_world:
         from flexarm.diagnose import prove_open as O
         cases = O.plan(args.per_family, args.nulls)

@@ -219,7 +219,7 @@ _NOISE_CHANNELS = {"x": 1.0, "y": 1.0, "phi": math.pi / 180.0, "eps": MICRO, "q"
 _NOISE_ONE = re.compile(r"(q)([1-9][0-9]*)|(eps)([1-9][0-9]*)_([12])")     # one encoder, one gauge
 
 
-def _noise_key(key: str, n: int, path, lineno):
+def _noise_key(key: str, part: str, n: int, path, lineno):
     """The channel's unit factor, or an error naming the line: every encoder/gauge or one of them."""
     if key in _NOISE_CHANNELS:
         return _NOISE_CHANNELS[key]
@@ -228,7 +228,7 @@ def _noise_key(key: str, n: int, path, lineno):
         return _NOISE_CHANNELS["q" if m.group(1) else "eps"]
     if m:
         raise RecordingError(path, lineno, "noise", f"{key}: the arm has {n} joint(s) and link(s)")
-    raise RecordingError(path, lineno, "noise", f"{key!r}: expected CHANNEL=VALUE with CHANNEL one of "
+    raise RecordingError(path, lineno, "noise", f"{part.strip()!r}: expected CHANNEL=VALUE with CHANNEL one of "
                          + ", ".join(_NOISE_CHANNELS) + f", q1..q{n} or eps1_1..eps{n}_2")
 
 
@@ -253,7 +253,7 @@ def _noise(line: str, path, lineno, n: int) -> dict:
         if not eq:
             raise RecordingError(path, lineno, "noise", f"{part.strip()!r}: expected CHANNEL=VALUE with CHANNEL one of "
                                  + ", ".join(_NOISE_CHANNELS) + f", q1..q{n} or eps1_1..eps{n}_2")
-        unit = _noise_key(key, n, path, lineno)
+        unit = _noise_key(key, part, n, path, lineno)
         if key in given:
             raise RecordingError(path, lineno, "noise", f"{key} given twice")
         try:

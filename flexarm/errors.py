@@ -8,6 +8,14 @@ class InputError(ValueError):
     str() must name the file, the line where known, and the field."""
 
 
+class ArmFileError(InputError):
+    """A mistake in an arm file; str() is `file:line: field: message`."""
+
+    def __init__(self, path, line, fieldname, message):
+        self.path, self.line, self.field, self.message = str(path), line, fieldname, message
+        super().__init__(located(self.path, line, fieldname, message))
+
+
 def located(path, line, fieldname, message) -> str:
     where = f"{path}:{line}" if line else str(path)
     return f"{where}: {fieldname}: {message}" if fieldname else f"{where}: {message}"

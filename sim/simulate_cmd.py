@@ -59,6 +59,8 @@ def _targets(args, n_links):
 
 
 def run(args) -> int:
+    from flexarm import arms as shipped
+    shipped.read(args.arm)                 # a missing file is said before SymPy is imported
     from flexarm.derive.armfile import load_arm
 
     arm = load_arm(args.arm).with_statics(args.statics)
