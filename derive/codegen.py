@@ -114,7 +114,21 @@ def arm_params(arm) -> dict:
         p["moment"].append(float(b.moment))
         p["c33"].append(float(b.c33 or 0.0))
         p["tip_weight"].append(float(link.tip_weight or 0.0))
+    p.update(second_order_params(arm))
     return p
+
+
+# Keys of the params dict that are not per-link fields of the constants struct: the arm file's
+# statics and the second-order controller's link statics (their own block in params.py and the
+# constants header).
+SECOND_ORDER_KEYS = ("statics", "second_order")
+
+
+def second_order_params(arm) -> dict:
+    """The arm file's statics and the operators of the second-order controller's link statics
+    (flexarm.derive.link_statics), or why an arm has none."""
+    from flexarm.derive.link_statics import arm_operators
+    return {"statics": arm.statics, "second_order": arm_operators(arm)}
 
 
 def kinematics_module(name: str, lengths, header: str, params: dict | None = None,
@@ -154,7 +168,8 @@ def default_params(lengths) -> dict:
             "gauge_at": [[0.0, 0.0]] * n, "gauge_offset": [[0.0, 0.0]] * n,
             "weight": [0.0] * n, "moment": [0.0] * n, "c33": [0.0] * n, "tip_weight": [0.0] * n,
             "gravity": [0.0, -1.0],
-            "payload": 0.0, "n": n}
+            "payload": 0.0, "n": n, "statics": "linear",
+            "second_order": {"nodes": 0, "reason": "the arm is known by its lengths only"}}
 
 
 def build_module(arm, prov: dict, t0: float) -> ir.Module:

@@ -55,6 +55,13 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
 SECOND_ORDER_NODES = 24        # Chebyshev-Lobatto nodes per smooth piece of a link (statics: second-order); spectral, exact for degree < 24
+# Second-order controller (flexarm.runtime.second_order, runtime/c/second_order.c: the same numbers)
+CONTROLLER_SECOND_ORDER_NODES = 10   # nodes per smooth piece of a link in the controller's link statics: feng3's tip values to rounding (8: 1e-12, 6: 3e-9 in)
+SECOND_ORDER_MAX_NODES = 60    # nodes per link the C controller holds (FA_SO_MAX_NODES): 6 pieces of 10
+SECOND_ORDER_LINK_TOLERANCE = 1e-13        # fixed point of the link statics: largest step of a tip value (D, L dth, shortening) / max(1, sum L)
+SECOND_ORDER_LINK_TOLERANCE_FLOAT = 1e-6   # the same in the C float variant (float rounding is ~6e-8 per operation)
+SECOND_ORDER_LINK_MAX_PASSES = 40          # passes of that fixed point before NO_CONVERGENCE (feng3: 5-8)
+SECOND_ORDER_PAYLOAD_MIN_C2 = 1e-2          # the payload behind the axial forces is read from the links' transverse tip forces when sum c_i^2 reaches this (some link 6 deg off vertical); else it keeps its estimate
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate

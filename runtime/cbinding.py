@@ -30,7 +30,9 @@ IK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, ctypes.c_int, _P)
 
 _SIZEOF = """#include <stddef.h>
 #include "controller.h"
+#include "second_order.h"
 size_t fa_sizeof_controller(void) { return sizeof(fa_controller); }
+size_t fa_sizeof_so_controller(void) { return sizeof(fa_so_controller); }
 """
 
 
@@ -40,6 +42,21 @@ class _Ctl(ctypes.Structure):
                 ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("target", _REAL * 3),
                 ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
                 ("T", _REAL * MAX_LINKS), ("pose", _REAL * 3)]
+
+
+SO_MAX_NODES = 60           # second_order.h FA_SO_MAX_NODES
+
+
+class _SoModel(ctypes.Structure):
+    _fields_ = [("nodes", ctypes.c_int)] + [(k, _P) for k in
+                                            ("Q", "tail_G", "beyond", "flexibility", "s", "gauge", "length")]
+
+
+class _SoCtl(ctypes.Structure):
+    _fields_ = [("base", _Ctl), ("model", _SoModel), ("beyond_tip", _REAL * MAX_LINKS),
+                ("payload_start", _REAL), ("shortening", _REAL * MAX_LINKS), ("phi", _REAL * MAX_LINKS),
+                ("payload", _REAL), ("passes", ctypes.c_int),
+                ("x", (_REAL * SO_MAX_NODES) * MAX_LINKS), ("y", (_REAL * SO_MAX_NODES) * MAX_LINKS)]
 
 
 def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:
@@ -57,8 +74,8 @@ def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:
     glue = out_dir / "fa_sizeof.c"
     glue.write_text(_SIZEOF)
     lib = out_dir / f"lib{name}_ctl.so"
-    cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{gen}", str(C_DIR / "controller.c"), str(gen / f"{name}.c"),
-           str(glue), "-o", str(lib), "-lm"]
+    cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{gen}", str(C_DIR / "controller.c"), str(C_DIR / "second_order.c"),
+           str(gen / f"{name}.c"), str(glue), "-o", str(lib), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return lib
 
@@ -121,3 +138,53 @@ class CController:
 
     def run(self, target, sense, q_start) -> Result:
         return run_loop(self, target, sense, q_start)
+
+
+class CSecondOrderController(CController):
+    """runtime/c/second_order.c behind the interface of flexarm.runtime.second_order's
+    SecondOrderController, its numbers from the arm's params (SECOND_ORDER)."""
+
+    def __init__(self, lib_path, name: str, params, branch=-1, tolerance=1e-4, max_iterations=50):
+        from flexarm.runtime.second_order import LinkStatics
+        self.lib = ctypes.CDLL(str(lib_path))
+        self.lib.fa_sizeof_so_controller.restype = ctypes.c_size_t
+        if self.lib.fa_sizeof_so_controller() != ctypes.sizeof(_SoCtl):
+            raise RuntimeError("fa_so_controller layout differs from the ctypes mirror in cbinding.py")
+        for f in ("fa_so_control_init", "fa_so_control_step", "fa_rigid_command"):
+            getattr(self.lib, f).restype = ctypes.c_int
+        links = LinkStatics.from_params(params)      # checks that the arm has them
+        self.n = n = links.n
+        self.so = _SoCtl()
+        self.ctl = self.so.base        # a view into so: CController's reset and rigid command act on it
+        self._fk = FK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_fk"), ctypes.c_void_p).value)
+        self._ik = IK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_ik"), ctypes.c_void_p).value)
+        # the model points into these arrays: kept alive with the controller
+        self._arrays = {k: _arr(getattr(links, k), getattr(links, k).size) for k in
+                        ("Q", "tail_G", "beyond", "flexibility", "s", "gauge", "length")}
+        model = _SoModel(links.Q.shape[-1], *(self._arrays[k][1] for k in
+                                             ("Q", "tail_G", "beyond", "flexibility", "s", "gauge", "length")))
+        w, wp = _arr(params.weight, n)
+        t, tp = _arr(params.tip_weight, n)
+        g, gp = _arr(params.gravity, 2)
+        self._keep = (w, t, g)
+        st = self.lib.fa_so_control_init(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
+                                         _REAL(params.payload), gp, self._fk, self._ik, int(branch),
+                                         _REAL(tolerance), int(max_iterations))
+        if st != 0:
+            raise ValueError(f"fa_so_control_init: status {st}")
+
+    def step(self, q_meas, strains) -> Step:
+        qm, qp = _arr(q_meas, self.n)
+        s, sp = _arr(strains, 2 * self.n)
+        q = np.zeros(self.n)
+        st = Status(self.lib.fa_so_control_step(ctypes.byref(self.so), qp, sp, q.ctypes.data_as(_P)))
+        b = self.so.base
+        return Step(st, q, float(b.error), np.array(b.pose[:]), np.array(b.D[:self.n]), np.array(b.T[:self.n]))
+
+    @property
+    def shortening(self) -> np.ndarray:
+        return np.array(self.so.shortening[:self.n])
+
+    @property
+    def payload(self) -> float:
+        return float(self.so.payload)

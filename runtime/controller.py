@@ -99,15 +99,20 @@ class Controller:
     def from_generated(cls, name, predictive: bool = False, **kw) -> "Controller":
         """The controller of arm `name` from generated/<name>/ alone (kinematics.py, params.py):
         numpy and the generated code, nothing symbolic. `name` may be the folder `flexarm derive`
-        wrote, anywhere (flexarm.runtime.locate). `kw`: branch, tolerance, ..."""
+        wrote, anywhere (flexarm.runtime.locate). `kw`: branch, tolerance, statics, ..."""
         from flexarm.runtime import kinematics as rk
         from flexarm.runtime import params as rp
         return cls.from_params(rk.load(name), rp.load(name), predictive, **kw)
 
     @classmethod
-    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, **kw) -> "Controller":
+    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, statics=None,
+                    **kw) -> "Controller":
         """From an arm's `flexarm.runtime.params.Params`; `predictive` adds the Predictor on the
-        nominal statics of the same params."""
+        nominal statics of the same params. `statics` (default the arm file's, params.statics):
+        `second-order` gives flexarm.runtime.second_order.SecondOrderController."""
+        if (params.statics if statics is None else statics) == "second-order":
+            from flexarm.runtime.second_order import SecondOrderController
+            return SecondOrderController.from_params(kinematics, params, predictive, **kw)
         pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 

@@ -36,6 +36,9 @@ class Params:
     tip_weight: np.ndarray       # (n,)
     gravity: np.ndarray          # (2,)
     payload: float
+    statics: str = "linear"      # the arm file's: which controller from_generated builds
+    second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
+                                 # controller (flexarm.derive.link_statics); None before they existed
 
     @property
     def n(self) -> int:
@@ -44,13 +47,17 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
-                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload")}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), **arrays)
+                  for k in cls.__dataclass_fields__ if k not in plain}
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]),
+                   statics=str(d.get("statics", "linear")), second_order=d.get("second_order"), **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":
-        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256)
+        d = dict(module.PARAMS, statics=getattr(module, "STATICS", "linear"),
+                 second_order=getattr(module, "SECOND_ORDER", None))
+        return cls.from_dict(d, module.NAME, module.ARM_SHA256)
 
     def require_Z(self):
         """Z of every link, or an error naming the first link without them."""

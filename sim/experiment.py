@@ -70,7 +70,10 @@ class Setup:
         return self.params.require_Z()
 
     def controller(self, predictive=False, **kw) -> rc.Controller:
-        """As `Controller.from_generated(arm.name)` builds it (params_for: the same numbers)."""
+        """As `Controller.from_generated(arm.name)` builds it (params_for: the same numbers), for
+        the arm's statics (a `--statics` of the command included): `second-order` gives the
+        second-order controller (flexarm.runtime.second_order)."""
+        kw.setdefault("statics", self.arm.statics)
         return rc.Controller.from_params(self.kin, self.params, predictive, branch=self.branch, **kw)
 
     def sense(self, payload):

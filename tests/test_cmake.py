@@ -52,6 +52,10 @@ def test_generated_cmake_project_builds_with_libm_only(name, tmp_path):
     undefined = set(subprocess.run(["nm", "-u", str(lib), str(ctl)], capture_output=True,
                                    text=True).stdout.split()) - {"U"}
     undefined = {s for s in undefined if not s.endswith(":") and not s.endswith(".o")}
+    # what one object of the controller library takes from another (second_order.o calls
+    # controller.o's step) is no outside dependency
+    own = subprocess.run(["nm", "--defined-only", str(ctl)], capture_output=True, text=True).stdout
+    undefined -= {ln.split()[-1] for ln in own.splitlines() if len(ln.split()) == 3}
     libm = _libm_symbols()
     if libm:
         assert undefined <= libm, sorted(undefined - libm)

@@ -130,8 +130,6 @@ static void copy(fa_real *dst, const fa_real *src, int m)
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[])
 {
-    fa_real q_new[FA_MAX_LINKS];
-    int st;
     copy(q_cmd, q_meas, c->n);
     if (!finite_all(q_meas, c->n) || !finite_all(strains, 2 * c->n)) {
         c->error = (fa_real)NAN;
@@ -141,9 +139,28 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     if (FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T) != FA_CONVERGED) {
         return FA_NONFINITE;
     }
+    return FA_NAME(fa_control_command)(c, q_meas, 0, q_cmd);
+}
+
+int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real shift[2],
+                                fa_real q_cmd[])
+{
+    fa_real q_new[FA_MAX_LINKS], target[3];
+    int st;
+    copy(q_cmd, q_meas, c->n);
+    c->error = (fa_real)NAN;
     st = c->fk(q_meas, c->D, c->T, c->pose);
     if (st != FA_OK) {
         return FA_NONFINITE;
+    }
+    copy(target, c->target, 3);
+    if (shift != 0) {
+        /* chords shorter than the kinematics' lengths: the pose falls short of FK by shift, and
+         * the command aims that much beyond the target */
+        c->pose[0] -= shift[0];
+        c->pose[1] -= shift[1];
+        target[0] += shift[0];
+        target[1] += shift[1];
     }
     c->error = pose_error(c->pose, c->target, c->orientation);
     if (!isfinite(c->error)) {
@@ -156,7 +173,7 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         return FA_NO_CONVERGENCE;
     }
     copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
-    st = ik_status(c->ik(c->target, c->D, c->T, c->branch, q_new));
+    st = ik_status(c->ik(target, c->D, c->T, c->branch, q_new));
     if (st != FA_CONVERGED) {
         return st;
     }

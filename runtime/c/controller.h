@@ -85,6 +85,14 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[]);
 
+/* The rest of a step once c->D and c->T hold the deflections at q_meas: pose (less `shift`,
+ * x and y, when the chords are shorter than the kinematics' lengths; 0: none), error, and on
+ * FA_MOVE the IK's command for the target (plus `shift`) in q_cmd. fa_control_step is
+ * fa_deflections followed by this; the second-order controller (second_order.h) calls it
+ * with its own deflections and chords. */
+int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real shift[2],
+                                fa_real q_cmd[]);
+
 #ifdef __cplusplus
 }
 #endif

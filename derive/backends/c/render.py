@@ -10,6 +10,8 @@ import sympy as sp
 from flexarm.names import identifier
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
+from flexarm.derive import link_statics
+from flexarm.derive.codegen import SECOND_ORDER_KEYS
 from flexarm.derive.backends.c.printer import KinematicsCPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
 
@@ -116,6 +118,21 @@ def _format(v, precision: str = "double") -> str:
     return KinematicsCPrinter({}, "double").literal(float(v))
 
 
+def _second_order(so) -> dict:
+    """The second-order link statics' block of the constants header: one initialiser per field
+    and precision, a link per line."""
+    so = so or {"nodes": 0, "reason": "not derived"}
+    out = {"nodes": int(so["nodes"]), "reason": so.get("reason", ""), "double": {}, "float": {}}
+    if not out["nodes"]:
+        return out
+    for precision in ("double", "float"):
+        for k in link_statics.KEYS:
+            v = so[k]
+            out[precision][k] = ("{" + ", ".join(_format(x, precision) for x in v) + "}" if k == "length" else
+                                 "{ \\\n        " + ", \\\n        ".join(_format(x, precision) for x in v) + "}")
+    return out
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     ident = c_ident(mod.name)
@@ -142,8 +159,10 @@ def render(mod: ir.Module) -> dict[str, str]:
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
         "uses_wrap": any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
-        "params": {k: _format(v) for k, v in mod.params.items()},
-        "params_f": {k: _format(v, "float") for k, v in mod.params.items()},
+        "params": {k: _format(v) for k, v in mod.params.items() if k not in SECOND_ORDER_KEYS},
+        "params_f": {k: _format(v, "float") for k, v in mod.params.items() if k not in SECOND_ORDER_KEYS},
+        "statics_second_order": int(mod.params.get("statics") == "second-order"),
+        "so": _second_order(mod.params.get("second_order")),
     }
     return {
         f"{mod.name}.h": env.get_template("arm.h.j2").render(ctx),

@@ -8,6 +8,7 @@ from flexarm import tolerances as tol
 from flexarm.derive import ir
 from flexarm.derive.backends.python.printer import KinematicsPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
+from flexarm.derive.codegen import SECOND_ORDER_KEYS
 
 HERE = Path(__file__).parent
 
@@ -52,6 +53,12 @@ def _literal(v) -> str:
     return repr(float(v))
 
 
+def _second_order(so) -> list:
+    """(key, literal) of the SECOND_ORDER dict: nodes and reason, then the operators."""
+    so = so or {"nodes": 0, "reason": "not derived"}
+    return [(repr(k), repr(v) if isinstance(v, str) else _literal(v)) for k, v in so.items()]
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     pr = KinematicsPrinter(mod.constants)
@@ -66,7 +73,10 @@ def render(mod: ir.Module) -> dict[str, str]:
         "fns": {name: _function(f, pr) for name, f in fns.items()},
         "name_literal": repr(mod.name), "arm_sha256_literal": repr(mod.arm_sha256),
         "max_gauges": len(mod.params["gauge_at"][0]) if mod.params["gauge_at"] else 0,
-        "params": [(repr(k), _literal(v)) for k, v in mod.params.items() if k != "n"],
+        "params": [(repr(k), _literal(v)) for k, v in mod.params.items()
+                   if k != "n" and k not in SECOND_ORDER_KEYS],
+        "statics_literal": repr(mod.params.get("statics", "linear")),
+        "second_order": _second_order(mod.params.get("second_order")),
     }
     return {
         "kinematics.py": env.get_template("kinematics.py.j2").render(ctx),
