@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 ## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment
-## (STATICS=second-order: the plant's links as elastica, the controller still linear).
+## (STATICS=second-order: the plant's links as elastica and the second-order controller).
 STATICS ?= linear
 demo: $(STAMP)
 	$(FLEXARM) demo --out build/demo --statics $(STATICS)

@@ -4,9 +4,11 @@ arms/feng2_sim.yaml. Reads only what the package ships, so it runs from any fold
 
     flexarm demo --out build/demo [--statics linear|second-order]
 
-`--statics` picks the plant's statics for the whole demo (default linear: the thesis' model);
-the controller keeps the linear Z constants and rigid-length kinematics either way, so with
-`second-order` the final pose error column shows what that costs the compensation.
+`--statics` picks the plant's statics for the whole demo (default linear: the thesis' model) and
+the controller that goes with it: with `second-order` the second-order controller
+(flexarm.runtime.second_order, docs/adr/0012), whose final pose error the tables print; a
+section beside them shows what the linear Z constants and rigid-length chords leave on that
+plant, under either statics.
 """
 from __future__ import annotations
 
@@ -38,7 +40,9 @@ def tables_x_xi(out, statics="linear"):
     setup = Setup.of(load_arm(ARMS / "feng3.yaml").with_statics(statics), branch=-1)
     lines, data = [], []
     lines.append("Tables X and XI: 3-link Al arm of Table IX, own weight, branch q2 < 0 "
-                 f"(thesis value / this simulation), {statics} plant")
+                 f"(thesis value / this simulation), {statics} plant"
+                 + (", second-order controller (link statics from the strains, docs/adr/0012)"
+                    if statics == "second-order" else ""))
     head = (f"{'P':>3} {'pt':>2} | {'x uncomp':>15} {'y uncomp':>15} {'phi uncomp':>15} | "
             f"{'x comp':>13} {'y comp':>13} {'phi comp':>13} | it  it_pred | final error")
     lines.append(head)
@@ -46,20 +50,25 @@ def tables_x_xi(out, statics="linear"):
         P = float(r["payload_lbf"])
         target = (float(r["desired_x"]), float(r["desired_y"]), math.radians(float(r["desired_phi_deg"])))
         res = point_to_point(setup, target, P)
-        pred = point_to_point(setup, target, P, predictive=True)
+        # the predictive variant models linear statics only: no second-order one to compare
+        pred = point_to_point(setup, target, P, predictive=True) if statics == "linear" else None
+        it_pred = f"{pred.iterations:2d}" if pred else " -"
         u, c = res.rigid_pose, res.pose
         f = lambda th, v: f"{float(th):6.2f} / {v:6.2f}"
         lines.append(f"{P:3.0f} {r['point']:>2} | {f(r['uncompensated_x'], u[0]):>15} {f(r['uncompensated_y'], u[1]):>15} "
                      f"{f(r['uncompensated_phi_deg'], math.degrees(u[2])):>15} | "
                      f"{f(r['compensated_x'], c[0]):>13} {f(r['compensated_y'], c[1]):>13} "
-                     f"{f(r['compensated_phi_deg'], math.degrees(c[2]) + 0.0):>13} | {res.iterations:2d}  {pred.iterations:2d}"
+                     f"{f(r['compensated_phi_deg'], math.degrees(c[2]) + 0.0):>13} | {res.iterations:2d}  {it_pred}"
                      f"      | {res.error:.1e}")
         d = res.as_dict()
-        d.update(payload=P, point=int(r["point"]), thesis=r, predictive_iterations=pred.iterations,
-                 predictive_error=pred.error)
+        d.update(payload=P, point=int(r["point"]), thesis=r, controller=statics,
+                 predictive_iterations=pred.iterations if pred else None,
+                 predictive_error=pred.error if pred else None)
         data.append(d)
     lines.append("it: commands of the Fig. 13 loop after the rigid one, to eq. (5.1) <= 1e-4; "
-                 "it_pred: the predictive variant on the same targets; final error: eq. (5.1) of "
+                 "it_pred: the predictive variant on the same targets"
+                 + (" (it models linear statics only: -)" if statics != "linear" else "")
+                 + "; final error: eq. (5.1) of "
                  "the pose the plant reaches")
     lines += linear_z_cost(setup, rows=_rows("table10_11_simulation_point_to_point.csv"))
     return lines, data, setup
@@ -77,19 +86,24 @@ def linear_z_cost(setup, rows):
     for r in rows:
         P = float(r["payload_lbf"])
         target = (float(r["desired_x"]), float(r["desired_y"]), math.radians(float(r["desired_phi_deg"])))
-        res = point_to_point(so, target, P)
+        res = point_to_point(so, target, P, controller=so.controller(statics="linear"))
         st = plant.solve(res.q, P)
+        sec = point_to_point(so, target, P, controller=so.controller(statics="second-order"))
         rigid_len = setup.kin.fk(st.q_true, st.D, st.dth)          # the true deflections, chords of length L
         believed = setup.kin.fk(res.q, *deflections(setup.Z, st.strains, res.q, setup.arm.gravity))
-        w = worst.setdefault(P, [0.0, 0.0, 0.0, 0])
+        w = worst.setdefault(P, [0.0, 0.0, 0.0, 0, 0.0, 0])
         w[0] = max(w[0], res.error)
         w[1] = max(w[1], math.hypot(*(st.pose[:2] - rigid_len[:2])))
         w[2] = max(w[2], math.hypot(*(rigid_len[:2] - believed[:2])))
         w[3] = max(w[3], res.iterations)
+        w[4] = max(w[4], sec.error)
+        w[5] = max(w[5], sec.iterations)
     out = ["Second-order plant, controller with the linear Z and rigid-length kinematics (largest over "
-           "the points): final pose error (eq. 5.1) / foreshortened chords / Z deflection error"]
-    for P, (e, ch, z, it) in sorted(worst.items()):
-        out.append(f"  P {P:3.0f} lbf: {e:.1e} / {ch:.1e} in / {z:.1e} in  (up to {it} iterations)")
+           "the points): final pose error (eq. 5.1) / foreshortened chords / Z deflection error; "
+           "then the second-order controller's final pose error"]
+    for P, (e, ch, z, it, e2, it2) in sorted(worst.items()):
+        out.append(f"  P {P:3.0f} lbf: {e:.1e} / {ch:.1e} in / {z:.1e} in  (up to {it} iterations); "
+                   f"second-order controller {e2:.1e} (up to {it2} iterations)")
     return out
 
 
@@ -150,7 +164,8 @@ def _thesis_z(setup, by):
     out = ["Controller with the thesis' Z (Tables XII-XIII) on the same plant:"]
     for pt, algs in sorted(by.items()):
         r = algs["rigid"]
-        res = point_to_point(other, (float(r["desired_x"]), float(r["desired_y"])), setup.arm.payload)
+        res = point_to_point(other, (float(r["desired_x"]), float(r["desired_y"])), setup.arm.payload,
+                             controller=other.controller(statics="linear"))   # identified Z: linear only
         out.append(f"{pt:>2} compensated x {res.pose[0]:6.2f} y {res.pose[1]:6.2f}  th1 {np.degrees(res.q[0]):6.2f} "
                    f"th2 {np.degrees(res.q[1]):6.2f}  iterations {res.iterations} ({res.status.name.lower()})")
     return out
@@ -187,7 +202,7 @@ def _written(png, figure, *args, **kw):
 def add_arguments(ap):
     ap.add_argument("--out", default="build/demo", help="folder for tables.txt, tables.json and the figures")
     ap.add_argument("--statics", choices=PLANT_STATICS, default="linear",
-                    help="the plant's statics for the whole demo (the controller stays linear)")
+                    help="the plant's statics for the whole demo, and the controller for them")
 
 
 def main(argv=None) -> int:

@@ -344,3 +344,21 @@ def test_c_limits_are_the_tolerances():
     assert {float(v.rstrip("f")) for v in mins} == {tol.SECOND_ORDER_PAYLOAD_MIN_C2}
     from flexarm.runtime import cbinding
     assert cbinding.SO_MAX_NODES == tol.SECOND_ORDER_MAX_NODES
+
+
+def test_demo_tables_use_the_second_order_controller(tmp_path):
+    """`make demo STATICS=second-order`: Tables X/XI with the second-order controller, their final
+    errors printed and <= 1e-4, beside what the linear controller leaves on the same plant."""
+    from flexarm.sim.demo import tables_x_xi
+    lines, data, setup = tables_x_xi(tmp_path, "second-order")
+    assert isinstance(setup.controller(), SecondOrderController)
+    assert "second-order controller" in lines[0]
+    assert len(data) == len(TABLE) and all(d["controller"] == "second-order" for d in data)
+    errors = [d["compensated"]["error"] for d in data]
+    assert max(errors) <= ACCEPT
+    printed = [float(ln.rsplit("|", 1)[1]) for ln in lines[2:2 + len(TABLE)]]
+    assert printed == [float(f"{e:.1e}") for e in errors]
+    cost = [ln for ln in lines if ln.startswith("  P ") and " lbf: " in ln]
+    assert [float(re.search(r"second-order controller ([0-9.e+-]+)", ln).group(1)) for ln in cost] == \
+        [float(f"{max(e for d, e in zip(data, errors) if d['payload'] == P):.1e}") for P in (10.0, 20.0)]
+    assert float(cost[1].split(":")[1].split("/")[0]) == pytest.approx(1.0e-2, rel=0.05)
