@@ -239,6 +239,76 @@ int bench_ctl_statuses(const double *target, const double *q_meas, const double 
     return 0;
 }
 
+#if ARM_SO_NODES > 0
+#include "second_order.h"
+
+/* The second-order controller (runtime/c/second_order.c) on the arm's generated link statics,
+ * configured as ctl_init's. */
+static int so_init(fa_so_controller c[2])
+{
+    static const ARM_PARAMS params = ARM_PARAMS_DEFAULTS;
+    static const ARM_SECOND_ORDER so = ARM_SECOND_ORDER_DEFAULTS;
+    const fa_so_model m = {ARM_SO_NODES, &so.Q[0][0][0], &so.tail_G[0][0][0], &so.beyond[0][0],
+                           &so.flexibility[0][0], &so.s[0][0], &so.gauge[0][0][0], so.length};
+    int k;
+    for (k = 0; k < 2; ++k) {
+        int st = fa_so_control_init(&c[k], ARM_N, &m, params.weight, params.tip_weight, params.payload,
+                                    params.gravity, FK, IK, k == 0 ? 1 : -1, FA_SHIM_TOLERANCE, INT_MAX);
+        if (st != FA_CONVERGED) {
+            return st;
+        }
+    }
+    return 0;
+}
+
+/* As bench_ctl, the second-order step: strains -> link statics (elastica per link) -> FK less
+ * the chords' shortening -> error -> IK -> command. */
+double bench_so_ctl(const double *target, const double *q_meas, const double *strains,
+                    const int *branch, long m, long reps)
+{
+    fa_so_controller c[2];
+    double q_cmd[ARM_N], acc = 0.0, t0;
+    long r, i;
+    int j;
+    if (so_init(c)) {
+        return -1.0;
+    }
+    t0 = now_ns();
+    for (r = 0; r < reps; ++r) {
+        for (i = 0; i < m; ++i) {
+            fa_so_controller *ci = &c[branch[i] == 1 ? 0 : 1];
+            fa_control_reset(&ci->base, target + 3 * i);
+            acc += fa_so_control_step(ci, q_meas + i * ARM_N, strains + 2 * i * ARM_N, q_cmd);
+            for (j = 0; j < ARM_N; ++j) {
+                acc += q_cmd[j];
+            }
+        }
+    }
+    t0 = now_ns() - t0;
+    bench_sink = acc;
+    return t0 / ((double)reps * (double)m);
+}
+
+/* Statuses and fixed-point passes of bench_so_ctl's steps. */
+int bench_so_ctl_statuses(const double *target, const double *q_meas, const double *strains,
+                          const int *branch, long m, int *status, int *passes)
+{
+    fa_so_controller c[2];
+    double q_cmd[ARM_N];
+    long i;
+    if (so_init(c)) {
+        return -1;
+    }
+    for (i = 0; i < m; ++i) {
+        fa_so_controller *ci = &c[branch[i] == 1 ? 0 : 1];
+        fa_control_reset(&ci->base, target + 3 * i);
+        status[i] = fa_so_control_step(ci, q_meas + i * ARM_N, strains + 2 * i * ARM_N, q_cmd);
+        passes[i] = ci->passes;
+    }
+    return 0;
+}
+#endif
+
 /* Correctness hook for the harness test: one generated and one CasADi IK on the same case. */
 int bench_check_ik(const double *pose, const double *D, const double *T, int branch, double *q_gen,
                    double *q_casadi)

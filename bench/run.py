@@ -42,7 +42,7 @@ from mathcalls import (arm_ir, floor_arguments, floor_c, floor_call_c, math_call
                        recorded_rows, recorder_c, recording_source, thesis_calls)
 
 from flexarm.data import SPEC_EXAMPLES  # noqa: E402
-from embedded.build import CONTROLLER, STRAIN, find_arms, sample_cases, tool  # noqa: E402
+from embedded.build import CONTROLLER, SECOND_ORDER_C, STRAIN, find_arms, sample_cases, tool  # noqa: E402
 
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-Wall", "-Wextra")
 D_PTR = ctypes.POINTER(ctypes.c_double)
@@ -76,7 +76,7 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
         raise SystemExit(f"bench: {casadi_c} missing (run `make derive-all`)")
     lib = out / f"lib{arm.name}_bench.so"
     cmd = [cc, *CFLAGS, *arm.defines(), str(HERE / "driver.c"), str(arm.source), str(casadi_c),
-           str(CONTROLLER), str(floor), str(recording), str(recorder), "-o", str(lib), "-lm"]
+           str(CONTROLLER), str(SECOND_ORDER_C), str(floor), str(recording), str(recorder), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise SystemExit(f"bench: building {lib.name} failed:\n{proc.stderr}")
@@ -87,7 +87,15 @@ def build_library(arm, out: Path) -> tuple[ctypes.CDLL, dict]:
     dll.bench_check_ik.restype = ctypes.c_int
     dll.bench_record_fk.restype = dll.bench_record_ik.restype = ctypes.c_long
     dll.bench_ctl_statuses.restype = ctypes.c_int
+    if has_second_order(dll):
+        dll.bench_so_ctl.restype = ctypes.c_double
+        dll.bench_so_ctl_statuses.restype = ctypes.c_int
     return dll, calls
+
+
+def has_second_order(dll) -> bool:
+    """The arm has second-order link statics (its constants header's SO_NODES > 0)."""
+    return hasattr(dll, "bench_so_ctl")
 
 
 def cases(arm, m: int, seed: int = 6) -> dict:
@@ -212,6 +220,9 @@ def time_c(dll, calls, c: dict, ctl: dict, reps: int, repeats: int) -> dict:
            if "ik_thesis" in floors else {}),
         ("controller_step", ""): lambda: dll.bench_ctl(_p(ctl["target"]), _p(ctl["q_meas"]),
                                                        _p(ctl["strains"]), ctl_br, M, R),
+        **({("controller_step_second_order", ""): lambda: dll.bench_so_ctl(
+            _p(ctl["target"]), _p(ctl["q_meas"]), _p(ctl["strains"]), ctl_br, M, R)}
+           if has_second_order(dll) else {}),
     }, repeats)
     out = {"fk": {}, "ik": {}, "floor_arguments": source}
     for (fn, what), v in t.items():
@@ -231,7 +242,18 @@ def check_controller(dll, ctl: dict) -> dict:
                                 st.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
     if rc or np.any(st != 1):
         raise SystemExit(f"bench: controller steps did not all solve the IK: statuses {np.unique(st)}")
-    return {"statuses": "all MOVE (IK solved)", "steps": m}
+    out = {"statuses": "all MOVE (IK solved)", "steps": m}
+    if has_second_order(dll):
+        passes = np.zeros(m, dtype=np.int32)
+        ip = ctypes.POINTER(ctypes.c_int)
+        rc = dll.bench_so_ctl_statuses(_p(ctl["target"]), _p(ctl["q_meas"]), _p(ctl["strains"]),
+                                       ctl["branch"].ctypes.data_as(ip), m, st.ctypes.data_as(ip),
+                                       passes.ctypes.data_as(ip))
+        if rc or np.any(st != 1):
+            raise SystemExit(f"bench: second-order controller steps did not all solve the IK: statuses {np.unique(st)}")
+        out["second_order"] = {"statuses": "all MOVE (IK solved)", "passes_mean": float(np.mean(passes)),
+                               "passes_max": int(np.max(passes))}
+    return out
 
 
 def check_agreement(dll, c: dict) -> float:
@@ -394,6 +416,11 @@ def print_table(name: str, r: dict):
               f"{t['ratio_to_floor_inline']:10.2f} {t['ratio_to_floor_independent']:11.2f}")
     print(f"  {'controller step':16s} {r['c']['controller_step']:7.1f}   "
           "(reset to a new target, strains -> deflections -> FK -> error -> IK -> command)")
+    if "controller_step_second_order" in r["c"]:
+        so, check = r["c"]["controller_step_second_order"], r["controller_check"]["second_order"]
+        print(f"  {'second-order step':16s} {so:7.1f}   ({so / r['c']['controller_step']:.1f} x the linear step, "
+              f"same inputs: the link statics of every link, {check['passes_mean']:.1f} fixed-point passes "
+              f"on average, up to {check['passes_max']})")
     for fn in ("fk", "ik"):
         print(f"  floor of {fn}: {r['calls'][fn]}")
     print("  floor: a function making only those calls, in the generated code's data flow, called like the"

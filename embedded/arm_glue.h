@@ -21,6 +21,12 @@
 #define ARM_PARAMS_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_DEFAULTS)
 #define ARM_PARAMS_F GLUE_CAT(ARM_PREFIX, _params_f)
 #define ARM_PARAMS_F_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_F_DEFAULTS)
+/* The second-order link statics (0 nodes: the arm has none, and no struct of them) */
+#define ARM_SO_NODES GLUE_CAT(ARM_UPPER, _SO_NODES)
+#define ARM_SECOND_ORDER GLUE_CAT(ARM_PREFIX, _second_order)
+#define ARM_SECOND_ORDER_DEFAULTS GLUE_CAT(ARM_UPPER, _SECOND_ORDER_DEFAULTS)
+#define ARM_SECOND_ORDER_F GLUE_CAT(ARM_PREFIX, _second_order_f)
+#define ARM_SECOND_ORDER_F_DEFAULTS GLUE_CAT(ARM_UPPER, _SECOND_ORDER_F_DEFAULTS)
 
 /* Values one controller step reports: q_cmd[n], D[n], T[n], pose[3], error. */
 #define CTL_OUT (3 * ARM_N + 4)

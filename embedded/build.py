@@ -117,6 +117,7 @@ def find_arms(root: Path = GENERATED) -> list[ArmC]:
 
 
 CONTROLLER = CONTROLLER_C / "controller.c"
+SECOND_ORDER_C = CONTROLLER_C / "second_order.c"      # the second-order controller (docs/adr/0012)
 SHIM = FUZZ / "controller_shim.c"
 
 
