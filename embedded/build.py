@@ -300,7 +300,7 @@ def m4f_step(arm: ArmC, out: Path) -> dict:
     size = tool("arm-none-eabi-size")
     sizes = {}
     for opt in ("-O2", "-Os"):
-        for src, extra in ((arm.source, ()), (CONTROLLER, ("-DFA_FLOAT",))):
+        for src, extra in ((arm.source, ()), (CONTROLLER, ("-DFA_FLOAT",)), (SECOND_ORDER_C, ("-DFA_FLOAT",))):
             obj = out / f"{arm.name}_m4f{opt}.{src.stem}.o"
             run([cc, *M4F_ARCH, opt, *STRICT, *extra, "-ffunction-sections", "-fdata-sections",
                  *arm.defines(), "-c", src, "-o", obj])
@@ -311,7 +311,7 @@ def m4f_step(arm: ArmC, out: Path) -> dict:
     promoted = {}
     for obj in out.glob(f"{arm.name}_m4f-O2.*.o"):
         for section, sym in _relocations(obj):
-            float_code = obj.stem.endswith(CONTROLLER.stem) or section.endswith("_f")
+            float_code = obj.stem.endswith((CONTROLLER.stem, SECOND_ORDER_C.stem)) or section.endswith("_f")
             if float_code and (SOFT_DOUBLE.match(sym) or sym in DOUBLE_LIBM):
                 promoted.setdefault(section, set()).add(sym)
     if promoted:
@@ -358,6 +358,54 @@ def armlinux_step(arm: ArmC, out: Path, lines: list[str], hostile: list[str]) ->
     # Static: qemu-arm then needs no ARM sysroot (-L) at run time.
     target = build(cross, arm, main, out / f"{arm.name}_replay_armhf", ("-O2", *STRICT), ("-static",))
     return compare_runs(arm, "ARM Linux", [host], [qemu, target], lines, hostile)
+
+
+def so_nodes(arm: ArmC) -> int:
+    """Nodes per link of the arm's second-order link statics (0: it has none)."""
+    m = re.search(r"#define\s+\w+_SO_NODES\s+(\d+)", (arm.directory / f"{arm.name}_constants.h").read_text())
+    return int(m.group(1)) if m else 0
+
+
+def m4f_cost_step(arm: ArmC, out: Path) -> dict:
+    """Instructions of one float controller step, linear and second-order, on QEMU's Cortex-M4F
+    (embedded/m4f_cost.c): each program run with one step and with none, every instruction
+    logged (-singlestep -d exec,nochain), the difference counted; and the second-order image's
+    extra code and constants. QEMU counts instructions, not cycles: on the M4 most take one
+    cycle, a load two, a float division 14, so cycles are about 1.2-1.5 times the count."""
+    cc, qemu, size = tool("arm-none-eabi-gcc"), tool("qemu-system-arm"), tool("arm-none-eabi-size")
+    if not so_nodes(arm):
+        return {"skipped": "no second-order link statics"}
+    c = sample_cases(arm, 1, seed=6)
+    rng = np.random.default_rng(7)
+    case = [*c["pose"][0], *(c["q"][0] + rng.uniform(-0.01, 0.01, arm.n)),
+            *rng.uniform(-STRAIN, STRAIN, 2 * arm.n)]
+    cflags = (*M4F_ARCH, "-O2", *STRICT, "-ffunction-sections", "-fdata-sections", "-DFA_FLOAT")
+    start = out / f"{arm.name}_cost_startup.o"
+    run([cc, *cflags, "-c", FUZZ / "m4f_startup.c", "-o", start])
+    counts, texts = {}, {}
+    for kind, label in ((1, "linear"), (2, "second_order")):
+        for steps in (0, 1):
+            exe = out / f"{arm.name}_cost_{label}_{steps}.elf"
+            objs = []
+            for src in (arm.source, CONTROLLER, SECOND_ORDER_C, FUZZ / "m4f_cost.c"):
+                obj = out / f"{exe.stem}.{src.stem}.o"
+                extra = [f"-DCOST_KIND={kind}", f"-DCOST_STEPS={steps}",
+                         "-DCOST_IN=" + ", ".join(f"{float(np.float32(v))!r}f" for v in case)]
+                run([cc, *cflags, *extra, *arm.defines(), "-c", src, "-o", obj])
+                objs.append(obj)
+            run([cc, *cflags, start, *objs, "-T", FUZZ / "mps2_an386.ld", "-nostartfiles",
+                 "--specs=rdimon.specs", "-Wl,--gc-sections", "-o", exe, "-lm"])
+            log = out / f"{exe.stem}.log"
+            run([qemu, *M4F_BOARD, "-singlestep", "-d", "exec,nochain", "-D", log, "-kernel", exe], timeout=600)
+            with open(log, errors="replace") as fh:
+                counts[(label, steps)] = sum(1 for line in fh if line.startswith("Trace"))
+            log.unlink()
+            texts[(label, steps)] = int(run([size, exe]).stdout.splitlines()[1].split()[0])
+    lin = counts[("linear", 1)] - counts[("linear", 0)]
+    so = counts[("second_order", 1)] - counts[("second_order", 0)]
+    return {"instructions": {"linear": lin, "second_order": so, "ratio": so / lin},
+            "text_bytes": {"linear": texts[("linear", 1)], "second_order": texts[("second_order", 1)]},
+            "so_nodes": so_nodes(arm), "case": [float(v) for v in case]}
 
 
 M4F_BOARD = ("-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none", "-serial", "none",
@@ -546,6 +594,13 @@ def main(argv=None) -> int:
         m4f = _attempt(outcome, arm, "cortex-m4f", m4f_step, arm, out)
         if m4f:
             print_sizes(arm.name, m4f)
+        cost = _attempt(outcome, arm, "cortex-m4f-cost", m4f_cost_step, arm, out)
+        if cost and "instructions" in cost:
+            ins, txt = cost["instructions"], cost["text_bytes"]
+            print(f"  {arm.name}: one float controller step on the Cortex-M4F (qemu, instructions executed): "
+                  f"linear {ins['linear']}, second-order {ins['second_order']} ({ins['ratio']:.1f} x; "
+                  f"{cost['so_nodes']} nodes per link); image text linear {txt['linear']} B, second-order "
+                  f"{txt['second_order']} B (its code and constants)")
         for step, fn, what in (("arm-linux-qemu", armlinux_step, "qemu-arm"),
                                ("cortex-m4f-qemu", m4f_qemu_step,
                                 "bare-metal Cortex-M4F (qemu-system-arm mps2-an386, newlib)")):

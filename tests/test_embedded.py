@@ -122,7 +122,8 @@ def test_replay_driver_feeds_the_c_the_right_inputs(arm, tmp_path):
 def test_cortex_m4f_build_is_strict_and_float_only(arm, tmp_path):
     m4f = E.m4f_step(arm, tmp_path)          # -Werror -Wdouble-promotion; raises on double in float code
     sizes = m4f["function_bytes"]
-    for fn in (f"{arm.name}_fk_f", f"{arm.name}_ik_f", "fa_control_step_f", "fa_deflections_f"):
+    for fn in (f"{arm.name}_fk_f", f"{arm.name}_ik_f", "fa_control_step_f", "fa_deflections_f",
+               "fa_so_control_step_f", "fa_so_link_statics_f"):
         assert sizes[fn]["-O2"] > 0 and sizes[fn]["-Os"] > 0, fn
     assert m4f["image"]["text"] > sum(sizes[f"{arm.name}_{f}_f"]["-O2"] for f in ("fk", "ik"))
     assert m4f["image_soft_double"] == []     # float constants: no double helper even at init
@@ -317,3 +318,16 @@ def test_redundant_ik_is_compared_by_the_pose_it_reaches():
     assert E.compare(ref, same, False, arm, [line]) == []
     assert E.compare(ref, wrong, False, arm, [line])
     assert E.compare(ref, same, False)                      # value by value they differ
+
+
+@needs("arm-none-eabi-gcc", "qemu-system-arm")
+def test_m4f_cost_counts_both_controller_steps(tmp_path):
+    """`make embedded`'s instruction count of one float controller step on the Cortex-M4F: the
+    second-order step (docs/adr/0012) costs more than the linear one, and an arm without the
+    link statics (feng2: identified Z only) says so."""
+    arms = {a.name: a for a in ARMS}
+    cost = E.m4f_cost_step(arms["feng3"], tmp_path)
+    ins = cost["instructions"]
+    assert 500 < ins["linear"] < ins["second_order"] and cost["so_nodes"] == 10
+    assert cost["text_bytes"]["second_order"] > cost["text_bytes"]["linear"]
+    assert E.m4f_cost_step(arms["feng2"], tmp_path) == {"skipped": "no second-order link statics"}
