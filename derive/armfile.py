@@ -494,6 +494,12 @@ def gauge_condition(gauges, length: float) -> float:
 def _link(node: _Node, where: str, origin: str = "") -> Link:
     f = _fields(node, where, LINK_FIELDS, {"length"})
     length = _num(f["length"], f"{where}.length", positive=True)
+    lo, hi = tol.LINK_LENGTH_RANGE
+    if not lo <= length <= hi:
+        # the IK squares products of lengths: a 1e-80 arm underflows to zeros that look reachable
+        raise _Err(f["length"].line, f"{where}.length", f"{length:g} is outside [{lo:g}, {hi:g}], the "
+                   "range the generated kinematics carry (the IK squares products of lengths); "
+                   "use another length unit")
     if "EI" in f and isinstance(f["EI"].value, str) and f["EI"].value.startswith(EI_PLACEHOLDER):
         raise _Err(f["EI"].line, f"{where}.EI", "not filled in: URDF carries no stiffness, so "
                    "`flexarm import-urdf` left this placeholder; give the link's bending stiffness "

@@ -30,6 +30,16 @@ class Wrap(sp.Function):
     nargs = 1
 
 
+class WrapInput(Wrap):
+    """An input angle wrapped as Wrap does, but in double precision in every variant.
+
+    The float variant's own TWO_PI is 2*pi to 1.7e-7: reducing a float input of 1000 rad by it
+    would miss the angle the caller meant by 3e-5 rad, more than float rounding. Reduced in
+    double and rounded once, the input keeps float accuracy. The numpy and CasADi targets (in
+    double) print it as Wrap."""
+    nargs = 1
+
+
 class Select(sp.Function):
     """`Select(c, a, b)`: a where c >= 0, else b (b also where c is NaN), as every backend
     computes it: a comparison and a choice, no library call. Used by the redundant arms' IK,

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from flexarm import tolerances as tol
-from flexarm.derive.ir import Assign, Barrier, Function, Guard, Select, Wrap
+from flexarm.derive.ir import Assign, Barrier, Function, Guard, Select, Wrap, WrapInput
 
 MAX_LINKS = 6
 CLOSED_FORM_LINKS = (1, 2, 3)
@@ -40,15 +40,16 @@ REDUNDANT_LINKS = (4, 5, 6)
 REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
 ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
 TINY = sp.Symbol("IK_TINY", positive=True)
+MAX_ANGLE = sp.Symbol("IK_MAX_ANGLE", positive=True)
 ARC_MARGIN = sp.nsimplify(tol.IK_ARC_MARGIN)
 
 
 def tolerance_constants(precision: str = "double") -> dict:
     if precision == "float":
         return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT,
-                TINY: tol.IK_TINY_FLOAT}
+                TINY: tol.IK_TINY_FLOAT, MAX_ANGLE: tol.IK_MAX_ANGLE}
     return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL,
-            TINY: tol.IK_TINY}
+            TINY: tol.IK_TINY, MAX_ANGLE: tol.IK_MAX_ANGLE}
 
 
 @dataclass(frozen=True)
@@ -332,8 +333,31 @@ def closed_form_ik_plan(n: int) -> Function:
         qs = [q1v, q2v, q3v]
     target = (s.x, s.y) if n <= 2 else (s.x, s.y, s.phi)
     inputs = (("pose", target), ("D", s.D), ("T", s.T))
-    return Function(name="ik", inputs=inputs, outputs=(("q", tuple(qs)),), body=tuple(body),
-                    branch=s.branch)
+    return _angle_inputs_reduced(Function(name="ik", inputs=inputs, outputs=(("q", tuple(qs)),),
+                                          body=tuple(body), branch=s.branch))
+
+
+def _angle_inputs_reduced(fn: Function) -> Function:
+    """The IK with its angle inputs (phi, dth_i) bounded and reduced to (-pi, pi] first.
+
+    Every result depends on them modulo 2*pi, but a sum like phi + dth_n at phi = 1e15 loses
+    dth_n whole, and a float variant's sin(phi) at 1e3 rad is off by 1e-4: answers marked OK
+    that miss. Reduced first (ir.WrapInput: in double, exact to |a| * 4e-17), the rest of the
+    arithmetic sees angles below pi; beyond IK_MAX_ANGLE even that reduction would miss, and
+    the IK says BAD_ARGUMENT instead."""
+    s = arm_symbols(len(dict(fn.inputs)["T"]))
+    used = set().union(*(st.condition.free_symbols if isinstance(st, Guard) else st.expr.free_symbols
+                         for st in fn.body if not isinstance(st, Barrier)),
+                       *(e.free_symbols for _, exprs in fn.outputs for e in exprs))
+    angles = [a for a in (s.phi, *s.T) if a in used]
+    reduced = {a: sp.Symbol(f"{a}_r", real=True) for a in angles}
+    head = [Guard(MAX_ANGLE - sp.Abs(a), "BAD_ARGUMENT") for a in angles]
+    head += [Assign(reduced[a], WrapInput(a)) for a in angles]
+    body = [Guard(st.condition.xreplace(reduced), st.status) if isinstance(st, Guard)
+            else st if isinstance(st, Barrier) else Assign(st.target, st.expr.xreplace(reduced))
+            for st in fn.body]
+    outputs = tuple((g, tuple(e.xreplace(reduced) for e in exprs)) for g, exprs in fn.outputs)
+    return Function(fn.name, fn.inputs, outputs, tuple(head + body), fn.branch)
 
 
 def fk_plan(n: int) -> Function:
@@ -573,4 +597,5 @@ def redundant_ik_plan(n: int, steps: int = tol.IK_REDUNDANT_STEPS) -> Function:
         q = tuple(P.let(f"q{i + 1}_{it}", Select(take, a, c)) for i, (a, c) in enumerate(zip(cand, q)))
         f = P.let(f"f_{it}", Select(take, fc, f))
     inputs = (("pose", (s.x, s.y, s.phi)), ("D", s.D), ("T", s.T), ("q", seed))
-    return Function(name="ik", inputs=inputs, outputs=(("q", q),), body=tuple(P.body), branch=s.branch)
+    return _angle_inputs_reduced(Function(name="ik", inputs=inputs, outputs=(("q", q),),
+                                          body=tuple(P.body), branch=s.branch))

@@ -46,6 +46,8 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
+IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi, whose rounding then costs at most 4e-13 rad
+LINK_LENGTH_RANGE = (1e-9, 1e9)  # a link's length the generated IK carries in every variant: its fourth power (a squared discriminant) stays a normal float
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two

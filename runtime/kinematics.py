@@ -48,16 +48,19 @@ class Kinematics:
             raise NonFinite("ik: non-finite input")
         if np.any(status == self.module.STATUS_NO_CONVERGENCE):
             raise NoConvergence("ik: not converged")
+        if np.any(status == getattr(self.module, "STATUS_BAD_ARGUMENT", -1)):
+            raise ValueError("ik: an angle input (phi, dth) beyond the generated IK's bound")
         if np.any(status != self.module.STATUS_OK):
             raise Unreachable("ik: target outside the workspace for these deflections")
         return q
 
 
-def load(path_or_name) -> Kinematics:
+def load(path_or_name, arm_sha256: str | None = None) -> Kinematics:
     """The generated kinematics of one arm, from wherever `flexarm derive` wrote them: its folder
     (`generated/my_arm`) or its name (./generated/<name>/, else flexarm.generated.<name>);
-    see flexarm.runtime.locate."""
-    return Kinematics(locate.import_part(path_or_name, "kinematics"))
+    see flexarm.runtime.locate (a folder of the file system only with an intact manifest, and
+    given arm_sha256, derived from that arm file)."""
+    return Kinematics(locate.import_part(path_or_name, "kinematics", arm_sha256))
 
 
 derived = locate.derived          # every arm `load` finds by name

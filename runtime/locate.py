@@ -16,8 +16,13 @@ from pathlib import Path
 LOCAL = Path("generated")
 
 
-def import_part(path_or_name, part: str):
-    """The module `part` ("kinematics", "params") of the arm that path_or_name names."""
+def import_part(path_or_name, part: str, arm_sha256: str | None = None):
+    """The module `part` ("kinematics", "params") of the arm that path_or_name names.
+
+    A folder outside the installed flexarm.generated is code from the file system: it is
+    imported only when its manifest.json (written by `flexarm derive`) lists the part with the
+    sha256 the file has, and, given `arm_sha256`, records that arm file; else ModuleNotFoundError
+    saying why (a stale, edited or foreign folder is not run)."""
     folder = _folder(path_or_name, part)
     if folder is None:
         name = str(path_or_name)
@@ -26,7 +31,32 @@ def import_part(path_or_name, part: str):
         except ModuleNotFoundError as exc:
             raise ModuleNotFoundError(f"no generated {part} for arm {name!r} in ./{LOCAL}/ or in "
                                       f"flexarm.generated: run `flexarm derive {name}.yaml`") from exc
+    if not _shipped(folder):
+        _verify(folder, part, arm_sha256)
     return _import_file(folder, part)
+
+
+def _shipped(folder: Path) -> bool:
+    import flexarm.generated as shipped
+    return any(folder.resolve().parent == Path(d).resolve() for d in shipped.__path__)
+
+
+def _verify(folder: Path, part: str, arm_sha256: str | None) -> None:
+    import json
+    why = None
+    try:
+        man = json.loads((folder / "manifest.json").read_bytes())
+        digest = hashlib.sha256((folder / f"{part}.py").read_bytes()).hexdigest()
+        if not (isinstance(man, dict) and man.get("generated_by") == "flexarm derive"):
+            why = "its manifest.json is not one `flexarm derive` wrote"
+        elif man.get("files", {}).get(f"{part}.py") != digest:
+            why = f"{part}.py is not the file its manifest.json lists (edited or replaced since)"
+        elif arm_sha256 is not None and man.get("arm_file_sha256") != arm_sha256:
+            why = "it was derived from another arm file (or before this one was edited)"
+    except (OSError, ValueError, AttributeError):
+        why = "it has no readable manifest.json"
+    if why:
+        raise ModuleNotFoundError(f"{folder}: not used: {why}")
 
 
 def _folder(path_or_name, part: str) -> Path | None:
@@ -45,9 +75,8 @@ def _folder(path_or_name, part: str) -> Path | None:
 def _import_file(folder: Path, part: str):
     """As its package when the folder is one of flexarm.generated's (one module per arm however it
     was named), else under a module name unique to the folder."""
-    import flexarm.generated as shipped
     folder = folder.resolve()
-    if any(folder.parent == Path(d).resolve() for d in shipped.__path__):
+    if _shipped(folder):
         return importlib.import_module(f"flexarm.generated.{folder.name}.{part}")
     digest = hashlib.sha256(str(folder).encode()).hexdigest()[:12]
     name = f"_flexarm_derived_{folder.name}_{digest}_{part}"

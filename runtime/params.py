@@ -72,8 +72,8 @@ class Params:
                            weight=self.weight, moment=self.moment, tip_weight=self.tip_weight)
 
 
-def load(path_or_name) -> Params:
+def load(path_or_name, arm_sha256: str | None = None) -> Params:
     """generated/<name>/params.py, from wherever `flexarm derive` wrote it (as
     flexarm.runtime.kinematics.load: a folder, or a name; see flexarm.runtime.locate)."""
     from flexarm.runtime import locate
-    return Params.from_module(locate.import_part(path_or_name, "params"))
+    return Params.from_module(locate.import_part(path_or_name, "params", arm_sha256))

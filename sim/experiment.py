@@ -7,6 +7,7 @@ the plant really reaches, not what the controller believes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -20,17 +21,23 @@ from flexarm.sim.plant import Plant
 def kinematics_for(arm) -> rk.Kinematics:
     """generated/<arm.name>; else a generated arm with the same lengths (kinematics depend on
     nothing else, e.g. arms/feng2_sim.yaml runs on generated/feng2). Looked up as
-    `flexarm.runtime.kinematics.load` does: ./generated/ first, then the shipped ones."""
-    try:
-        return rk.load(arm.name)
-    except ModuleNotFoundError:
-        pass
-    for where in rk.derived().values():
+    `flexarm.runtime.kinematics.load` does: ./generated/ first, then the shipped ones. A folder
+    of ./generated/ counts only if derived from this very arm file (flexarm.runtime.locate
+    checks its manifest before importing anything); any kinematics only with the arm's lengths."""
+    from flexarm.derive import codegen
+    sha = codegen.arm_file_sha256(arm)
+    lengths = tuple(float(v) for v in arm.lengths)
+    import pkgutil
+    import flexarm.generated as shipped
+    # the shipped ones by their folder (a name would find ./generated/<name> first again)
+    installed = [Path(i.module_finder.path) / i.name for i in pkgutil.iter_modules(shipped.__path__)]
+    local = [w for w in rk.derived().values() if not isinstance(w, str)]
+    for where in (arm.name, *local, *installed):
         try:
-            kin = rk.load(where)
+            kin = rk.load(where, arm_sha256=sha)
         except ModuleNotFoundError:
             continue
-        if kin.lengths == tuple(float(v) for v in arm.lengths):
+        if kin.lengths == lengths:
             return kin
     raise ModuleNotFoundError(f"no generated kinematics for arm {arm.name!r} (lengths {arm.lengths}); "
                               f"run `flexarm derive {arm.path or arm.name}`")
@@ -44,7 +51,7 @@ def params_for(arm) -> rp.Params:
     from flexarm.derive import codegen
     sha = codegen.arm_file_sha256(arm)
     try:
-        p = rp.load(arm.name)
+        p = rp.load(arm.name, arm_sha256=sha)
         if p.arm_sha256 == sha:
             return p
     except ModuleNotFoundError:

@@ -382,3 +382,66 @@ def test_c_redundant_rates(name, tmp_path):
               f"{100 * np.mean(ok & ~(err <= ROUNDTRIP_TOL)):.4f} %, no-solution "
               f"{100 * np.mean(~ok):.4f} %; worst {np.max(err):.2e}")
         assert np.all(ok) and np.max(err) <= ROUNDTRIP_TOL, label
+
+
+def _meant(phi: float) -> float:
+    """The angle in (-pi, pi] a double phi stands for, reduced with pi to 60 digits."""
+    import mpmath
+    with mpmath.workdps(60):
+        two_pi = 2 * mpmath.pi
+        r = mpmath.mpf(phi) - two_pi * mpmath.nint(mpmath.mpf(phi) / two_pi)
+        return float(r)
+
+
+@pytest.mark.parametrize("name", ["feng3", "chain4"])
+def test_ik_far_wound_angle_inputs_reach_or_are_refused(built, name):
+    """Issue 24 item 5: phi (and dth) many turns out are reduced before use: C double, C float
+    and numpy reach the pose the angle stands for (exactly reduced) to their precision; beyond
+    IK_MAX_ANGLE (1e4 rad) all three say BAD_ARGUMENT instead of a miss marked OK."""
+    from flexarm import tolerances as tol
+    rng = np.random.default_rng(24)
+    kin, _, c = built[name]
+    closed = kin.IK_METHOD == "closed-form"
+    q, D, T = _cases(kin, rng, m=40, margin=0.1)
+    x, y, phi0 = kin.fk(q, D, T)
+    reach = float(np.sum(kin.LENGTHS))
+    worst = {"double": 0.0, "float": 0.0, "numpy": 0.0}
+    for i in range(len(q)):
+        for big in (1e3, 3e3, 9.9e3, -7e3):
+            phi = float(phi0[i] + 2 * np.pi * round(big / (2 * np.pi)))
+            meant = _meant(phi)
+            target = (x[i], y[i], meant)
+            branch = 1 if closed else 0
+            args = (D[i], T[i], branch) if closed else (D[i], T[i], q[i], branch)
+            qp = kin.ik(x[i], y[i], phi, *args)
+            worst["numpy"] = max(worst["numpy"], float(pose_error(kin, qp, D[i], T[i], *target)))
+            st, qc = c.call_ik([x[i], y[i], phi], D[i], T[i], branch, seed=None if closed else q[i])
+            assert st == 0
+            worst["double"] = max(worst["double"], float(pose_error(kin, qc, D[i], T[i], *target)))
+            f32 = [float(np.float32(v)) for v in (x[i], y[i], phi)]
+            Df, Tf = D[i].astype(np.float32), T[i].astype(np.float32)
+            st, qf = c.call_ik(f32, Df, Tf, branch, np.float32, seed=None if closed else q[i])
+            assert st == 0
+            err = pose_error(kin, qf.astype(float), Df.astype(float), Tf.astype(float),
+                             f32[0], f32[1], _meant(f32[2]))
+            worst["float"] = max(worst["float"], float(err) / reach)
+    print(f"\n{name}: far-wound phi, pose error: numpy {worst['numpy']:.1e}, C double "
+          f"{worst['double']:.1e} (length units), C float {worst['float']:.1e} of the reach")
+    assert worst["numpy"] <= 1e-9 and worst["double"] <= 1e-9
+    assert worst["float"] <= 1e-6            # before: 2.4e-6 of the reach at 1e3 rad (1.3e-4 in)
+    for bad in (tol.IK_MAX_ANGLE * 1.01, 1e9, 1e15, -1e30):
+        for where in ("phi", "T1"):
+            p, Ti = phi0[0], T[0].copy()
+            if where == "phi":
+                p = bad
+            else:
+                Ti[0] = bad
+            args = (D[0], Ti, 1) if closed else (D[0], Ti, q[0], 1)
+            _, status = kin.ik_batch(x[0], y[0], p, *args)
+            assert int(status) == int(S.BAD_ARGUMENT), (where, bad)
+            with pytest.raises(ValueError, match="IK_MAX_ANGLE"):
+                kin.ik(x[0], y[0], p, *args)
+            for dtype in (np.float64, np.float32):
+                st, _ = c.call_ik([x[0], y[0], p], D[0].astype(dtype), Ti.astype(dtype), 1, dtype,
+                                  seed=None if closed else q[0])
+                assert st == int(S.BAD_ARGUMENT), (where, bad, dtype)

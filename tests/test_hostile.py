@@ -156,7 +156,8 @@ def test_4_three_hundred_digit_integer(tmp_path, field):
 @pytest.mark.parametrize("json_flag", [[], ["--json"]])
 def test_5_length_1e308_refused_not_printed(tmp_path, json_flag):
     arm = write(tmp_path, "a.yaml", one_link(length="1e308", gauges=""))
-    refused(cli(["zconstants", arm, *json_flag], tmp_path), "a.yaml:3: links[0]", "not finite")
+    # beyond what the IK carries, so refused by the reader (issue 24 item 6)
+    refused(cli(["zconstants", arm, *json_flag], tmp_path), "a.yaml:3: links[0].length", "outside")
 
 
 # --------------------------------------------------------------------------- 6-9: simulate, plots

@@ -150,3 +150,40 @@ def test_4_arm_file_name_stays_on_its_comment_line_in_generated_files(tmp_path):
         text = (tmp_path / "g" / "t" / f).read_text()
         assert "from a\\nimport os\\n.yaml (arm t)" in text, f
         assert not any(line.strip() == "import os" for line in text.splitlines()), f
+
+
+# --------------------------------------------------------------------------- 5-10: silent wrong answers
+# 5 (far-wound angles in the generated IK) is held through the C API in
+# tests/test_generated_c.py::test_ik_far_wound_angle_inputs_reach_or_are_refused.
+
+@pytest.mark.parametrize("length", ["1e-80", "1e-12", "1e12"])
+def test_6_lengths_the_arithmetic_cannot_carry_refused(tmp_path, length):
+    text = "name: tiny\nlinks:\n" + f"  - {{length: {length}, EI: 3e4}}\n" * 3
+    arm = write(tmp_path, "a.yaml", text)
+    before = tree(tmp_path)
+    for cmd in (["derive", arm, "--out", tmp_path / "g"], ["simulate", arm, "--target", 1e-80, 0, 0]):
+        refused(cli(cmd, tmp_path), "a.yaml:3: links[0].length", "outside")
+    assert tree(tmp_path) == before
+
+
+def test_7_kinematics_of_another_arm_are_never_used(tmp_path):
+    arm = (ROOT / "arms" / "feng3.yaml").read_text()
+    mine = write(tmp_path, "f.yaml", arm.replace("length: 30.0", "length: 25.0").replace("length: 20.0", "length: 25.0"))
+    assert "length: 25.0" in mine.read_text()
+    # named feng3, other lengths: the shipped feng3 kinematics are not this arm's
+    refused(cli(["simulate", mine, "--target", 30, 20, 0], tmp_path), "no generated kinematics",
+            "flexarm derive")
+    out = cli(["derive", mine], tmp_path)
+    assert out.returncode == 0, out.stderr
+    good = cli(["simulate", mine, "--target", 30, 20, 0, "--json"], tmp_path)
+    assert good.returncode == 0, good.stderr
+    # ./generated/feng3 (another arm file's) does not take over the shipped `simulate feng3`
+    shipped = cli(["simulate", "feng3", "--target", 30, 20, 0, "--json"], tmp_path)
+    assert shipped.returncode == 0, shipped.stderr
+    rigid = json.loads(shipped.stdout)["rigid"]["q_deg"]
+    assert abs(rigid[0] - 76.11) < 0.01, rigid                  # feng3's 30/20/5 links, not 25/25/5
+    assert json.loads(good.stdout)["rigid"]["q_deg"] != rigid
+    # an edited kinematics.py (its sha256 no longer the manifest's) is not imported
+    k = tmp_path / "generated" / "feng3" / "kinematics.py"
+    k.write_text(k.read_text() + "\nraise SystemExit('ran an edited file')\n")
+    refused(cli(["simulate", mine, "--target", 30, 20, 0], tmp_path), "no generated kinematics")
