@@ -51,6 +51,8 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
+IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi, whose rounding then costs at most 4e-13 rad
+LINK_LENGTH_RANGE = (1e-9, 1e9)  # a link's length the generated IK carries in every variant: its fourth power (a squared discriminant) stays a normal float
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two
@@ -60,6 +62,13 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
 SECOND_ORDER_NODES = 24        # Chebyshev-Lobatto nodes per smooth piece of a link (statics: second-order); spectral, exact for degree < 24
+# Second-order controller (flexarm.runtime.second_order, runtime/c/second_order.c: the same numbers)
+CONTROLLER_SECOND_ORDER_NODES = 10   # nodes per smooth piece of a link in the controller's link statics: feng3's tip values to rounding (8: 1e-12, 6: 3e-9 in)
+SECOND_ORDER_MAX_NODES = 60    # nodes per link the C controller holds (FA_SO_MAX_NODES): 6 pieces of 10
+SECOND_ORDER_LINK_TOLERANCE = 1e-13        # fixed point of the link statics: largest step of a tip value (D, L dth, shortening) / max(1, sum L)
+SECOND_ORDER_LINK_TOLERANCE_FLOAT = 1e-6   # the same in the C float variant (float rounding is ~6e-8 per operation)
+SECOND_ORDER_LINK_MAX_PASSES = 40          # passes of that fixed point before NO_CONVERGENCE (feng3: 5-8)
+SECOND_ORDER_PAYLOAD_MIN_C2 = 1e-2          # the payload behind the axial forces is read from the links' transverse tip forces when sum c_i^2 reaches this (some link 6 deg off vertical); else it keeps its estimate
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate

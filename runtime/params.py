@@ -39,6 +39,9 @@ class Params:
     payload: float
     reach: float                 # sum of the link lengths: the scale of every length tolerance
     tolerance: float             # the compensation loop's pose tolerance (arm file `controller:`, else relative)
+    statics: str = "linear"      # the arm file's: which controller from_generated builds
+    second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
+                                 # controller (flexarm.derive.link_statics); None before they existed
 
     @property
     def n(self) -> int:
@@ -47,17 +50,20 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
-        scalars = ("name", "arm_sha256", "payload", "reach", "tolerance")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "reach", "tolerance")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
-                  for k in cls.__dataclass_fields__ if k not in scalars}
-        # a folder derived before these were written: the same defaults as arm_params'
+                  for k in cls.__dataclass_fields__ if k not in plain}
+        # a folder derived before reach and tolerance were written: the defaults of arm_params
         reach = float(d.get("reach", np.sum(arrays["length"])))
         return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), reach=reach,
-                   tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)), **arrays)
+                   tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)),
+                   statics=str(d.get("statics", "linear")), second_order=d.get("second_order"), **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":
-        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256)
+        d = dict(module.PARAMS, statics=getattr(module, "STATICS", "linear"),
+                 second_order=getattr(module, "SECOND_ORDER", None))
+        return cls.from_dict(d, module.NAME, module.ARM_SHA256)
 
     def require_Z(self):
         """Z of every link, or an error naming the first link without them."""
@@ -79,8 +85,8 @@ class Params:
                            weight=self.weight, moment=self.moment, tip_weight=self.tip_weight)
 
 
-def load(path_or_name) -> Params:
+def load(path_or_name, arm_sha256: str | None = None) -> Params:
     """generated/<name>/params.py, from wherever `flexarm derive` wrote it (as
     flexarm.runtime.kinematics.load: a folder, or a name; see flexarm.runtime.locate)."""
     from flexarm.runtime import locate
-    return Params.from_module(locate.import_part(path_or_name, "params"))
+    return Params.from_module(locate.import_part(path_or_name, "params", arm_sha256))
