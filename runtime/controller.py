@@ -134,7 +134,19 @@ class Controller:
         if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
         D, dth = deflections(self.Z, strains, q_meas, self.gravity)
+        return self.command(q_meas, strains, D, dth)
+
+    def command(self, q_meas, strains, D, dth, shift=None) -> Step:
+        """The rest of a step once the deflections at q_meas are known: pose, error, and the IK's
+        command. `shift` (x, y): chords shorter than the kinematics' lengths by that much (the
+        second-order controller's): the pose falls short of FK by it, the command aims beyond
+        the target by it. C: fa_control_command."""
         pose = self.kin.fk(q_meas, D, dth)
+        aim = self.target
+        if shift is not None:
+            pose[:2] -= shift
+            aim = aim.copy()
+            aim[:2] += shift
         err = pose_error(pose, self.target, self.kin.orientation)
         if err <= self.tolerance:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
@@ -142,7 +154,7 @@ class Controller:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
         try:
             if self.predictor is None:
-                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas)
+                q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas)
             else:
                 q_new = self.predictor.command(self, q_meas, strains, D, dth)
         except Unreachable:

@@ -35,8 +35,7 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.runtime.controller import Controller, Status, Step, pose_error
-from flexarm.runtime.kinematics import NonFinite, Unreachable
+from flexarm.runtime.controller import Controller, Status, Step
 
 
 @dataclass(frozen=True)
@@ -144,12 +143,11 @@ class SecondOrderController(Controller):
     iteration count as flexarm.runtime.controller.Controller). `last`: the LinkState of the
     last step (shortenings, payload estimate, passes)."""
 
-    def __init__(self, kinematics, links: LinkStatics, branch=-1, tolerance=tol.POSE_TOLERANCE,
-                 max_iterations=tol.MAX_CONTROL_ITERATIONS):
+    def __init__(self, kinematics, links: LinkStatics, branch=-1, **kw):
+        """`kw`: the linear Controller's (tolerance, max_iterations)."""
         if links.n != kinematics.n:
             raise ValueError(f"link statics of {links.n} links for an arm of {kinematics.n}")
-        super().__init__(kinematics, np.zeros((kinematics.n, 6)), tuple(links.gravity), branch,
-                         tolerance, max_iterations)
+        super().__init__(kinematics, np.zeros((kinematics.n, 6)), tuple(links.gravity), branch=branch, **kw)
         self.links = links
         self.last = None
 
@@ -175,21 +173,4 @@ class SecondOrderController(Controller):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
         if not st.converged:            # strains no equilibrium of the links answers (beyond buckling)
             return Step(Status.NO_CONVERGENCE, q_meas, math.nan, np.full(3, np.nan), D, dth)
-        shift = st.shift()
-        pose = self.kin.fk(q_meas, D, dth)
-        pose[:2] -= shift
-        err = pose_error(pose, self.target, self.kin.orientation)
-        if err <= self.tolerance:
-            return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
-        if self.iterations >= self.max_iterations:
-            return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
-        try:
-            aim = self.target.copy()
-            aim[:2] += shift
-            q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas)
-        except Unreachable:
-            return Step(Status.UNREACHABLE, q_meas, err, pose, D, dth)
-        except NonFinite:
-            return Step(Status.NONFINITE, q_meas, err, pose, D, dth)
-        self.iterations += 1
-        return Step(Status.MOVE, q_new, err, pose, D, dth)
+        return self.command(q_meas, strains, D, dth, shift=st.shift())
