@@ -133,8 +133,17 @@ class Controller:
         nan = np.full(self.kin.n, np.nan)
         if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
+        got = self.read(q_meas, strains)
+        if isinstance(got, Step):
+            return got
+        return self.command(q_meas, strains, *got)
+
+    def read(self, q_meas, strains):
+        """(D, dth, shift) from finite strains at q_meas through the Z constants; shift None: the
+        chords are the kinematics' lengths. A controller of other statics (flexarm.runtime.
+        second_order) reads them otherwise, or returns the Step that ends this one."""
         D, dth = deflections(self.Z, strains, q_meas, self.gravity)
-        return self.command(q_meas, strains, D, dth)
+        return D, dth, None
 
     def command(self, q_meas, strains, D, dth, shift=None) -> Step:
         """The rest of a step once the deflections at q_meas are known: pose, error, and the IK's

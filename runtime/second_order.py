@@ -139,9 +139,9 @@ class LinkStatics:
 
 
 class SecondOrderController(Controller):
-    """Fig. 13 with the link statics above in place of the Z constants (same loop, statuses and
-    iteration count as flexarm.runtime.controller.Controller). `last`: the LinkState of the
-    last step (shortenings, payload estimate, passes)."""
+    """Fig. 13 with the link statics above in place of the Z constants: the linear Controller's
+    step and loop (statuses, iteration count), its `read` of the strains replaced. `last`: the
+    LinkState of the last step (shortenings, payload estimate, passes)."""
 
     def __init__(self, kinematics, links: LinkStatics, branch=-1, **kw):
         """`kw`: the linear Controller's (tolerance, max_iterations)."""
@@ -159,18 +159,13 @@ class SecondOrderController(Controller):
         kw.pop("statics", None)
         return cls(kinematics, LinkStatics.from_params(params), **kw)
 
-    def step(self, q_meas, strains) -> Step:
-        q_meas = np.asarray(q_meas, dtype=float)
-        strains = np.asarray(strains, dtype=float)
-        nan = np.full(self.kin.n, np.nan)
-        if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
-            return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
+    def read(self, q_meas, strains):
         with np.errstate(all="ignore"):
             st = self.links.solve(q_meas, strains)
         self.last = st
-        D, dth = st.D, st.dth
-        if not (np.all(np.isfinite(D)) and np.all(np.isfinite(dth)) and np.all(np.isfinite(st.shortening))):
+        if not (np.all(np.isfinite(st.D)) and np.all(np.isfinite(st.dth)) and np.all(np.isfinite(st.shortening))):
+            nan = np.full(self.kin.n, np.nan)
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
         if not st.converged:            # strains no equilibrium of the links answers (beyond buckling)
-            return Step(Status.NO_CONVERGENCE, q_meas, math.nan, np.full(3, np.nan), D, dth)
-        return self.command(q_meas, strains, D, dth, shift=st.shift())
+            return Step(Status.NO_CONVERGENCE, q_meas, math.nan, np.full(3, np.nan), st.D, st.dth)
+        return st.D, st.dth, st.shift()

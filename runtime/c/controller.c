@@ -17,7 +17,9 @@
 #define R_PI 3.14159265358979323846
 #endif
 
-static int finite_all(const fa_real *v, int m)
+#define finite_all FA_NAME(fa_all_finite)
+
+int finite_all(const fa_real *v, int m)
 {
     int i;
     for (i = 0; i < m; ++i) {

@@ -85,6 +85,9 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[]);
 
+/* 1 when all m values are finite (the controllers' check of their inputs). */
+int FA_NAME(fa_all_finite)(const fa_real *v, int m);
+
 /* The rest of a step once c->D and c->T hold the deflections at q_meas: pose (less `shift`,
  * x and y, when the chords are shorter than the kinematics' lengths; 0: none), error, and on
  * FA_MOVE the IK's command for the target (plus `shift`) in q_cmd. fa_control_step is

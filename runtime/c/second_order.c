@@ -13,16 +13,7 @@
 #define R_FABS fabs
 #endif
 
-static int finite_all(const fa_real *v, int m)
-{
-    int i;
-    for (i = 0; i < m; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
+#define finite_all FA_NAME(fa_all_finite)      /* controller.c's */
 
 static fa_real dot(const fa_real *a, const fa_real *b, int m)
 {
