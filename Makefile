@@ -25,9 +25,12 @@ STATICS ?= linear
 demo: $(STAMP)
 	$(FLEXARM) demo --out build/demo --statics $(STATICS)
 
-## The whole test suite (CI runs this through .ci/run).
+## The whole test suite (CI runs this through .ci/run), one worker per core (pytest-xdist);
+## a file's tests stay on one worker, so a module's fixtures (a compiled library, the wheel) are
+## built once. TEST_JOBS=0 runs it in this one process.
+TEST_JOBS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 ## Derive one arm (ARM=arms/<name>.yaml) into generated/<name>/.
 derive: $(STAMP)

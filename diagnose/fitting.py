@@ -8,7 +8,7 @@ the likelihood with the noise profiled out (flexarm.diagnose.selection).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -63,6 +63,11 @@ class Fitter:
         self.parent = parent
         self._cols = {}
         self._base_blocks = None
+        # A search asks for the same fit (effects, start) and the same held-out folds again and
+        # again (forward, exchange, elimination, rebuild): each is computed once per fitter.
+        self._fits = {}
+        self._held = {}
+        self._folds = None
         alive = [c for c in cands if scales.get(c, 0.0) > 0]
         if parent is None and alive:
             # An effect that leaves every residual unchanged on this data (a joint spring where
@@ -129,10 +134,19 @@ class Fitter:
 
     # ---------------------------------------------------------------- fits
     def fit(self, cands, K: int, x0=None, sigma=None, final_jacobian=True) -> Fit:
-        """Least squares with the noise levels profiled out (re-estimated at every step)."""
-        cands = list(cands)
+        """Least squares with the noise levels profiled out (re-estimated at every step).
+
+        The same effects from the same start give the same fit: it is computed once (a copy is
+        returned, since callers re-base its criterion)."""
+        key = (tuple(cands), K, None if x0 is None else np.asarray(x0, dtype=float).tobytes(), final_jacobian)
+        if key not in self._fits:
+            self._fits[key] = self._fit(list(cands), K, x0, final_jacobian)
+        return replace(self._fits[key])
+
+    def _fit(self, cands, K, x0, final_jacobian) -> Fit:
         p = np.zeros(len(cands)) if x0 is None else np.array(x0, dtype=float)
         blocks = self.blocks(cands, p)
+        sigma = None
         if cands:
             for _ in range(MAX_STEPS):
                 sigma = self.mle_sigma(blocks)
@@ -163,6 +177,39 @@ class Fitter:
         fit.crit = S.ebic(flat, len(cands), K)
         fit.bic = S.bic(flat, len(cands))
         return fit
+
+    # ---------------------------------------------------------------- held-out folds
+    def folds(self):
+        """Per fold: (held-out rows, a fitter of the other poses, the model of the held-out ones)."""
+        if self._folds is None:
+            N = self.model.rec.n
+            self._folds = []
+            for test in S.folds(N):
+                train = np.setdiff1d(np.arange(N), test)
+                ftrain = Fitter(self.model.subset(train), [], scales=self.scales, parent=(self, train))
+                self._folds.append((test, ftrain, self.model.subset(test)))
+        return self._folds
+
+    def held_out(self, fit: Fit) -> dict:
+        """k-fold: every pose predicted by a fit of the same effects that did not see it."""
+        x0 = [v / self.scales[c] for c, v in zip(fit.cands, fit.values)]
+        key = (fit.cands, np.asarray(x0, dtype=float).tobytes())
+        if key not in self._held:
+            self._held[key] = self._held_out(fit, x0)
+        return dict(self._held[key])
+
+    def _held_out(self, fit: Fit, x0) -> dict:
+        if not fit.cands:
+            blocks = {b: v.copy() for b, v in fit.blocks.items()}
+        else:
+            blocks = {b: np.full_like(v, np.nan) for b, v in fit.blocks.items()}
+            for test, ftrain, mtest in self.folds():
+                ftr = ftrain.fit(fit.cands, 1, x0=x0, final_jacobian=False)
+                r = mtest.residuals(ftr.physics)
+                for b in blocks:
+                    blocks[b][test] = r[b]
+        flat = {b: v.ravel() for b, v in blocks.items()}
+        return {"blocks": blocks, "crit": S.neg2loglik(flat)}
 
     def screen(self, current: Fit, pool) -> list[tuple[float, Candidate, np.ndarray]]:
         """Linearised chi-square drop of adding each candidate to `current` (others projected out)."""

@@ -38,7 +38,7 @@ def plant_arm(arm):
 class RecordingModel:
     """The nominal model (the arm file and its own `effects`) of one recording."""
 
-    def __init__(self, arm, rec, plant: Plant | None = None):
+    def __init__(self, arm, rec, plant: Plant | None = None, checked: bool = False):
         self.arm, self.rec = arm, rec
         parm, self.rigid_links = plant_arm(arm)
         self.plant = plant if plant is not None else Plant(parm)
@@ -58,9 +58,15 @@ class RecordingModel:
         self.has_strain_channel = bool(rec.has_strain and np.any(self.strain_rows) and np.any(self.gauged))
         self.moment = np.array([b.moment for b in self.plant.beams])
         # What terms may use besides q, tau and payload: the recording order and its extra columns.
-        check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
         self.term_values = {"sample": rec.sample, **rec.extra}
-        self._check_in_range()
+        if not checked:
+            check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
+            self._check_in_range()
+
+    def subset(self, rows) -> "RecordingModel":
+        """The model of some of the poses (held-out folds): the whole recording was checked already,
+        so its rows are not solved again for the check."""
+        return RecordingModel(self.arm, self.rec.subset(rows), plant=self.plant, checked=True)
 
     def _check_in_range(self):
         """A row the nominal model cannot predict (a payload of 1e300 overflows the statics)

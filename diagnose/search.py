@@ -128,21 +128,4 @@ def _aliases(best: Fit, c, col, ranked, trials):
 
 def held_out(fitter: Fitter, fit: Fit) -> dict:
     """k-fold: every pose predicted by a fit of the same effects that did not see it."""
-    model = fitter.model
-    N = model.rec.n
-    blocks = {b: np.full_like(v, np.nan) for b, v in fit.blocks.items()}
-    if not fit.cands:
-        blocks = {b: v.copy() for b, v in fit.blocks.items()}
-    else:
-        x0 = scaled(fit, fitter)
-        for test in S.folds(N):
-            train = np.setdiff1d(np.arange(N), test)
-            mtrain = RecordingModel(model.arm, model.rec.subset(train), plant=model.plant)
-            ftrain = Fitter(mtrain, list(fit.cands), scales=fitter.scales, parent=(fitter, train)).fit(
-                fit.cands, 1, x0=x0, final_jacobian=False)
-            mtest = RecordingModel(model.arm, model.rec.subset(test), plant=model.plant)
-            r = mtest.residuals(ftrain.physics)
-            for b in blocks:
-                blocks[b][test] = r[b]
-    flat = {b: v.ravel() for b, v in blocks.items()}
-    return {"blocks": blocks, "crit": S.neg2loglik(flat)}
+    return fitter.held_out(fit)
