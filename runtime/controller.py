@@ -146,8 +146,29 @@ class Controller:
         nan = np.full(n, np.nan)
         if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
+        got = self.read(q_meas, strains)
+        if isinstance(got, Step):
+            return got
+        return self.command(q_meas, strains, *got)
+
+    def read(self, q_meas, strains):
+        """(D, dth, shift) from finite strains at q_meas through the Z constants; shift None: the
+        chords are the kinematics' lengths. A controller of other statics (flexarm.runtime.
+        second_order) reads them otherwise, or returns the Step that ends this one."""
         D, dth = deflections(self.Z, strains, q_meas, self.gravity)
+        return D, dth, None
+
+    def command(self, q_meas, strains, D, dth, shift=None) -> Step:
+        """The rest of a step once the deflections at q_meas are known: pose, error, and the IK's
+        command. `shift` (x, y): chords shorter than the kinematics' lengths by that much (the
+        second-order controller's): the pose falls short of FK by it, the command aims beyond
+        the target by it. C: fa_control_command."""
         pose = self.kin.fk(q_meas, D, dth)
+        aim = self.target
+        if shift is not None:
+            pose[:2] -= shift
+            aim = aim.copy()
+            aim[:2] += shift
         err = pose_error(pose, self.target, self.kin.orientation, self.reach)
         if err <= self.tolerance:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
@@ -155,7 +176,7 @@ class Controller:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
         try:
             if self.predictor is None:
-                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas)
+                q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas)
             else:
                 q_new = self.predictor.command(self, q_meas, strains, D, dth)
         except Unreachable:
