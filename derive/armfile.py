@@ -20,16 +20,19 @@ from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import ArmFileError, InputError, located  # noqa: F401 - ArmFileError: its home was here
-from flexarm.names import NAME_RE, RESERVED_NAMES
+from flexarm.names import FILL_IN, NAME_RE, RESERVED_NAMES
 from flexarm.numbers import is_decimal
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 from flexarm.derive.positivity import first_violation
 
-EI_PLACEHOLDER = "FILL IN:"      # what `flexarm import-urdf` writes where URDF has no stiffness
+EI_PLACEHOLDER = FILL_IN         # what `flexarm import-urdf` writes where URDF has no stiffness
 
-TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics", "controller"}
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics", "controller",
+              "base_frame"}
 CONTROLLER_FIELDS = {"tolerance"}
+# where the base frame sits in a source description (flexarm import-urdf writes it; informational)
+BASE_FRAME_FIELDS = {"urdf_link", "origin", "x", "y"}
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}
@@ -167,6 +170,7 @@ class Arm:
     terms: tuple[Term, ...] = ()
     statics: str = "linear"
     tolerance: float | None = None     # `controller: {tolerance}`; None: relative to the reach
+    base_frame: dict | None = None     # {urdf_link, origin, x, y}: the base frame in the URDF it came from
 
     @property
     def horizontal(self) -> bool:
@@ -658,4 +662,25 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
             if tolerance >= sum(k.length for k in links):
                 raise _Err(c["tolerance"].line, "controller.tolerance",
                            f"{tolerance:g} is not below the arm's reach (the sum of the link lengths)")
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics, tolerance)
+    base_frame = _base_frame(f["base_frame"]) if "base_frame" in f else None
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics, tolerance,
+               base_frame)
+
+
+def _base_frame(node: _Node) -> dict:
+    """origin, x, y: three numbers each, x and y unit and orthogonal (to 1e-9); urdf_link a name."""
+    f = _fields(node, "base_frame", BASE_FRAME_FIELDS, {"origin", "x", "y"})
+    out = {}
+    for key in ("origin", "x", "y"):
+        v = f[key]
+        if not isinstance(v.value, list) or len(v.value) != 3:
+            raise _Err(v.line, f"base_frame.{key}", "expected three numbers [x, y, z]")
+        out[key] = tuple(_num(c, f"base_frame.{key}[{i}]") for i, c in enumerate(v.value))
+    x, y = np.array(out["x"]), np.array(out["y"])
+    if abs(x @ x - 1) > 1e-9 or abs(y @ y - 1) > 1e-9 or abs(x @ y) > 1e-9:
+        raise _Err(node.line, "base_frame", "x and y must be orthogonal unit vectors")
+    if "urdf_link" in f:
+        if not isinstance(f["urdf_link"].value, str):
+            raise _Err(f["urdf_link"].line, "base_frame.urdf_link", f"expected a link name, got {_kind(f['urdf_link'].value)}")
+        out["urdf_link"] = f["urdf_link"].value
+    return out

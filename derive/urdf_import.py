@@ -1,14 +1,18 @@
-"""An arm file from a planar serial chain described in URDF, parsed by yourdfpy (the command:
-`flexarm import-urdf`, flexarm.derive.urdf_import_cmd).
+"""An arm file from a planar serial chain described in URDF, its kinematic tree read by
+flexarm.derive.urdf_xml (the command: `flexarm import-urdf`, flexarm.derive.urdf_import_cmd).
 
 - Links: one per revolute (or continuous) joint, from its origin to the next one's; the last one
-  ends at the tool point, the frame of a fixed joint after the last moving one.
+  ends at the tool point: the frame of a fixed joint after the last moving one, or of the link
+  named by --tool, moved by --tool-offset (in that frame) when given. An undeclared `world` is
+  the fixed root.
 - The plane: every joint axis parallel to the first one's (either sense); offsets along the
   axis (links stacked beside each other) leave the planar kinematics alone and are dropped.
 - Base frame (conventions.md): z along the first axis, y up (URDF's z, REP 103), x horizontal,
   the sense of z chosen so that link 1 at zero points to x >= 0. A joint whose axis points the
   other way turns clockwise: its flexarm angle is minus the URDF one. The links' directions at
-  the URDF zero give each joint an angle offset; both are written into the file's comments.
+  the URDF zero give each joint an angle offset; both are written into the file's comments, and
+  where the base frame sits in the URDF into its `base_frame`. A horizontal arm gets
+  `gravity: none`.
 - Weights from the masses of each moving body (the link and all that a fixed joint holds to
   it): uniform along the link when the centre of mass is at its middle, otherwise a uniform
   part and a lumped weight that keep the total and the centre (at the tip when the centre is
@@ -23,7 +27,6 @@ and the element.
 """
 from __future__ import annotations
 
-import logging
 import math
 import re
 from dataclasses import dataclass
@@ -33,8 +36,9 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.comments import comment_safe
-from flexarm.derive.armfile import EI_PLACEHOLDER as _FILL
-from flexarm.errors import InputError, located
+from flexarm.derive.urdf_xml import Link as Link_
+from flexarm.derive.urdf_xml import UrdfError, read_robot
+from flexarm.names import FILL_IN as _FILL
 
 # the arm reader refuses this until it is replaced (flexarm.derive.armfile.EI_PLACEHOLDER)
 EI_PLACEHOLDER = f"{_FILL} bending stiffness EI (URDF has none)"
@@ -42,16 +46,12 @@ UNITS = {  # --units: length per metre, force per newton, the names written into
     "in": {"per_m": 1 / 0.0254, "per_N": 1 / 4.4482216152605, "length": "in", "force": "lbf"},
     "m": {"per_m": 1.0, "per_N": 1.0, "length": "m", "force": "N"},
 }
+WORLD = "world"                      # the fixed frame a URDF may refer to without declaring it
 STANDARD_GRAVITY = 9.80665           # m/s^2: weight = mass * g0 (so 1 lbf is the weight of 1 lb)
 MOVING = {"revolute", "continuous"}
 REFUSED = {"prismatic": "a prismatic joint (flexarm arms have revolute joints only)",
            "floating": "a floating joint (six degrees of freedom, not a planar arm joint)",
            "planar": "a planar joint (two translations, not an arm joint)"}
-
-
-class UrdfError(InputError):
-    def __init__(self, path, line, where, message):
-        super().__init__(located(path, line, where, message))
 
 
 @dataclass
@@ -68,59 +68,16 @@ class Link:
 # --------------------------------------------------------------------------- reading
 
 def read_urdf(path: Path):
-    """yourdfpy's model of the file and the source line of each element (for messages)."""
-    from lxml import etree
-    import yourdfpy
-
+    """The file's kinematic tree (flexarm.derive.urdf_xml) and the source line of each element."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise UrdfError(path, None, "", f"cannot read: {exc.strerror}") from None
-    # A strict parse first: yourdfpy recovers from broken XML (a truncated file would silently
-    # lose its last links); no DTD, so no entity can expand or reach out.
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
-    try:
-        tree = etree.fromstring(raw, parser).getroottree()
-    except etree.XMLSyntaxError as exc:
-        raise UrdfError(path, exc.lineno, "", f"not well-formed XML: {exc.msg}") from None
-    root = tree.getroot()
-    if tree.docinfo.doctype:
-        raise UrdfError(path, 1, "", "a DOCTYPE is not accepted (URDF needs none)")
-    if root.tag != "robot":
-        raise UrdfError(path, root.sourceline, root.tag, "the root element must be <robot>")
-    lines = {(el.tag, el.get("name")): el.sourceline for el in root if el.tag in ("link", "joint")}
-    log = logging.getLogger("yourdfpy")
-    level = log.level
-    log.setLevel(logging.CRITICAL)            # its messages would make a second line
-    try:
-        model = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                   build_collision_scene_graph=False, load_collision_meshes=False)
-    except Exception as exc:                  # yourdfpy raises what its parsing hits; find where
-        raise _locate(path, root, exc) from None
-    finally:
-        log.setLevel(level)
-    return model.robot, lines
-
-
-def _locate(path, root, exc) -> UrdfError:
-    """The element yourdfpy failed on: each one parsed again alone by yourdfpy's own parser."""
-    import yourdfpy
-    parsers = {"link": yourdfpy.URDF._parse_link, "joint": yourdfpy.URDF._parse_joint}
-    for el in root:
-        if el.tag in parsers:
-            try:
-                parsers[el.tag](el)
-            except Exception as inner:        # noqa: BLE001 - reported, with the element
-                return UrdfError(path, el.sourceline, _name(el.tag, el.get("name")), _reason(inner))
-    return UrdfError(path, None, "", f"the URDF parser failed: {_reason(exc)}")
-
-
-def _reason(exc) -> str:
-    if isinstance(exc, KeyError):
-        return f"missing attribute {exc.args[0]!r}"
-    if isinstance(exc, AttributeError) and "'NoneType'" in str(exc):
-        return "a required element (<parent>, <child>) is missing"
-    return f"{type(exc).__name__}: {exc}" if not isinstance(exc, ValueError) else str(exc)
+    robot = read_robot(raw, path)
+    lines = {("link", k.name): k.line for k in robot.links}
+    lines.update({("joint", j.name): j.line for j in robot.joints})
+    lines[("robot", None)] = robot.line
+    return robot, lines
 
 
 def _name(kind, name) -> str:
@@ -135,22 +92,27 @@ class _Model:
     def __init__(self, robot, lines, path):
         self.path, self.lines = path, lines
         self.links = {}
+        self.notes = []
         for link in robot.links:
             if link.name in self.links:
                 self.fail("link", link.name, "two links have this name")
             self.links[link.name] = link
+        # Drake's and Gazebo's convention: a joint may hang the robot from `world` undeclared
+        if any(j.parent == WORLD for j in robot.joints) and WORLD not in self.links:
+            self.links[WORLD] = Link_(WORLD, None, None)
+            self.notes.append(f"link {WORLD!r} is not declared: taken as the fixed world frame, the root")
         self.children: dict[str, list] = {name: [] for name in self.links}
-        parent_of = {}
+        self.parent_of = {}
         for j in robot.joints:
             for end in (j.parent, j.child):
                 if end not in self.links:
                     self.fail("joint", j.name, f"refers to link {end!r}, which the file does not define")
-            if j.child in parent_of:
+            if j.child in self.parent_of:
                 self.fail("joint", j.name, f"link {j.child!r} is already the child of joint "
-                          f"{parent_of[j.child].name!r}: a link has one parent")
-            parent_of[j.child] = j
+                          f"{self.parent_of[j.child].name!r}: a link has one parent")
+            self.parent_of[j.child] = j
             self.children[j.parent].append(j)
-        roots = [n for n in self.links if n not in parent_of]
+        roots = [n for n in self.links if n not in self.parent_of]
         if len(roots) != 1:
             self.fail("robot", None, "expected one root link, found "
                       + (", ".join(repr(r) for r in roots) if roots else "none (a loop)"))
@@ -165,17 +127,22 @@ class _Model:
         return joint.type != "fixed" or any(self.moves(j) for j in self.children[joint.child])
 
     def origin(self, joint) -> np.ndarray:
-        T = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            self.fail("joint", joint.name, "<origin>: xyz and rpy must be three finite numbers each")
-        return T
+        return joint.origin
+
+    def way_to(self, link) -> list:
+        """The joints from the root to `link`."""
+        out = []
+        while link in self.parent_of:
+            out.append(self.parent_of[link])
+            link = self.parent_of[link].parent
+        return out[::-1]
 
     def check_type(self, joint):
         if joint.type in REFUSED:
             self.fail("joint", joint.name, f"{REFUSED[joint.type]}: not importable")
         if joint.type not in MOVING | {"fixed"}:
             self.fail("joint", joint.name, f"type {joint.type!r} is not a URDF joint type")
-        if joint.type in MOVING and joint.mimic is not None:
+        if joint.type in MOVING and joint.mimic:
             self.fail("joint", joint.name, "a mimic joint (its angle tied to another's) has no "
                       "place in an arm file, whose joints are independent")
 
@@ -191,18 +158,40 @@ class _Body:
     massless: list           # links of the body with no <inertial>
 
 
-def chain(m: _Model):
-    """The moving bodies from the base outwards, and the tool point (or None)."""
+def chain(m: _Model, tool_link=None, tool_offset=None):
+    """The moving bodies from the base outwards, the tool point (or None) and the last link.
+
+    `tool_link` (--tool): the chain runs from the root to that link, whose frame (moved by
+    `tool_offset`, --tool-offset, in that frame, m) is the tool point; what else hangs on the
+    chain by fixed joints is carried as mass, a moving joint off it is a branch. Without it the
+    chain is the one way to moving joints, and the tool the frame of the fixed joint(s) after
+    the last moving one (moved by `tool_offset`), or the last link's frame with `tool_offset`."""
+    if tool_link is not None and tool_link not in m.links:
+        raise UrdfError(m.path, None, "--tool", f"no link named {tool_link!r} in the file (links: "
+                        + ", ".join(sorted(m.links)) + ")")
+    on_way = None if tool_link is None else m.way_to(tool_link)
+    offset = np.zeros(3) if tool_offset is None else np.asarray(tool_offset, dtype=float)
     bodies, tool = [], None
     name, T = m.root, np.eye(4)
     current = None
     while True:
-        out = [j for j in m.children[name] if m.moves(j)]
         for j in m.children[name]:
             m.check_type(j)
+        if on_way is not None:
+            nxt = next((j for j in on_way if j.parent == name), None)
+            out = [nxt] if nxt is not None else []
+            stray = [j for j in m.children[name] if j not in out and m.moves(j)]
+            if stray:
+                where = (f"below the tool link {tool_link!r}" if nxt is None else
+                         f"off the way to the tool link {tool_link!r}")
+                m.fail("joint", stray[0].name, f"moves {where}: an arm file is one serial chain "
+                       "(choose another --tool, or fix the joint)")
+        else:
+            out = [j for j in m.children[name] if m.moves(j)]
         if len(out) > 1:
             m.fail("joint", out[1].name, f"a branch: link {name!r} leads to moving joints through "
-                   + " and ".join(repr(j.name) for j in out) + "; an arm file is one serial chain")
+                   + " and ".join(repr(j.name) for j in out) + "; an arm file is one serial chain "
+                   "(--tool LINK names the link the arm ends at)")
         rigid = [j for j in m.children[name] if j not in out]
         if current is not None:
             _add_mass(m, current, name, T)
@@ -211,9 +200,13 @@ def chain(m: _Model):
         if not out:
             if current is None:
                 m.fail("link", name, "no revolute joint below the root: nothing to import")
+            if on_way is not None or (not rigid and tool_offset is not None):
+                tool = (T @ np.append(offset, 1.0))[:3]
+                return bodies, tool, name
             if len(rigid) > 1:
                 m.fail("joint", rigid[1].name, f"link {name!r} ends in several fixed joints ("
-                       + ", ".join(repr(j.name) for j in rigid) + "): which one is the tool point is ambiguous")
+                       + ", ".join(repr(j.name) for j in rigid) + "): which one is the tool point is "
+                       "ambiguous; name it with --tool LINK")
             if rigid:
                 # a tool frame may be reached through further fixed joints: the last one counts
                 j = rigid[0]
@@ -221,7 +214,7 @@ def chain(m: _Model):
                 while len(m.children[j.child]) == 1:
                     j = m.children[j.child][0]
                     Tt = Tt @ m.origin(j)
-                tool = Tt[:3, 3]
+                tool = (Tt @ np.append(offset, 1.0))[:3]
             return bodies, tool, name
         j = out[0]
         Tj = T @ m.origin(j)
@@ -263,7 +256,18 @@ def _add_fixed_subtree(m, body, joint, T):
 
 # --------------------------------------------------------------------------- the plane
 
-def planar_links(m: _Model, bodies, tool, last_link, units) -> tuple[list[Link], list]:
+@dataclass
+class BaseFrame:
+    """Where the arm file's base frame sits in the URDF's root frame (m): at joint 1, x and y
+    its axes (z = x cross y, along joint 1's axis)."""
+    link: str
+    origin: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    horizontal: bool
+
+
+def planar_links(m: _Model, bodies, tool, last_link, units) -> tuple[list[Link], list, BaseFrame]:
     notes = []
     a1 = bodies[0].axis
     for b in bodies[1:]:
@@ -290,7 +294,7 @@ def planar_links(m: _Model, bodies, tool, last_link, units) -> tuple[list[Link],
             z = -z
     else:
         notes.append("the arm's plane is horizontal: gravity does not bend it in its plane, so "
-                     "every weight is written as 0")
+                     "the file says `gravity: none` and every weight is written as 0")
         if float(z @ up) < 0:
             z = -z                                       # counter-clockwise seen from above
         f = first - (first @ z) * z
@@ -325,7 +329,7 @@ def planar_links(m: _Model, bodies, tool, last_link, units) -> tuple[list[Link],
             lnotes.append(f"{root:.6g} kg of link 1 is lumped on the base joint, where it bends nothing")
         links.append(Link(length_m * per_m, w * weight_per_kg / per_m, tip * weight_per_kg,
                           sign, offset, b.joint.name, lnotes))
-    return links, notes
+    return links, notes, BaseFrame(m.root, points[0].copy(), x, y, not vertical)
 
 
 def _distribution(m, b: _Body, root_point, v_plane, x, y, L):
@@ -349,15 +353,21 @@ def _distribution(m, b: _Body, root_point, v_plane, x, y, L):
         return b.mass / L, 0.0, 0.0, notes
     if s > L / 2:
         tip = b.mass * (2 * s / L - 1)
+        notes.append(f"tip_weight: {tip:.6g} kg of its {b.mass:.6g} kg lumped at the tip, the rest spread "
+                     f"uniformly, to keep the centre of mass at {s:.6g} m from the root (the middle is "
+                     f"{L / 2:.6g} m)")
         return (b.mass - tip) / L, tip, 0.0, notes
     root = b.mass * (1 - 2 * s / L)
+    notes.append(f"{root:.6g} kg of its {b.mass:.6g} kg lumped at the root (the previous link's "
+                 f"tip_weight), the rest spread uniformly, to keep the centre of mass at {s:.6g} m from "
+                 f"the root (the middle is {L / 2:.6g} m)")
     return (b.mass - root) / L, 0.0, root, notes
 
 
 # --------------------------------------------------------------------------- the arm file
 
 def arm_yaml(name: str, source: str, links: list[Link], notes: list, units: dict, EI,
-             gauges=None) -> str:
+             gauges=None, frame: BaseFrame | None = None) -> str:
     lu, fu = units["length"], units["force"]
     out = [f"# Imported by `flexarm import-urdf` from {source}.",
            "# Lengths from the joint origins (the last to the tool point), weights from the masses",
@@ -371,9 +381,20 @@ def arm_yaml(name: str, source: str, links: list[Link], notes: list, units: dict
     for i, k in enumerate(links, 1):
         out.append(f"#   q{i} = {'+' if k.sign > 0 else '-'}{k.joint} {'+' if k.offset >= 0 else '-'} "
                    f"{abs(math.degrees(k.offset)):.12g} deg")
+    if any(k.tip_weight for k in links):
+        out.append("# Tip weights: lumped where a body's centre of mass is off its link's middle (the "
+                   "links' notes say how much and why).")
     out += [f"# note: {n}" for n in notes]
     out += [f"name: {name}", f"units: {{length: {lu}, force: {fu}, angle: deg}}",
-            "gravity: [0.0, -1.0]", "links:"]
+            "gravity: none" if frame is not None and frame.horizontal else "gravity: [0.0, -1.0]"]
+    if frame is not None:
+        vec = lambda v: "[" + ", ".join(_num(c + 0.0) for c in v) + "]"
+        out += ["# The base frame in the URDF: joint 1 at `origin` (m) of the root link's frame, the",
+                "# arm's x and y along `x` and `y` there (z = x cross y, along joint 1's axis). A pose",
+                "# (x, y, phi) of `fk` maps back as origin + (x x_axis + y y_axis) * (m per length unit).",
+                f"base_frame: {{urdf_link: {_quoted(frame.link)}, origin: {vec(frame.origin)}, "
+                f"x: {vec(frame.x)}, y: {vec(frame.y)}}}"]
+    out.append("links:")
     for i, k in enumerate(links, 1):
         out += [f"  - length: {_num(k.length)}",
                 f"    EI: {_num(EI) if EI is not None else _quoted(EI_PLACEHOLDER + f', {fu}*{lu}^2')}",
@@ -403,13 +424,17 @@ def arm_name(robot_name: str) -> str:
     return name or "imported"
 
 
-def import_urdf(path, units="in", EI=None, name=None, gauges=None) -> tuple[str, list[Link], list]:
+def import_urdf(path, units="in", EI=None, name=None, gauges=None, tool=None,
+                tool_offset=None) -> tuple[str, list[Link], list]:
+    """`tool`: the link the arm ends at (--tool), `tool_offset`: the tool point in the tool's
+    frame, m (--tool-offset)."""
     path = Path(path)
     robot, lines = read_urdf(path)
     m = _Model(robot, lines, path)
-    bodies, tool, last = chain(m)
+    bodies, tool, last = chain(m, tool, tool_offset)
     if len(bodies) > 6:
         m.fail("joint", bodies[6].joint.name, f"{len(bodies)} revolute joints: an arm file has 1 to 6 links")
-    links, notes = planar_links(m, bodies, tool, last, UNITS[units])
-    text = arm_yaml(name or arm_name(robot.name), path.name, links, notes, UNITS[units], EI, gauges)
+    links, notes, frame = planar_links(m, bodies, tool, last, UNITS[units])
+    notes = m.notes + notes
+    text = arm_yaml(name or arm_name(robot.name), path.name, links, notes, UNITS[units], EI, gauges, frame)
     return text, links, notes

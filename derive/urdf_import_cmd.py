@@ -23,6 +23,11 @@ def add_arguments(ap):
                     help="two strain gauges on every link (URDF has none), at H1*L and H2*L from "
                          "its free end, U from the neutral surface (length unit of the file)")
     ap.add_argument("--name", help="arm name (default: the robot's name, made [a-z0-9_-])")
+    ap.add_argument("--tool", metavar="LINK", help="the link the arm ends at, its frame the tool point "
+                    "(default: the frame of the fixed joint after the last moving one)")
+    ap.add_argument("--tool-offset", nargs=3, type=option_float, metavar=("X", "Y", "Z"),
+                    help="the tool point in the tool's frame (or the last link's, where the chain ends "
+                         "in a moving joint), in metres as the URDF")
 
 
 def run(args) -> int:
@@ -44,7 +49,10 @@ def run(args) -> int:
     if args.out:
         outpaths.check_file("--out", args.out, inputs=(args.urdf,))
     from flexarm.derive.urdf_import import import_urdf
-    text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges)
+    if args.tool_offset is not None and not all(math.isfinite(v) for v in args.tool_offset):
+        raise InputError(f"--tool-offset: expected three finite numbers, got {args.tool_offset}")
+    text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges,
+                                     args.tool, args.tool_offset)
     if EI is not None:                          # what was written reads back as an arm file
         from flexarm.derive.armfile import loads_arm
         loads_arm(text, args.out or "<import-urdf output>")

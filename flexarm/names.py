@@ -26,3 +26,6 @@ def identifier(name: str) -> str:
     'arm_' before it. Two arms whose names map to one identifier cannot link into one program."""
     ident = "_".join(p for p in re.split(r"[-_]+", name) if p)
     return ident if ident[:1].isalpha() else ("arm_" + ident).rstrip("_")
+
+# What `flexarm import-urdf` writes where URDF carries no number (EI), and every reader refuses.
+FILL_IN = "FILL IN:"

@@ -266,7 +266,7 @@ BAD = {
     "bad number": (None, "joint 'joint2'", "could not convert"),
     "unknown link": (None, "joint 'joint3'", "does not define"),
     "doctype": ('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY a "aaaa">]>\n<robot name="x"/>',
-                ":1: ", "DOCTYPE"),
+                ":2: ", "DOCTYPE"),        # the line of the DOCTYPE (was 1: the whole file)
     "mimic": (None, "joint 'joint3'", "mimic"),
 }
 
