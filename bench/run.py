@@ -404,6 +404,40 @@ def time_open_world(out: Path, repeats: int = 3) -> dict:
     return {"seconds": round(best, 3), "cpu_seconds": round(cpu, 3), "findings": found, "limit_s": 3.0}
 
 
+def time_startup(out: Path, repeats: int = 5) -> dict:
+    """Median wall and CPU seconds of a fresh `flexarm` process (issue 23: --help and a bad-input
+    error under 0.5 s, simulate under 1.5 s on a quiet machine), beside `python -c "import numpy"`
+    as the reference of this machine's speed at the time."""
+    import resource
+    arm, rec100 = open_world_recording(out)
+    lines = rec100.read_text().splitlines()
+    rec8 = out / "eight.recording.csv"
+    rec8.write_text("\n".join(lines[:10]) + "\n")          # noise line, header, 8 poses
+    cli = [sys.executable, "-m", "flexarm.cli"]
+    runs = {"python -c 'import numpy'": [sys.executable, "-c", "import numpy"],
+            "flexarm --help": cli + ["--help"],
+            "flexarm zconstants /nonexistent.yaml": cli + ["zconstants", "/nonexistent.yaml"],
+            "flexarm import-urdf /nonexistent.urdf": cli + ["import-urdf", "/nonexistent.urdf"],
+            "flexarm simulate feng3 --target 40 20 0": cli + ["simulate", "feng3", "--target", "40", "20", "0"],
+            "flexarm diagnose feng3 (8 poses)": cli + ["diagnose", str(arm), str(rec8)],
+            "flexarm diagnose feng3 (100 poses)": cli + ["diagnose", str(arm), str(rec100)]}
+    res = {}
+    for label, cmd in runs.items():
+        wall, cpu = [], []
+        for _ in range(repeats if "100 poses" not in label else 1):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, text=True, cwd=out)
+            wall.append(time.perf_counter() - t0)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
+        res[label] = {"seconds": round(float(np.median(wall)), 3), "cpu_seconds": round(float(np.median(cpu)), 3)}
+    ref = res["python -c 'import numpy'"]["seconds"]
+    for r in res.values():
+        r["ratio_to_numpy_import"] = round(r["seconds"] / ref, 2)
+    return res
+
+
 def print_table(name: str, r: dict):
     print(f"\n{name}: ns per call (best of {r['repeats']}; numpy per point of a {r['numpy_points']}-point call)")
     print(f"  {'function':16s} {'gen C':>7s} {'CasADi C':>9s} {'numpy':>7s} {'floor':>7s} {'inline':>7s} "
@@ -486,6 +520,10 @@ def main(argv=None) -> int:
         results["open_world_100"] = time_open_world(Path(args.out).parent / "bench_open_world")
         print(f"flexarm diagnose, 100 poses, open search (s, fresh process, best of 3; issue 11 asks <= 3 s): "
               f"{results['open_world_100']}")
+    results["startup"] = time_startup(Path(args.out).parent / "bench_startup", repeats=1 if args.quick else 5)
+    print("\nfresh process (median s, wall / CPU; x the numpy import):")
+    for label, r in results["startup"].items():
+        print(f"  {label:<42} {r['seconds']:7.3f} / {r['cpu_seconds']:6.3f}   x{r['ratio_to_numpy_import']}")
     out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(f"\nbench: written {out}")
     return 0

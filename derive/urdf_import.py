@@ -321,8 +321,9 @@ def planar_links(m: _Model, bodies, tool, last_link, units) -> tuple[list[Link],
         if b.mass == 0:
             lnotes.append("no mass in the URDF (" + (", ".join(repr(n) for n in b.massless)
                           + " without <inertial>" if b.massless else "mass 0") + "): weight 0")
-        if not vertical:
+        if not vertical:            # no weight bends it: nothing is lumped either
             w = tip = root = 0.0
+            lnotes = [n for n in lnotes if "lumped" not in n]
         if root and i > 0:
             links[-1].tip_weight += root * weight_per_kg
         elif root:

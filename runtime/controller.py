@@ -233,6 +233,8 @@ class Predictor:
             eq = self._equilibrium(self.model, np.stack([q_meas, q_meas]), np.array([P, P + 1.0]))
             a = ((eq.loads[1, :, :2] - eq.loads[0, :, :2]) * w).ravel()
             r = ((m - eq.loads[0, :, :2]) * w).ravel()
+            if not a @ a > 0:          # no weight loads a link (gravity: none): no payload to read
+                break
             P += float(a @ r / (a @ a))
         return P
 
