@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
-from scipy import integrate as spi
 
 from flexarm import progress
 from flexarm import tolerances as tol
@@ -400,6 +399,7 @@ class _Quadrature:
         self.brk = sorted({0.0, link.length, *ends})
 
     def quad(self, f, a, b):
+        from scipy import integrate as spi     # the fallback only: scipy costs a second to import
         pts = [p for p in self.brk if a < p < b]
         with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
             warnings.simplefilter("always")

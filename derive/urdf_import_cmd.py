@@ -48,6 +48,12 @@ def run(args) -> int:
                              f"nonzero offset, got {h1:g} {h2:g} {u:g}")
     if args.out:
         outpaths.check_file("--out", args.out, inputs=(args.urdf,))
+    try:                                   # a missing file is said before numpy is imported
+        with open(args.urdf, "rb"):
+            pass
+    except OSError as exc:
+        from flexarm.errors import located
+        raise InputError(located(args.urdf, None, "", f"cannot read: {exc.strerror}")) from None
     from flexarm.derive.urdf_import import import_urdf
     if args.tool_offset is not None and not all(math.isfinite(v) for v in args.tool_offset):
         raise InputError(f"--tool-offset: expected three finite numbers, got {args.tool_offset}")
