@@ -9,6 +9,7 @@ the generator changed since, or a file was edited by hand.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -29,7 +30,7 @@ GENERATED = REPO / "generated"      # the committed generated/ (the package flex
 # The code generator's own modules; their hash stamps every generated file. The arm reader and
 # the beam model are left out on purpose: what they change (numbers) shows as content drift,
 # and hashing them would mark every file stale at each unrelated edit there.
-DERIVATION_SOURCES = ("codegen.py", "ir.py", "kinematics.py")
+DERIVATION_SOURCES = ("codegen.py", "ir.py", "kinematics.py", "effects.py")
 
 
 MAX_GAUGES = 2      # the strain-deflection model reads two gauges per link (conventions.md)
@@ -158,8 +159,45 @@ def default_params(lengths) -> dict:
 
 
 def build_module(arm, prov: dict, t0: float) -> ir.Module:
-    return kinematics_module(arm.name, arm.lengths, _header(prov), arm_params(arm), t0,
-                             prov["arm_file_sha256"])
+    from flexarm.derive import effects as E
+    eff = E.effects_of(arm)
+    params = arm_params(arm)
+    if eff.carried or eff.left_out:
+        prov["effects"] = eff.manifest()
+    if not eff.any:
+        mod = kinematics_module(arm.name, arm.lengths, _header(prov), params, t0,
+                                prov["arm_file_sha256"])
+        return dataclasses.replace(mod, effects=prov.get("effects", {}))
+    return effects_module(arm.name, arm.lengths, eff, _header(prov), params, t0,
+                          prov["arm_file_sha256"])
+
+
+def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float | None = None,
+                   arm_sha256: str = "") -> ir.Module:
+    """The IR of an arm with effects (flexarm.derive.effects): fk, ik, readings and torques
+    carry them; the weight model in params gets the tip weights and the tilted gravity."""
+    from flexarm.derive import effects as E
+    t0 = time.perf_counter() if t0 is None else t0
+    n = len(lengths)
+    method = K.ik_method(n)
+    if method != "closed-form":
+        raise InputError(f"{name}: effects in the generated code are derived for arms of "
+                         f"{', '.join(map(str, K.CLOSED_FORM_LINKS))} links; this arm has {n} "
+                         "(its redundant IK with effects is not implemented)")
+    params = dict(params)
+    params["gravity"] = list(E.tilted(params["gravity"], eff.tilt))
+    params["tip_weight"] = [a + b for a, b in zip(params["tip_weight"], eff.tip_weight)]
+    wm = E.weight_model(params)
+    _progress(f"{name}: {n} links with effects ({len(eff.carried)} carried, "
+              f"{len(eff.left_out)} left out; inputs {', '.join(eff.inputs) or 'none'}): "
+              "FK fixed point, IK closed form + Newton, readings, torques", t0)
+    plans = [E.fk_plan(n, eff, lengths, wm), E.ik_plan(n, eff, lengths, wm),
+             E.readings_plan(n, eff), E.torques_plan(n, eff, lengths, wm)]
+    lowered = tuple(ir.schedule(ir.lower(f)) for f in plans)
+    constants = K.tolerance_constants("double")
+    return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
+                     header=header, params=params, arm_sha256=arm_sha256,
+                     effects=eff.manifest(), inputs=eff.inputs)
 
 
 def render_all(mod: ir.Module, t0: float | None = None) -> dict[str, bytes]:

@@ -82,6 +82,8 @@ class Module:
     header: str                      # provenance text (hashes), printed as a comment
     params: dict = field(default_factory=dict)   # data for the constants header
     arm_sha256: str = ""             # of the arm file (the Python params carry it)
+    effects: dict = field(default_factory=dict)   # carried / left out (flexarm.derive.effects); {} nominal
+    inputs: tuple = ()               # run-time inputs of fk/ik/readings (payload, recording columns)
 
 
 def lower(fn: Function, inline: bool = True) -> Function:

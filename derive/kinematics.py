@@ -40,15 +40,16 @@ REDUNDANT_LINKS = (4, 5, 6)
 REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
 ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
 TINY = sp.Symbol("IK_TINY", positive=True)
+EFFECT_TOL = sp.Symbol("IK_EFFECT_TOL", positive=True)   # flexarm.derive.effects' iterations
 ARC_MARGIN = sp.nsimplify(tol.IK_ARC_MARGIN)
 
 
 def tolerance_constants(precision: str = "double") -> dict:
     if precision == "float":
         return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT,
-                TINY: tol.IK_TINY_FLOAT}
+                TINY: tol.IK_TINY_FLOAT, EFFECT_TOL: tol.IK_EFFECT_TOL_FLOAT}
     return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL,
-            TINY: tol.IK_TINY}
+            TINY: tol.IK_TINY, EFFECT_TOL: tol.IK_EFFECT_TOL}
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import sympy as sp
 from flexarm.derive import ir
 
 _UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.Abs: ca.fabs, sp.tan: ca.tan, sp.exp: ca.exp,
-          sp.log: ca.log}
+          sp.log: ca.log, sp.sign: ca.sign}
 
 
 class SXPrinter:

@@ -52,6 +52,12 @@ def _literal(v) -> str:
     return repr(float(v))
 
 
+def _effects_literal(effects: dict) -> str:
+    """The manifest's effects record as a Python literal (sorted keys: reproducible)."""
+    import json
+    return json.dumps(effects, indent=4, sort_keys=True) if effects else "{}"
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     pr = KinematicsPrinter(mod.constants)
@@ -67,6 +73,15 @@ def render(mod: ir.Module) -> dict[str, str]:
         "name_literal": repr(mod.name), "arm_sha256_literal": repr(mod.arm_sha256),
         "max_gauges": len(mod.params["gauge_at"][0]) if mod.params["gauge_at"] else 0,
         "params": [(repr(k), _literal(v)) for k, v in mod.params.items() if k != "n"],
+        "inputs": list(mod.inputs),
+        "payload": repr(float(mod.params.get("payload", 0.0))),
+        "kwsig": ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs),
+        "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
+        "readings_need_tau": any(g == "tau" for f in mod.functions if f.name == "readings"
+                                 for g, _ in f.inputs),
+        "effects_literal": _effects_literal(mod.effects),
+        "left_out_text": "; ".join(f"{e['effect']} ({e['reason']})" for e in mod.effects.get("left_out", []))
+                         or "nothing",
     }
     return {
         "kinematics.py": env.get_template("kinematics.py.j2").render(ctx),
