@@ -190,9 +190,9 @@ def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float
     wm = E.weight_model(params)
     _progress(f"{name}: {n} links with effects ({len(eff.carried)} carried, "
               f"{len(eff.left_out)} left out; inputs {', '.join(eff.inputs) or 'none'}): "
-              "FK fixed point, IK closed form + Newton, readings, torques", t0)
+              "FK fixed point, IK closed form + Newton, readings, joint state", t0)
     plans = [E.fk_plan(n, eff, lengths, wm), E.ik_plan(n, eff, lengths, wm),
-             E.readings_plan(n, eff), E.torques_plan(n, eff, lengths, wm)]
+             E.readings_plan(n, eff), E.joints_plan(n, eff, lengths, wm)]
     lowered = tuple(ir.schedule(ir.lower(f)) for f in plans)
     constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,

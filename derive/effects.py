@@ -410,13 +410,14 @@ def fk_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     x, y, phi = K.forward(n)
     sub = {**dict(zip(s.q, qt)), **dict(zip(s.D, Dt)), **dict(zip(s.L, L))}
     pose = tuple(e.xreplace(sub) for e in (x, y, phi))
-    inputs = (("q", s.q), ("D", s.D), ("T", s.T)) + ((("inputs", ins),) if ins else ())
+    inputs = (("q", s.q), ("D", s.D), ("T", s.T), ("inputs", ins))
     return Function("fk", inputs, (("pose", pose),), tuple(B.body))
 
 
-def torques_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
-    """The joint torques the model computes at encoder angles q (for the readings' gauge terms
-    in tau, and for tests against the plant)."""
+def joints_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
+    """The joint state the model computes at encoder angles q: the true joint angles (the
+    controller's deflections need their root angles) and the joint torques (the readings' gauge
+    terms in tau; tests against the plant)."""
     s, ins, P = _groups(n, eff)
     B = _Body()
     vars_ = _Vars(n, s.q, P, eff.columns)
@@ -424,8 +425,8 @@ def torques_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
                                     tol.FK_EFFECT_ITERATIONS, "f")
     B.body += guards
     tau, _, _ = _torques(B, qt, Dt, s.T, L, P, wm, "out")
-    inputs = (("q", s.q), ("D", s.D), ("T", s.T)) + ((("inputs", ins),) if ins else ())
-    return Function("torques", inputs, (("tau", tuple(tau)),), tuple(B.body))
+    inputs = (("q", s.q), ("D", s.D), ("T", s.T), ("inputs", ins))
+    return Function("joints", inputs, (("q_true", tuple(qt)), ("tau", tuple(tau))), tuple(B.body))
 
 
 def readings_plan(n: int, eff: Effects) -> Function:
@@ -446,9 +447,9 @@ def readings_plan(n: int, eff: Effects) -> Function:
             if eff.gain[i][g]:
                 e = e / _f(1.0 + eff.gain[i][g])
             out.append(e)
-    inputs = (("q", s.q), ("strains", eps)) + ((("inputs", ins),) if ins else ()) \
+    inputs = (("q", s.q), ("strains", eps), ("inputs", ins)) \
         + ((("tau", tau_in),) if eff.readings_need_tau else ())
-    return Function("readings", inputs, (("strains", tuple(out)),), ())
+    return Function("readings", inputs, (("corrected", tuple(out)),), ())
 
 
 def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
@@ -503,7 +504,7 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
         B.barrier()
     B.body += guards
     q_out = tuple(q_enc)
-    inputs = ((base.inputs[0]), ("D", s.D), ("T", s.T)) + ((("inputs", ins),) if ins else ())
+    inputs = ((base.inputs[0]), ("D", s.D), ("T", s.T), ("inputs", ins))
     if seed:
         inputs = inputs + (("q", seed),)
     return Function("ik", inputs, (("q", q_out),), tuple(B.body), branch=base.branch)

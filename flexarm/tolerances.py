@@ -52,6 +52,7 @@ IK_EFFECT_ITERATIONS = 5       # IK: nominal closed form repeated while lengths 
 IK_EFFECT_NEWTON_STEPS = 4     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
 IK_EFFECT_TOL = 1e-11          # last pass's change above this (rad; lengths relative to the span) is NO_CONVERGENCE
 IK_EFFECT_TOL_FLOAT = 1e-4     # the same in the C float variant
+CONTROL_EFFECT_PASSES = 3      # controller with effects: deflections <-> true joint angles (their root angles) passes; each changes D by ~1e-6 of the last
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two

@@ -23,7 +23,7 @@ import numpy as np
 
 from flexarm import conventions as cv
 from flexarm import tolerances as tol
-from flexarm.runtime.kinematics import Kinematics, NonFinite, Unreachable
+from flexarm.runtime.kinematics import Kinematics, NoConvergence, NonFinite, Unreachable
 from flexarm.status import Status   # the one enumeration (C: fa_status), named here too
 
 
@@ -94,6 +94,10 @@ class Controller:
         self.predictor = predictor
         self.target = None
         self.iterations = 0
+        # Run-time inputs of an arm derived with effects (payload, recording columns): given to
+        # step/run as keywords; payload defaults to the arm file's (docs/adr/0011).
+        self.inputs = kinematics.inputs
+        self.input_values = {"payload": kinematics.default_payload} if "payload" in self.inputs else {}
 
     @classmethod
     def from_generated(cls, name, predictive: bool = False, **kw) -> "Controller":
@@ -122,14 +126,52 @@ class Controller:
             self.target = np.append(self.target, 0.0)
         self.iterations = 0
 
-    def step(self, q_meas, strains) -> Step:
+    def set_inputs(self, **values):
+        """Values of the arm's run-time inputs (e.g. temperature=21.3, payload=10) for the next
+        steps; an input this arm does not take is an error."""
+        unknown = sorted(set(values) - set(self.inputs))
+        if unknown:
+            raise ValueError(f"arm inputs are {self.inputs or '(none)'}; not {', '.join(unknown)}")
+        self.input_values.update({k: float(v) for k, v in values.items()})
+
+    def _inputs(self) -> dict:
+        missing = [k for k in self.inputs if k not in self.input_values]
+        if missing:
+            raise ValueError(f"the arm's generated code needs input {missing[0]!r} "
+                             f"(step(..., {missing[0]}=value) or run(..., {missing[0]}=value))")
+        return {k: self.input_values[k] for k in self.inputs}
+
+    def _deflections(self, q_meas, strains, inputs):
+        """(D, dth): nominal arms straight from the strains; with effects the readings' terms and
+        gains come off first, and the deflections take the true joint angles' root angles, which
+        depend on the torques and so on the deflections (CONTROL_EFFECT_PASSES passes: each
+        changes D by ~1e-6 of the last change)."""
+        if not self.kin.has_effects:
+            return deflections(self.Z, strains, q_meas, self.gravity)
+        eps = self.kin.readings(q_meas, strains, **inputs, **({"tau": np.zeros(self.kin.n)}
+                                                               if self.kin.readings_need_tau else {}))
+        q_true = q_meas
+        for _ in range(tol.CONTROL_EFFECT_PASSES):
+            D, dth = deflections(self.Z, eps.reshape(self.kin.n, 2), q_true, self.gravity)
+            q_true, tau = self.kin.joints(q_meas, D, dth, **inputs)
+            if self.kin.readings_need_tau:
+                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau)
+        return deflections(self.Z, eps.reshape(self.kin.n, 2), q_true, self.gravity)
+
+    def step(self, q_meas, strains, **inputs) -> Step:
+        """One pass of Fig. 13: q_meas the encoder angles (rad), strains as the gauges read them;
+        `inputs`: values of the arm's run-time inputs (see set_inputs), kept for later steps."""
+        if inputs:
+            self.set_inputs(**inputs)
+        values = self._inputs()
         q_meas = np.asarray(q_meas, dtype=float)
         strains = np.asarray(strains, dtype=float)
         nan = np.full(self.kin.n, np.nan)
-        if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
+        if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))
+                and all(math.isfinite(v) for v in values.values())):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
-        D, dth = deflections(self.Z, strains, q_meas, self.gravity)
-        pose = self.kin.fk(q_meas, D, dth)
+        D, dth = self._deflections(q_meas, strains, values)
+        pose = self.kin.fk(q_meas, D, dth, **values)
         err = pose_error(pose, self.target, self.kin.orientation)
         if err <= self.tolerance:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
@@ -137,29 +179,33 @@ class Controller:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
         try:
             if self.predictor is None:
-                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas)
+                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas, **values)
             else:
                 q_new = self.predictor.command(self, q_meas, strains, D, dth)
-        except Unreachable:
+        except (Unreachable, NoConvergence):     # no command: as the C controller's ik_status
             return Step(Status.UNREACHABLE, q_meas, err, pose, D, dth)
         except NonFinite:
             return Step(Status.NONFINITE, q_meas, err, pose, D, dth)
         self.iterations += 1
         return Step(Status.MOVE, q_new, err, pose, D, dth)
 
-    def run(self, target, sense, q_start) -> Result:
-        return run_loop(self, target, sense, q_start)
+    def run(self, target, sense, q_start, **inputs) -> Result:
+        """`inputs`: the arm's run-time inputs for the whole run (see run_loop for per-step ones)."""
+        return run_loop(self, target, sense, q_start, **inputs)
 
 
-def run_loop(ctrl, target, sense, q_start) -> Result:
-    """Command q_start, then step until the loop ends; `sense(q) -> (q_measured, strains)`.
+def run_loop(ctrl, target, sense, q_start, **inputs) -> Result:
+    """Command q_start, then step until the loop ends; `sense(q) -> (q_measured, strains)`, or
+    `(q_measured, strains, {input: value})` for run-time inputs that change from step to step.
     `ctrl`: anything with reset/step/iterations (this Controller, or the C one via ctypes)."""
     ctrl.reset(target)
     q_cmd = np.asarray(q_start, dtype=float)
     history = []
     while True:
-        q_meas, strains = sense(q_cmd)
-        s = ctrl.step(q_meas, strains)
+        sensed = sense(q_cmd)
+        q_meas, strains = sensed[:2]
+        now = {**inputs, **(sensed[2] if len(sensed) > 2 else {})}
+        s = ctrl.step(q_meas, strains, **now)
         history.append(s)
         if s.status != Status.MOVE:
             return Result(s.status, s.q_cmd, ctrl.iterations, s.error, s.pose, history)
@@ -201,12 +247,13 @@ class Predictor:
         P = self.estimate_payload(q_meas, strains, dth)
         self.payload = P
         here = self._equilibrium(self.model, q_meas, P)
-        q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch, seed=q_meas)
+        inputs = ctrl._inputs()
+        q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch, seed=q_meas, **inputs)
         for _ in range(self.inner_iterations):
             there = self._equilibrium(self.model, q, P)
             Dp = D + there.D - here.D
             Tp = dth + there.dth - here.dth
-            q_next = ctrl.kin.ik(ctrl.target, Dp, Tp, ctrl.branch, seed=q)
+            q_next = ctrl.kin.ik(ctrl.target, Dp, Tp, ctrl.branch, seed=q, **inputs)
             done = np.max(np.abs(q_next - q)) <= tol.PREDICT_INNER_TOLERANCE
             q = q_next
             if done:

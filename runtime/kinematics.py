@@ -3,6 +3,10 @@
 `flexarm.generated.<name>.kinematics` gives `fk(q, D, T)` and `ik(x, y[, phi], D, T, branch)`;
 two-link arms have no orientation argument. `Kinematics` hides that difference: poses are
 always (x, y, phi) and a two-link arm ignores phi when solving.
+
+An arm derived with effects (flexarm.derive.effects) takes its run-time inputs (`inputs`, e.g.
+payload and a recording column such as temperature) as keywords of fk, ik, readings and joints;
+its q are encoder angles. A nominal arm has no inputs, no readings correction (`has_effects`).
 """
 from __future__ import annotations
 
@@ -29,18 +33,34 @@ class Kinematics:
         self.n = int(module.N_LINKS)
         self.lengths = tuple(float(v) for v in module.LENGTHS)
         self.orientation = self.n >= 3      # a pose has phi as a controlled coordinate
+        self.inputs = tuple(getattr(module, "INPUTS", ()))
+        self.has_effects = hasattr(module, "readings")
+        self.readings_need_tau = bool(getattr(module, "READINGS_NEED_TAU", False))
+        self.default_payload = float(getattr(module, "PAYLOAD", 0.0))
 
-    def fk(self, q, D, T) -> np.ndarray:
-        x, y, phi = self.module.fk(q, D, T)
+    def fk(self, q, D, T, **inputs) -> np.ndarray:
+        x, y, phi = self.module.fk(q, D, T, **inputs)
         return np.stack([x, y, phi], axis=-1)
 
-    def ik(self, pose, D, T, branch, seed=None) -> np.ndarray:
+    def readings(self, q, strains, **inputs) -> np.ndarray:
+        """The strains the Z constants take, from the gauges' readings (the arm's effects)."""
+        if not self.has_effects:
+            return np.asarray(strains, dtype=float)
+        return self.module.readings(q, strains, **inputs)
+
+    def joints(self, q, D, T, **inputs):
+        """(q_true, tau) at encoder angles q: the arm's joint map and torques (nominal: q, None)."""
+        if not self.has_effects:
+            return np.asarray(q, dtype=float), None
+        return self.module.joints(q, D, T, **inputs)
+
+    def ik(self, pose, D, T, branch, seed=None, **inputs) -> np.ndarray:
         """seed: joint angles a redundant arm (4-6 links) stays near (its default otherwise);
         closed-form arms ignore it."""
         pose = np.asarray(pose, dtype=float)
         args = (pose[..., 0], pose[..., 1]) + ((pose[..., 2],) if self.orientation else ())
         if self.module.IK_METHOD == "closed-form":
-            q, status = self.module.ik_batch(*args, D, T, branch)
+            q, status = self.module.ik_batch(*args, D, T, branch, **inputs)
         else:
             q, status = self.module.ik_batch(*args, D, T, seed=seed, branch=branch)
         status = np.asarray(status)

@@ -34,23 +34,27 @@ class Params:
     moment: np.ndarray           # (n,) its first moment about the root
     c33: np.ndarray              # (n,) integral W^2 / EI dl
     tip_weight: np.ndarray       # (n,)
-    gravity: np.ndarray          # (2,)
+    gravity: np.ndarray          # (2,) the true gravity (an arm file's gravity_tilt applied)
     payload: float
+    # The arm file's effects as derived (flexarm.derive.effects): {"carried": [...], "left_out":
+    # [{..., "reason"}], "inputs": [...]}; {} for a nominal arm.
+    effects: dict = None
 
     @property
     def n(self) -> int:
         return len(self.length)
 
     @classmethod
-    def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
+    def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "", effects: dict | None = None) -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
-                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload")}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), **arrays)
+                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload", "effects")}
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), effects=dict(effects or {}),
+                   **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":
-        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256)
+        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256, getattr(module, "EFFECTS", {}))
 
     def require_Z(self):
         """Z of every link, or an error naming the first link without them."""

@@ -52,7 +52,25 @@ def _function(fn: ir.Function, pr: KinematicsCPrinter, prefix: str, fail: str) -
     values += [str(e) for _, exprs in fn.outputs for e in exprs]
     finite = f"{_balanced_sum([f'({v} - {v})' for v in values])} == {pr.literal(0.0)}"
     return {"unpack": unpack, "unused": unused, "body": body, "outputs": outputs,
-            "finite": finite, "inputs": fn.inputs}
+            "finite": finite, "inputs": fn.inputs, "name": fn.name,
+            "guards": any(isinstance(st, ir.Guard) for st in fn.body),
+            "groups": [(g, len(syms)) for g, syms in fn.inputs],
+            "signature": _signature(fn, pr.ctype),
+            "fail": fail}
+
+
+# The effects functions' output arrays (fixed sizes) and where an int branch goes.
+_OUT_SIZE = {"pose": "3"}
+
+
+def _signature(fn: ir.Function, ctype: str) -> str:
+    """`const real q[], ..., real out[]` of an effects function (flexarm.derive.effects): the IR's
+    input groups in order, the branch after them, then the outputs; a redundant seed is q."""
+    args = [f"const {ctype} {g}[{_OUT_SIZE.get(g, '')}]" for g, _ in fn.inputs]
+    if fn.branch is not None:
+        args.append("int branch")
+    args += [f"{ctype} {g}[{_OUT_SIZE.get(g, '')}]" for g, _ in fn.outputs]
+    return ", ".join(args)
 
 
 # Operations whose result is inf or NaN whenever an operand is (IEEE 754, no fast-math): sums,
@@ -116,6 +134,13 @@ def _format(v, precision: str = "double") -> str:
     return KinematicsCPrinter({}, "double").literal(float(v))
 
 
+def _effects_text(effects: dict) -> str:
+    lines = [f"carried: {e['effect']}" + "".join(f" {k} {e[k]}" for k in ("joint", "link", "gauge") if k in e)
+             for e in effects.get("carried", [])]
+    lines += [f"left out: {e['effect']}: {e['reason']}" for e in effects.get("left_out", [])]
+    return "\n".join(lines)
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     ident = c_ident(mod.name)
@@ -128,7 +153,11 @@ def render(mod: ir.Module) -> dict[str, str]:
         wrap = f"{ident}_wrap{SUFFIX[precision]}"
         pr = KinematicsCPrinter(constants, precision, int_symbols=branches, wrap=wrap)
         fail = f"{ident}_failed{SUFFIX[precision]}"
-        fns = {f.name: _function(f, pr, prefix, fail) for f in mod.functions}
+        if mod.effects.get("carried"):    # one cold path per function: its own arguments
+            fns = {f.name: _function(f, pr, prefix, f"{ident}_failed_{f.name}{SUFFIX[precision]}")
+                   for f in mod.functions}
+        else:
+            fns = {f.name: _function(f, pr, prefix, fail) for f in mod.functions}
         f = "f" if precision == "float" else ""
         # PI: the variant's nearest pi; TWO_PI = 2*PI exactly (see ir.Wrap).
         pi = float(np.float32(math.pi)) if f else math.pi
@@ -142,6 +171,9 @@ def render(mod: ir.Module) -> dict[str, str]:
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
         "uses_wrap": any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
+        "effects": bool(mod.effects.get("carried")),
+        "inputs": [(identifier(i).upper(), k) for k, i in enumerate(mod.inputs)],
+        "effects_text": comment_lines(_effects_text(mod.effects), " *"),
         "params": {k: _format(v) for k, v in mod.params.items()},
         "params_f": {k: _format(v, "float") for k, v in mod.params.items()},
     }

@@ -63,7 +63,8 @@ def build_functions(mod: ir.Module) -> dict[str, ca.Function]:
             if mod.ik_method != "closed-form":
                 ok = ca.logic_or(ok, b == 0)     # redundant arms: 0 takes the nearer branch
             status = ca.if_else(ok, status, float(ir.STATUS["BAD_ARGUMENT"]))
-        if fn.name == "ik":
+        if fn.name == "ik" or any(isinstance(st, ir.Guard) for st in fn.body):
+            # an arm's effects make fk and joints iterate (flexarm.derive.effects): a status too
             nan = ca.SX(float("nan"))
             outs = [(g, ca.if_else(status == 0, v, ca.repmat(nan, v.shape[0], 1))) for g, v in outs]
             outs.append(("status", status))

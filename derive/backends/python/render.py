@@ -75,7 +75,11 @@ def render(mod: ir.Module) -> dict[str, str]:
         "params": [(repr(k), _literal(v)) for k, v in mod.params.items() if k != "n"],
         "inputs": list(mod.inputs),
         "payload": repr(float(mod.params.get("payload", 0.0))),
-        "kwsig": ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs),
+        "effects": bool(mod.effects.get("carried")),
+        "kwsig_inner": "*, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
+                       if mod.inputs else "",
+        "kwsig": ", *, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
+                 if mod.inputs else "",
         "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
         "readings_need_tau": any(g == "tau" for f in mod.functions if f.name == "readings"
                                  for g, _ in f.inputs),
