@@ -431,7 +431,7 @@ def joints_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
 
 def readings_plan(n: int, eff: Effects) -> Function:
     """Readings -> the strains the Z constants take: gauge terms subtracted, gains divided out
-    (the plant adds the terms after the gains). Torque-dependent gauge terms take tau as input."""
+    (the plant adds the terms after the gains). Gauge terms in the torques take them from `tau`."""
     s, ins, P = _groups(n, eff)
     eps = sp.symbols(f"e1:{2 * n + 1}", real=True)
     tau_in = sp.symbols(f"tin1:{n + 1}", real=True)
@@ -447,8 +447,8 @@ def readings_plan(n: int, eff: Effects) -> Function:
             if eff.gain[i][g]:
                 e = e / _f(1.0 + eff.gain[i][g])
             out.append(e)
-    inputs = (("q", s.q), ("strains", eps), ("inputs", ins)) \
-        + ((("tau", tau_in),) if eff.readings_need_tau else ())
+    # tau always a group (one C signature for the controller's pointer); used where terms need it
+    inputs = (("q", s.q), ("strains", eps), ("inputs", ins), ("tau", tau_in))
     return Function("readings", inputs, (("corrected", tuple(out)),), ())
 
 

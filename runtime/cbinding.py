@@ -27,6 +27,16 @@ _REAL = ctypes.c_double
 _P = ctypes.POINTER(_REAL)
 FK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P)
 IK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, ctypes.c_int, _P)
+# an arm derived with effects (docs/adr/0011): the run-time inputs in[] after T
+FKX = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P)
+IKX = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, ctypes.c_int, _P)
+READINGS = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P)
+JOINTS = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P, _P)
+MAX_INPUTS = 8
+
+
+class _Fx(ctypes.Structure):
+    _fields_ = [("fk", FKX), ("ik", IKX), ("readings", READINGS), ("joints", JOINTS)]
 
 _SIZEOF = """#include <stddef.h>
 #include "controller.h"
@@ -37,7 +47,8 @@ size_t fa_sizeof_controller(void) { return sizeof(fa_controller); }
 class _Ctl(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("Z", (_REAL * 6) * MAX_LINKS), ("gravity", _REAL * 2),
                 ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("tolerance", _REAL),
-                ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("target", _REAL * 3),
+                ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("fx", _Fx),
+                ("n_inputs", ctypes.c_int), ("inputs", _REAL * MAX_INPUTS), ("target", _REAL * 3),
                 ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
                 ("T", _REAL * MAX_LINKS), ("pose", _REAL * 3)]
 
@@ -71,22 +82,37 @@ def _arr(v, n):
 
 
 class CController:
+    """`inputs`: an arm derived with effects: its run-time input names in order (the generated
+    kinematics' INPUTS) and `input_values` their starting values (payload: the arm file's);
+    step/run take new values as keywords, as Controller does."""
+
     def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, tolerance=1e-4,
-                 max_iterations=50):
+                 max_iterations=50, inputs=(), input_values=None):
         self.lib = ctypes.CDLL(str(lib_path))
         self.lib.fa_sizeof_controller.restype = ctypes.c_size_t
         if self.lib.fa_sizeof_controller() != ctypes.sizeof(_Ctl):
             raise RuntimeError("fa_controller layout differs from the ctypes mirror in cbinding.py")
-        for f in ("fa_control_init", "fa_control_step", "fa_rigid_command"):
+        for f in ("fa_control_init", "fa_control_init_effects", "fa_control_step", "fa_rigid_command"):
             getattr(self.lib, f).restype = ctypes.c_int
         self.n = n
         self.ctl = _Ctl()
-        self._fk = FK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_fk"), ctypes.c_void_p).value)
-        self._ik = IK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_ik"), ctypes.c_void_p).value)
+        ident = identifier(name)
+        fn = lambda kind, suffix: kind(ctypes.cast(getattr(self.lib, f"{ident}_{suffix}"), ctypes.c_void_p).value)
         z, zp = _arr(Z, 6 * n)
         g, gp = _arr(gravity, 2)
-        st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,
-                                      int(branch), _REAL(tolerance), int(max_iterations))
+        self.inputs = tuple(inputs)
+        self.effects = hasattr(self.lib, f"{ident}_readings")
+        if self.effects:
+            self._fx = _Fx(fn(FKX, "fk"), fn(IKX, "ik"), fn(READINGS, "readings"), fn(JOINTS, "joints"))
+            start = [float((input_values or {}).get(k, 0.0)) for k in self.inputs]
+            iv, ip = _arr(start + [0.0], len(start) + 1)
+            st = self.lib.fa_control_init_effects(ctypes.byref(self.ctl), n, zp, gp, ctypes.byref(self._fx),
+                                                  len(self.inputs), ip, int(branch), _REAL(tolerance),
+                                                  int(max_iterations))
+        else:
+            self._fk, self._ik = fn(FK, "fk"), fn(IK, "ik")
+            st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,
+                                          int(branch), _REAL(tolerance), int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_control_init: status {st}")
 
@@ -111,7 +137,14 @@ class CController:
             raise Unreachable("fa_rigid_command: target outside the workspace")
         return q
 
-    def step(self, q_meas, strains) -> Step:
+    def set_inputs(self, **values):
+        for k, v in values.items():
+            if k not in self.inputs:
+                raise ValueError(f"arm inputs are {self.inputs or '(none)'}; not {k}")
+            self.ctl.inputs[self.inputs.index(k)] = float(v)
+
+    def step(self, q_meas, strains, **inputs) -> Step:
+        self.set_inputs(**inputs)
         qm, qp = _arr(q_meas, self.n)
         s, sp = _arr(strains, 2 * self.n)
         q = np.zeros(self.n)
@@ -119,5 +152,5 @@ class CController:
         return Step(st, q, float(self.ctl.error), np.array(self.ctl.pose[:]),
                     np.array(self.ctl.D[:self.n]), np.array(self.ctl.T[:self.n]))
 
-    def run(self, target, sense, q_start) -> Result:
-        return run_loop(self, target, sense, q_start)
+    def run(self, target, sense, q_start, **inputs) -> Result:
+        return run_loop(self, target, sense, q_start, **inputs)

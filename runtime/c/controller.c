@@ -28,12 +28,47 @@ static int finite_all(const fa_real *v, int m)
     return 1;
 }
 
+static int init_common(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                       FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
+                       fa_real tolerance, int max_iterations);
+
 int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                              FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
                              fa_real tolerance, int max_iterations)
 {
+    if (fk == 0 || ik == 0) {
+        return FA_BAD_ARGUMENT;
+    }
+    return init_common(c, n, Z, gravity, fk, ik, branch, tolerance, max_iterations);
+}
+
+int FA_NAME(fa_control_init_effects)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                                     const FA_NAME(fa_effects_fns) *fx, int n_inputs, const fa_real inputs[],
+                                     int branch, fa_real tolerance, int max_iterations)
+{
+    int k, st;
+    if (fx == 0 || fx->fk == 0 || fx->ik == 0 || fx->readings == 0 || fx->joints == 0
+        || n_inputs < 0 || n_inputs > FA_MAX_INPUTS || (n_inputs > 0 && inputs == 0)) {
+        return FA_BAD_ARGUMENT;
+    }
+    st = init_common(c, n, Z, gravity, 0, 0, branch, tolerance, max_iterations);
+    if (st != FA_CONVERGED) {
+        return st;
+    }
+    c->fx = *fx;
+    c->n_inputs = n_inputs;
+    for (k = 0; k < n_inputs; ++k) {
+        c->inputs[k] = inputs[k];
+    }
+    return FA_CONVERGED;
+}
+
+static int init_common(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                       FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
+                       fa_real tolerance, int max_iterations)
+{
     int i, k;
-    if (c == 0 || Z == 0 || gravity == 0 || fk == 0 || ik == 0 || n < 1 || n > FA_MAX_LINKS
+    if (c == 0 || Z == 0 || gravity == 0 || n < 1 || n > FA_MAX_LINKS
         || (branch != 1 && branch != -1) || !(tolerance >= 0) || max_iterations < 0
         || !finite_all(Z, 6 * n) || !finite_all(gravity, 2)) {
         /* a NaN Z or gravity would make every step report NONFINITE as if the sensors were bad */
@@ -53,6 +88,14 @@ int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z,
     c->max_iterations = max_iterations;
     c->fk = fk;
     c->ik = ik;
+    c->fx.fk = 0;
+    c->fx.ik = 0;
+    c->fx.readings = 0;
+    c->fx.joints = 0;
+    c->n_inputs = 0;
+    for (k = 0; k < FA_MAX_INPUTS; ++k) {
+        c->inputs[k] = 0;
+    }
     for (k = 0; k < 3; ++k) {
         c->target[k] = 0;
         c->pose[k] = 0;
@@ -75,6 +118,8 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
 }
 
 static void copy(fa_real *dst, const fa_real *src, int m);
+static int effects_deflections(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                               fa_real D[], fa_real T[]);
 
 /* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
  * numeric IK's NO_CONVERGENCE means no command, i.e. UNREACHABLE; BAD_ARGUMENT (c->branch
@@ -91,7 +136,32 @@ int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
     copy(q_cmd, zero, c->n);        /* a redundant arm's seed: the middle of the joint ranges */
+    if (c->fx.ik != 0) {
+        return ik_status(c->fx.ik(c->target, zero, zero, c->inputs, c->branch, q_cmd));
+    }
     return ik_status(c->ik(c->target, zero, zero, c->branch, q_cmd));
+}
+
+/* With effects: the readings' terms and gains come off, and the deflections take the true joint
+ * angles' root angles (which depend on the torques, so on the deflections): FA_EFFECT_PASSES
+ * passes, as flexarm.runtime.controller.Controller._deflections. */
+static int effects_deflections(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
+                               fa_real D[], fa_real T[])
+{
+    fa_real eps[2 * FA_MAX_LINKS], q_true[FA_MAX_LINKS], tau[FA_MAX_LINKS] = {0};
+    int k;
+    if (c->fx.readings(q, strains, c->inputs, tau, eps) != FA_OK) {
+        return FA_NONFINITE;
+    }
+    copy(q_true, q, c->n);
+    for (k = 0; k < FA_EFFECT_PASSES; ++k) {
+        if (FA_NAME(fa_deflections)(c, q_true, eps, D, T) != FA_CONVERGED
+            || c->fx.joints(q, D, T, c->inputs, q_true, tau) != FA_OK
+            || c->fx.readings(q, strains, c->inputs, tau, eps) != FA_OK) {
+            return FA_NONFINITE;
+        }
+    }
+    return FA_NAME(fa_deflections)(c, q_true, eps, D, T);
 }
 
 int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], const fa_real strains[],
@@ -133,15 +203,16 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     fa_real q_new[FA_MAX_LINKS];
     int st;
     copy(q_cmd, q_meas, c->n);
-    if (!finite_all(q_meas, c->n) || !finite_all(strains, 2 * c->n)) {
+    if (!finite_all(q_meas, c->n) || !finite_all(strains, 2 * c->n) || !finite_all(c->inputs, c->n_inputs)) {
         c->error = (fa_real)NAN;
         return FA_NONFINITE;
     }
     c->error = (fa_real)NAN;            /* until a pose is computed: never a stale error */
-    if (FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T) != FA_CONVERGED) {
+    if ((c->fx.fk != 0 ? effects_deflections(c, q_meas, strains, c->D, c->T)
+         : FA_NAME(fa_deflections)(c, q_meas, strains, c->D, c->T)) != FA_CONVERGED) {
         return FA_NONFINITE;
     }
-    st = c->fk(q_meas, c->D, c->T, c->pose);
+    st = c->fx.fk != 0 ? c->fx.fk(q_meas, c->D, c->T, c->inputs, c->pose) : c->fk(q_meas, c->D, c->T, c->pose);
     if (st != FA_OK) {
         return FA_NONFINITE;
     }
@@ -156,7 +227,8 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
         return FA_NO_CONVERGENCE;
     }
     copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
-    st = ik_status(c->ik(c->target, c->D, c->T, c->branch, q_new));
+    st = ik_status(c->fx.ik != 0 ? c->fx.ik(c->target, c->D, c->T, c->inputs, c->branch, q_new)
+                   : c->ik(c->target, c->D, c->T, c->branch, q_new));
     if (st != FA_CONVERGED) {
         return st;
     }

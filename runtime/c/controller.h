@@ -21,6 +21,8 @@ extern "C" {
 #endif
 
 #define FA_MAX_LINKS 6
+#define FA_MAX_INPUTS 8         /* run-time inputs of an arm derived with effects (payload, columns) */
+#define FA_EFFECT_PASSES 3      /* deflections <-> true joint angles passes (tolerances.CONTROL_EFFECT_PASSES) */
 
 #ifdef FA_FLOAT
 typedef float fa_real;
@@ -46,6 +48,20 @@ enum fa_status {
 typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);
 typedef int (*FA_NAME(fa_ik_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], int branch, fa_real q[]);
 
+/* An arm derived with effects (flexarm.derive.effects, docs/adr/0011): its generated
+ * <name>_fk, _ik, _readings and _joints take the run-time inputs in[] (<NAME>_IN_* indices). */
+typedef int (*FA_NAME(fa_fkx_fn))(const fa_real q[], const fa_real D[], const fa_real T[], const fa_real in[], fa_real pose[3]);
+typedef int (*FA_NAME(fa_ikx_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], const fa_real in[], int branch, fa_real q[]);
+typedef int (*FA_NAME(fa_readings_fn))(const fa_real q[], const fa_real strains[], const fa_real in[], const fa_real tau[], fa_real out[]);
+typedef int (*FA_NAME(fa_joints_fn))(const fa_real q[], const fa_real D[], const fa_real T[], const fa_real in[], fa_real q_true[], fa_real tau[]);
+
+typedef struct {
+    FA_NAME(fa_fkx_fn) fk;
+    FA_NAME(fa_ikx_fn) ik;
+    FA_NAME(fa_readings_fn) readings;
+    FA_NAME(fa_joints_fn) joints;
+} FA_NAME(fa_effects_fns);
+
 typedef struct {
     /* configuration (set by fa_control_init; may be edited between steps) */
     int n;
@@ -57,6 +73,11 @@ typedef struct {
     int max_iterations;
     FA_NAME(fa_fk_fn) fk;
     FA_NAME(fa_ik_fn) ik;
+    /* an arm with effects (fa_control_init_effects; fk/ik above are then NULL): set inputs[k]
+     * (payload, recording columns such as a temperature) before each step */
+    FA_NAME(fa_effects_fns) fx;
+    int n_inputs;
+    fa_real inputs[FA_MAX_INPUTS];
     /* state */
     fa_real target[3];
     int iterations;             /* compensating commands issued since fa_control_reset */
@@ -70,6 +91,11 @@ typedef struct {
 int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                              FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
                              fa_real tolerance, int max_iterations);
+/* The same for an arm derived with effects: fx holds its generated functions, n_inputs its
+ * <NAME>_N_INPUTS; inputs[] start as `inputs` (e.g. the payload default), edit them between steps. */
+int FA_NAME(fa_control_init_effects)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
+                                     const FA_NAME(fa_effects_fns) *fx, int n_inputs, const fa_real inputs[],
+                                     int branch, fa_real tolerance, int max_iterations);
 void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3]);
 
 /* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */

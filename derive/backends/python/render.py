@@ -81,8 +81,8 @@ def render(mod: ir.Module) -> dict[str, str]:
         "kwsig": ", *, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
                  if mod.inputs else "",
         "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
-        "readings_need_tau": any(g == "tau" for f in mod.functions if f.name == "readings"
-                                 for g, _ in f.inputs),
+        "readings_need_tau": any(set(syms) & ir.used_symbols(f) for f in mod.functions
+                                 if f.name == "readings" for g, syms in f.inputs if g == "tau"),
         "effects_literal": _effects_literal(mod.effects),
         "left_out_text": "; ".join(f"{e['effect']} ({e['reason']})" for e in mod.effects.get("left_out", []))
                          or "nothing",
