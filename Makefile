@@ -8,6 +8,8 @@ ARM    ?= arms/feng3.yaml
 THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml arms/feng2_sim.yaml
 # redundant test arms (4 and 6 links) of the 4-6 link IK: tests, bench, embedded
 CHAIN_ARMS := arms/chain4.yaml arms/chain6.yaml
+# a test arm with effects and terms (issue 20): generated code with run-time inputs (temperature)
+EFFECT_ARMS := arms/feng3_effects.yaml
 
 .PHONY: setup demo test derive derive-all check-drift bench prove embedded clean
 
@@ -34,10 +36,10 @@ derive: $(STAMP)
 	$(FLEXARM) derive $(ARM)
 
 derive-all: $(STAMP)
-	for a in $(THESIS_ARMS) $(CHAIN_ARMS); do $(FLEXARM) derive $$a || exit 1; done
+	for a in $(THESIS_ARMS) $(CHAIN_ARMS) $(EFFECT_ARMS); do $(FLEXARM) derive $$a || exit 1; done
 
 check-drift: $(STAMP)
-	for a in $(THESIS_ARMS) $(CHAIN_ARMS); do $(FLEXARM) derive $$a --check || exit 1; done
+	for a in $(THESIS_ARMS) $(CHAIN_ARMS) $(EFFECT_ARMS); do $(FLEXARM) derive $$a --check || exit 1; done
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out build/bench.json

@@ -22,10 +22,30 @@
 #define ARM_PARAMS_F GLUE_CAT(ARM_PREFIX, _params_f)
 #define ARM_PARAMS_F_DEFAULTS GLUE_CAT(ARM_UPPER, _PARAMS_F_DEFAULTS)
 
+/* An arm derived with effects (-DARM_EFFECTS -DARM_N_INPUTS=k, embedded/build.py): its fk, ik
+ * take the run-time inputs in[] (payload, recording columns) after T; the drivers read them after
+ * every other value of a case. The calls below hide the difference. */
+#ifdef ARM_EFFECTS
+#define ARM_READINGS GLUE_CAT(ARM_PREFIX, _readings)
+#define ARM_JOINTS GLUE_CAT(ARM_PREFIX, _joints)
+#define ARM_READINGS_F GLUE_CAT(ARM_PREFIX, _readings_f)
+#define ARM_JOINTS_F GLUE_CAT(ARM_PREFIX, _joints_f)
+#define ARM_FK_CALL(fk, q, D, T, in, pose) fk(q, D, T, in, pose)
+#define ARM_IK_CALL(ik, pose, D, T, in, branch, q) ik(pose, D, T, in, branch, q)
+#else
+#define ARM_N_INPUTS 0
+#define ARM_FK_CALL(fk, q, D, T, in, pose) fk(q, D, T, pose)
+#define ARM_IK_CALL(ik, pose, D, T, in, branch, q) ik(pose, D, T, branch, q)
+#endif
+
 /* Values one controller step reports: q_cmd[n], D[n], T[n], pose[3], error. */
 #define CTL_OUT (3 * ARM_N + 4)
-/* Inputs of one controller step: target[3], q_meas[n], strains[2n], branch. */
-#define CTL_IN (3 + 3 * ARM_N + 1)
+/* Inputs of one controller step: target[3], q_meas[n], strains[2n], branch, inputs[ARM_N_INPUTS]. */
+#define CTL_BRANCH (3 + 3 * ARM_N)
+#define CTL_IN (3 + 3 * ARM_N + 1 + ARM_N_INPUTS)
+/* Values of a kinematics case: fk q, D, T, inputs; ik pose, D, T, branch, inputs. */
+#define FK_IN (3 * ARM_N + ARM_N_INPUTS)
+#define IK_IN (3 + 2 * ARM_N + 1 + ARM_N_INPUTS)
 
 /* embedded/controller_shim.c, built once in double and once with -DFA_FLOAT (suffix _f): a
  * controller initialised from the arm's default constants, reset to target, stepped once. */

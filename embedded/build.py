@@ -88,17 +88,38 @@ class ArmC:
     def source(self) -> Path:
         return self.directory / f"{self.name}.c"
 
+    @property
+    def inputs(self) -> tuple:
+        """Run-time inputs of an arm derived with effects (its generated kinematics' INPUTS)."""
+        if f"{identifier(self.name)}_readings" not in self.functions:
+            return ()
+        return tuple(self.module().INPUTS)
+
+    @property
+    def effects(self) -> bool:
+        return f"{identifier(self.name)}_readings" in self.functions
+
+    def module(self):
+        return importlib.import_module(f"flexarm.generated.{self.name}.kinematics")
+
+    def input_values(self, rng, count: int) -> np.ndarray:
+        """Run-time inputs of the cases: a payload up to twice the arm file's, columns (a
+        temperature) in 10..30."""
+        cols = [rng.uniform(0.0, 2.0 * max(1.0, self.module().PAYLOAD), count) if k == "payload"
+                else rng.uniform(10.0, 30.0, count) for k in self.inputs]
+        return np.stack(cols, axis=-1) if cols else np.zeros((count, 0))
+
     def defines(self) -> list[str]:
         """Preprocessor flags of embedded/arm_glue.h and embedded/controller_shim.c for this arm."""
         ident = identifier(self.name)
-        return [f'-DARM_HEADER="{self.name}.h"', f"-DARM_N={self.n}", f"-DARM_PREFIX={ident}",
+        effects = ["-DARM_EFFECTS", f"-DARM_N_INPUTS={len(self.inputs)}"] if self.effects else []
+        return [*effects, f'-DARM_HEADER="{self.name}.h"', f"-DARM_N={self.n}", f"-DARM_PREFIX={ident}",
                 f"-DARM_UPPER={ident.upper()}", f"-DFA_SHIM_TOLERANCE={tol.POSE_TOLERANCE!r}",
                 f"-DFA_SHIM_MAX_ITERATIONS={tol.MAX_CONTROL_ITERATIONS}",
                 f"-I{self.directory}", f"-I{CONTROLLER_C}", f"-I{FUZZ}"]
 
     def lengths(self) -> tuple:
-        mod = importlib.import_module(f"flexarm.generated.{self.name}.kinematics")
-        return tuple(float(v) for v in mod.LENGTHS)
+        return tuple(float(v) for v in self.module().LENGTHS)
 
 
 def find_arms(root: Path = GENERATED) -> list[ArmC]:
@@ -193,16 +214,18 @@ def vector_lines(arm: ArmC, count: int = 200, seed: int = 6) -> list[str]:
     rng = np.random.default_rng(seed + 1)
     q_meas = c["q"] + rng.uniform(-0.01, 0.01, c["q"].shape)
     strains = rng.uniform(-STRAIN, STRAIN, (count, 2 * arm.n))
+    inputs = arm.input_values(np.random.default_rng(seed + 2), count)
     lines = []
     for i, (q, D, T, pose) in enumerate(zip(c["q"], c["D"], c["T"], c["pose"])):
+        ins = list(inputs[i])
         for op in ("fk", "fkf"):
-            lines.append(f"{op} {_fmt([*q, *D, *T])}")
+            lines.append(f"{op} {_fmt([*q, *D, *T, *ins])}")
         for op in ("ik", "ikf"):
             for branch in (1, -1):
-                lines.append(f"{op} {_fmt([*pose, *D, *T, branch])}")
+                lines.append(f"{op} {_fmt([*pose, *D, *T, branch, *ins])}")
         branch = 1 if arm.n < 2 or q[1] >= 0 else -1
         for op in ("ctl", "ctlf"):
-            lines.append(f"{op} {_fmt([*pose, *q_meas[i], *strains[i], branch])}")
+            lines.append(f"{op} {_fmt([*pose, *q_meas[i], *strains[i], branch, *ins])}")
     return lines
 
 
@@ -216,26 +239,30 @@ def hostile_lines(arm: ArmC) -> list[str]:
     q = np.linspace(0.3, 1.1, n)
     D, T = np.full(n, 0.1), np.full(n, 0.004)
     x, y, phi = conventions.forward(q, D, T, L)
+    ins = list(arm.input_values(np.random.default_rng(3), 1)[0])      # inputs follow the branch
     fk_in, ik_in = [*q, *D, *T], [x, y, phi, *D, *T]
     ctl_in = [x, y, phi, *q, *np.full(2 * n, STRAIN / 2)]
     lines = []
     for values, ops in ((fk_in, ("fk", "fkf")), (ik_in, ("ik", "ikf")), (ctl_in, ("ctl", "ctlf"))):
         tail = [] if ops[0] == "fk" else [1]
-        for k in range(len(values)):
+        whole = values + tail + ins
+        for k in range(len(whole)):
+            if tail and k == len(values):
+                continue                                  # the branch: below
             for bad in HOSTILE:
-                v = list(values)
+                v = list(whole)
                 v[k] = bad
                 for op in ops:
-                    lines.append(f"{op} {_fmt(v + tail)}")
+                    lines.append(f"{op} {_fmt(v)}")
         for branch in ([] if ops[0] == "fk" else (0, 2, -3, 1e9, math.nan)):
             for op in ops:
-                lines.append(f"{op} {_fmt(values + [branch])}")
+                lines.append(f"{op} {_fmt(values + [branch] + ins)}")
     reach = sum(L)
     for scale in (1.01, 2.0, 1e6):
         for op in ("ik", "ikf"):
-            lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *D, *T, 1])}")
+            lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *D, *T, 1, *ins])}")
         for op in ("ctl", "ctlf"):
-            lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *q, *np.zeros(2 * n), 1])}")
+            lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *q, *np.zeros(2 * n), 1, *ins])}")
     return lines
 
 

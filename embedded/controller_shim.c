@@ -10,9 +10,13 @@
 #ifdef FA_FLOAT
 #define SHIM_FK ARM_FK_F
 #define SHIM_IK ARM_IK_F
+#define SHIM_READINGS ARM_READINGS_F
+#define SHIM_JOINTS ARM_JOINTS_F
 #else
 #define SHIM_FK ARM_FK
 #define SHIM_IK ARM_IK
+#define SHIM_READINGS ARM_READINGS
+#define SHIM_JOINTS ARM_JOINTS
 #endif
 
 int FA_NAME(shim_ctl_step)(const double in[CTL_IN], int branch, double out[CTL_OUT])
@@ -36,8 +40,21 @@ int FA_NAME(shim_ctl_step)(const double in[CTL_IN], int branch, double out[CTL_O
         strains[2 * i] = (fa_real)in[3 + ARM_N + 2 * i];
         strains[2 * i + 1] = (fa_real)in[3 + ARM_N + 2 * i + 1];
     }
+#ifdef ARM_EFFECTS
+    {
+        /* an arm with effects: its run-time inputs follow the branch in in[] */
+        const FA_NAME(fa_effects_fns) fx = {SHIM_FK, SHIM_IK, SHIM_READINGS, SHIM_JOINTS};
+        fa_real inputs[ARM_N_INPUTS + 1];
+        for (k = 0; k < ARM_N_INPUTS; ++k) {
+            inputs[k] = (fa_real)in[CTL_BRANCH + 1 + k];
+        }
+        st = FA_NAME(fa_control_init_effects)(&c, ARM_N, Z, g, &fx, ARM_N_INPUTS, inputs, branch,
+                                              (fa_real)FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS);
+    }
+#else
     st = FA_NAME(fa_control_init)(&c, ARM_N, Z, g, SHIM_FK, SHIM_IK, branch,
                                   (fa_real)FA_SHIM_TOLERANCE, FA_SHIM_MAX_ITERATIONS);
+#endif
     if (st != FA_CONVERGED) {
         /* Rejected configuration (e.g. the branch): no step, and no command, as a failed step. */
         for (i = 0; i < ARM_N; ++i) {

@@ -138,33 +138,35 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     switch (op) {
     case 0:
-        status = ARM_FK(v, v + ARM_N, v + 2 * ARM_N, out);
-        check_kinematics(op, status, v, 3 * ARM_N, out, 3);
+        status = ARM_FK_CALL(ARM_FK, v, v + ARM_N, v + 2 * ARM_N, v + 3 * ARM_N, out);
+        check_kinematics(op, status, v, FK_IN, out, 3);
         break;
     case 1:
-        status = ARM_IK(v, v + 3, v + 3 + ARM_N, as_branch(v[3 + 2 * ARM_N]), out);
-        check_kinematics(op, status, v, 3 + 2 * ARM_N + 1, out, ARM_N);
+        status = ARM_IK_CALL(ARM_IK, v, v + 3, v + 3 + ARM_N, v + 3 + 2 * ARM_N + 1,
+                             as_branch(v[3 + 2 * ARM_N]), out);
+        check_kinematics(op, status, v, IK_IN, out, ARM_N);
         break;
     case 2:
-        status = ARM_FK_F(vf, vf + ARM_N, vf + 2 * ARM_N, outf);
+        status = ARM_FK_CALL(ARM_FK_F, vf, vf + ARM_N, vf + 2 * ARM_N, vf + 3 * ARM_N, outf);
         for (i = 0; i < 3; ++i) {
             out[i] = (double)outf[i];
         }
-        check_kinematics(op, status, v, 3 * ARM_N, out, 3);
+        check_kinematics(op, status, v, FK_IN, out, 3);
         break;
     case 3:
-        status = ARM_IK_F(vf, vf + 3, vf + 3 + ARM_N, as_branch(v[3 + 2 * ARM_N]), outf);
+        status = ARM_IK_CALL(ARM_IK_F, vf, vf + 3, vf + 3 + ARM_N, vf + 3 + 2 * ARM_N + 1,
+                             as_branch(v[3 + 2 * ARM_N]), outf);
         for (i = 0; i < ARM_N; ++i) {
             out[i] = (double)outf[i];
         }
-        check_kinematics(op, status, v, 3 + 2 * ARM_N + 1, out, ARM_N);
+        check_kinematics(op, status, v, IK_IN, out, ARM_N);
         break;
     case 4:
-        status = shim_ctl_step(v, as_branch(v[CTL_IN - 1]), out);
+        status = shim_ctl_step(v, as_branch(v[CTL_BRANCH]), out);
         check_controller(op, status, v, out, 0);
         break;
     default:
-        status = shim_ctl_step_f(v, as_branch(v[CTL_IN - 1]), out);
+        status = shim_ctl_step_f(v, as_branch(v[CTL_BRANCH]), out);
         check_controller(op, status, v, out, 1);
         break;
     }

@@ -7,7 +7,7 @@
 #include "controller.h"
 #include "arm_glue.h"
 
-volatile float m4f_in[3 + 3 * ARM_N];
+volatile float m4f_in[3 + 3 * ARM_N + ARM_N_INPUTS];
 volatile float m4f_out[ARM_N + 3];
 volatile int m4f_status;
 
@@ -27,11 +27,26 @@ int main(void)
     for (k = 0; k < 3; ++k) {
         target[k] = m4f_in[k];
     }
+#ifdef ARM_EFFECTS
+    {
+        const fa_effects_fns_f fx = {ARM_FK_F, ARM_IK_F, ARM_READINGS_F, ARM_JOINTS_F};
+        float inputs[ARM_N_INPUTS + 1];
+        for (k = 0; k < ARM_N_INPUTS; ++k) {
+            inputs[k] = m4f_in[3 + 3 * ARM_N + k];
+        }
+        m4f_status = fa_control_init_effects_f(&c, ARM_N, &params.Z[0][0], params.gravity, &fx,
+                                               ARM_N_INPUTS, inputs, 1, 1e-4f, 50);
+        fa_control_reset_f(&c, target);
+        m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
+        m4f_status += ARM_FK_F(q_cmd, D, T, inputs, pose);
+    }
+#else
     m4f_status = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, 1,
                                    1e-4f, 50);
     fa_control_reset_f(&c, target);
     m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
     m4f_status += ARM_FK_F(q_cmd, D, T, pose);
+#endif
     for (i = 0; i < ARM_N; ++i) {
         m4f_out[i] = q_cmd[i];
     }

@@ -3,9 +3,10 @@
  * Reads one case a line from stdin and prints the status and the outputs as hex floats, so
  * that runs on different machines (host, ARM under qemu, sanitizer builds) can be compared
  * exactly by embedded/build.py. Lines:
- *     fk  q[N] D[N] T[N]              ->  fk  status pose[3]
- *     ik  pose[3] D[N] T[N] branch    ->  ik  status q[N]
- *     ctl target[3] q[N] strains[2N] branch -> ctl status q_cmd[N] D[N] T[N] pose[3] error
+ *     fk  q[N] D[N] T[N] in[I]        ->  fk  status pose[3]
+ *     ik  pose[3] D[N] T[N] branch in[I]  ->  ik  status q[N]
+ *     ctl target[3] q[N] strains[2N] branch in[I] -> ctl status q_cmd[N] D[N] T[N] pose[3] error
+ * (in[I]: the run-time inputs of an arm derived with effects, none otherwise)
  *     fkf / ikf / ctlf: the same through the float variant (inputs rounded to float first).
  * ctl is one step of the C controller (embedded/controller_shim.c).
  * Numbers are anything strtod reads (decimal, hex floats, inf, nan).
@@ -115,29 +116,31 @@ int main(void)
         memset(out, 0, sizeof out);
         memset(outf, 0, sizeof outf);
         if (strcmp(op, "fk") == 0 || strcmp(op, "fkf") == 0) {
-            ok = parse(rest, v, 3 * ARM_N);
+            ok = parse(rest, v, FK_IN);
             if (!ok) {
                 break;
             }
             if (op[2] == 'f') {
-                to_float(v, vf, 3 * ARM_N);
-                status = ARM_FK_F(vf, vf + ARM_N, vf + 2 * ARM_N, outf);
+                to_float(v, vf, FK_IN);
+                status = ARM_FK_CALL(ARM_FK_F, vf, vf + ARM_N, vf + 2 * ARM_N, vf + 3 * ARM_N, outf);
                 to_double(outf, out, 3);
             } else {
-                status = ARM_FK(v, v + ARM_N, v + 2 * ARM_N, out);
+                status = ARM_FK_CALL(ARM_FK, v, v + ARM_N, v + 2 * ARM_N, v + 3 * ARM_N, out);
             }
             broken |= print_result(op, status, status == 0, out, 3);
         } else if (strcmp(op, "ik") == 0 || strcmp(op, "ikf") == 0) {
-            ok = parse(rest, v, 3 + 2 * ARM_N + 1);
+            ok = parse(rest, v, IK_IN);
             if (!ok) {
                 break;
             }
             if (op[2] == 'f') {
-                to_float(v, vf, 3 + 2 * ARM_N);
-                status = ARM_IK_F(vf, vf + 3, vf + 3 + ARM_N, as_branch(v[3 + 2 * ARM_N]), outf);
+                to_float(v, vf, IK_IN);
+                status = ARM_IK_CALL(ARM_IK_F, vf, vf + 3, vf + 3 + ARM_N, vf + 3 + 2 * ARM_N + 1,
+                                     as_branch(v[3 + 2 * ARM_N]), outf);
                 to_double(outf, out, ARM_N);
             } else {
-                status = ARM_IK(v, v + 3, v + 3 + ARM_N, as_branch(v[3 + 2 * ARM_N]), out);
+                status = ARM_IK_CALL(ARM_IK, v, v + 3, v + 3 + ARM_N, v + 3 + 2 * ARM_N + 1,
+                                     as_branch(v[3 + 2 * ARM_N]), out);
             }
             broken |= print_result(op, status, status == 0, out, ARM_N);
         } else if (strcmp(op, "ctl") == 0 || strcmp(op, "ctlf") == 0) {
@@ -145,8 +148,8 @@ int main(void)
             if (!ok) {
                 break;
             }
-            status = op[3] == 'f' ? shim_ctl_step_f(v, as_branch(v[CTL_IN - 1]), out)
-                                  : shim_ctl_step(v, as_branch(v[CTL_IN - 1]), out);
+            status = op[3] == 'f' ? shim_ctl_step_f(v, as_branch(v[CTL_BRANCH]), out)
+                                  : shim_ctl_step(v, as_branch(v[CTL_BRANCH]), out);
             /* FA_CONVERGED and FA_MOVE promise a finite command; the rest only q_cmd = q_meas. */
             broken |= print_result(op, status, status <= 1, out, status <= 1 ? CTL_OUT : ARM_N);
         } else {
