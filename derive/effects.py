@@ -562,13 +562,15 @@ def _solve_encoder(B: _Body, eff: Effects, qt, tau, P, tag, guards):
         Jv = jac.xreplace(_Vars(n, q, P, eff.columns).at(tau))
         Jv = Jv.applyfunc(lambda e: e.replace(sp.DiracDelta, lambda *a: 0))
         Js = sp.Matrix(n, n, lambda a, b: B.let(f"J{a}{b}_{st}", Jv[a, b]) if Jv[a, b] not in (0, 1) else Jv[a, b])
-        dq = Js.LUsolve(sp.Matrix(g))
+        dq = [B.let(f"dq{j + 1}_{st}", e) for j, e in enumerate(Js.LUsolve(sp.Matrix(g)))]
         q = [B.let(f"qe{j + 1}_{st}", q[j] - dq[j]) for j in range(n)]
         B.barrier()
     if guards is not None:
-        jt = jterm(q)
+        # the last step's size bounds the error of the iterate before it; Newton's quadratic
+        # convergence leaves the last iterate far below it (a residual test would not: near a
+        # fold of the map, where 1 + dj/dq -> 0, a small residual is a large error in q)
         for j in range(n):
-            guards.append(Guard(EFFECT_TOL - sp.Abs(q[j] + jt[j] - rhs[j]), "NO_CONVERGENCE"))
+            guards.append(Guard(EFFECT_TOL - sp.Abs(dq[j]), "NO_CONVERGENCE"))
     return q
 
 

@@ -49,8 +49,8 @@ IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards 
 # An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0011)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding
 IK_EFFECT_ITERATIONS = 5       # IK: nominal closed form repeated while lengths or shear depend on the pose
-IK_EFFECT_NEWTON_STEPS = 4     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
-IK_EFFECT_TOL = 1e-11          # last pass's change above this (rad; lengths relative to the span) is NO_CONVERGENCE
+IK_EFFECT_NEWTON_STEPS = 5     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
+IK_EFFECT_TOL = 1e-13          # last pass's change or Newton step above this (rad; lengths relative to the span) is NO_CONVERGENCE: |FK(IK(x)) - x| <= 1e-12 relative
 IK_EFFECT_TOL_FLOAT = 1e-4     # the same in the C float variant
 CONTROL_EFFECT_PASSES = 3      # controller with effects: deflections <-> true joint angles (their root angles) passes; each changes D by ~1e-6 of the last
 

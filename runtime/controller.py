@@ -115,10 +115,13 @@ class Controller:
         pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
-    def rigid_command(self, target) -> np.ndarray:
-        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command."""
+    def rigid_command(self, target, **inputs) -> np.ndarray:
+        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command (with an
+        arm's effects: its joint map and lengths at the run-time inputs)."""
+        if inputs:
+            self.set_inputs(**inputs)
         z = np.zeros(self.kin.n)
-        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch)
+        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch, **self._inputs())
 
     def reset(self, target):
         self.target = np.array(target, dtype=float)
