@@ -1,4 +1,4 @@
-"""An arm file's `effects:` in the generated kinematics (docs/adr/0011-effects-in-generated-code.md).
+"""An arm file's `effects:` in the generated kinematics (docs/adr/0014-effects-in-generated-code.md).
 
 The plant (flexarm.sim.plant, flexarm.runtime.statics) applies every named effect and term inside
 its equilibrium; the generated code applies the same physics at the same places, so that a

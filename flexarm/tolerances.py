@@ -46,7 +46,7 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
-# An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0011)
+# An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0014)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding
 IK_EFFECT_ITERATIONS = 5       # IK: nominal closed form repeated while lengths or shear depend on the pose
 IK_EFFECT_NEWTON_STEPS = 5     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)

@@ -27,7 +27,7 @@ _REAL = ctypes.c_double
 _P = ctypes.POINTER(_REAL)
 FK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P)
 IK = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, ctypes.c_int, _P)
-# an arm derived with effects (docs/adr/0011): the run-time inputs in[] after T
+# an arm derived with effects (docs/adr/0014): the run-time inputs in[] after T
 FKX = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P)
 IKX = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, ctypes.c_int, _P)
 READINGS = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P)

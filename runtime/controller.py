@@ -95,7 +95,7 @@ class Controller:
         self.target = None
         self.iterations = 0
         # Run-time inputs of an arm derived with effects (payload, recording columns): given to
-        # step/run as keywords; payload defaults to the arm file's (docs/adr/0011).
+        # step/run as keywords; payload defaults to the arm file's (docs/adr/0014).
         self.inputs = kinematics.inputs
         self.input_values = {"payload": kinematics.default_payload} if "payload" in self.inputs else {}
 

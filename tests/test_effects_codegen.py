@@ -1,4 +1,4 @@
-"""An arm file's effects in the generated code (issue 20 items 1-2, docs/adr/0011).
+"""An arm file's effects in the generated code (issue 20 items 1-2, docs/adr/0014).
 
 The oracle is the plant (flexarm.sim.plant) with the same effects: its equilibrium is solved
 independently (numpy fixed point on the deflected geometry), the generated code is SymPy's

@@ -35,7 +35,7 @@ enum feng3_effects_status {
     FENG3_EFFECTS_BAD_ARGUMENT = 5
 };
 
-/* The arm file's effects (flexarm.derive.effects, docs/adr/0011):
+/* The arm file's effects (flexarm.derive.effects, docs/adr/0014):
  * carried: joint_offset joint 2
  * carried: joint_compliance joint 1
  * carried: joint_backlash joint 3

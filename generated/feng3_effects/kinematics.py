@@ -9,7 +9,7 @@ T their clockwise tip rotations dth_i, q the joint angles (rad), one per link, a
 of an array; everything is vectorised over leading dimensions.
 IK: closed form derived by SymPy; branch=+1 is the solution whose elbow angle q2 is >= 0 when
 the deflections are zero, branch=-1 the other.
-Effects of the arm file (flexarm.derive.effects, docs/adr/0011): q is the ENCODER angles, D and T
+Effects of the arm file (flexarm.derive.effects, docs/adr/0014): q is the ENCODER angles, D and T
 the deflections the gauges see (Z constants); the joint map, lengths, shear and torques act inside.
 Run-time inputs (keywords): payload, temperature (payload defaults to the arm file's).
 Left out: drift (depends on `sample`, the recording order (a drift): no controller knows it at run time).

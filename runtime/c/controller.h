@@ -48,7 +48,7 @@ enum fa_status {
 typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);
 typedef int (*FA_NAME(fa_ik_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], int branch, fa_real q[]);
 
-/* An arm derived with effects (flexarm.derive.effects, docs/adr/0011): its generated
+/* An arm derived with effects (flexarm.derive.effects, docs/adr/0014): its generated
  * <name>_fk, _ik, _readings and _joints take the run-time inputs in[] (<NAME>_IN_* indices). */
 typedef int (*FA_NAME(fa_fkx_fn))(const fa_real q[], const fa_real D[], const fa_real T[], const fa_real in[], fa_real pose[3]);
 typedef int (*FA_NAME(fa_ikx_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], const fa_real in[], int branch, fa_real q[]);
