@@ -36,6 +36,9 @@ class Params:
     tip_weight: np.ndarray       # (n,)
     gravity: np.ndarray          # (2,) the true gravity (an arm file's gravity_tilt applied)
     payload: float
+    statics: str = "linear"      # the arm file's: which controller from_generated builds
+    second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
+                                 # controller (flexarm.derive.link_statics); None before they existed
     # The arm file's effects as derived (flexarm.derive.effects): {"carried": [...], "left_out":
     # [{..., "reason"}], "inputs": [...]}; {} for a nominal arm.
     effects: dict = None
@@ -47,14 +50,18 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "", effects: dict | None = None) -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "effects")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
-                  for k in cls.__dataclass_fields__ if k not in ("name", "arm_sha256", "payload", "effects")}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), effects=dict(effects or {}),
-                   **arrays)
+                  for k in cls.__dataclass_fields__ if k not in plain}
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]),
+                   statics=str(d.get("statics", "linear")), second_order=d.get("second_order"),
+                   effects=dict(effects or {}), **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":
-        return cls.from_dict(module.PARAMS, module.NAME, module.ARM_SHA256, getattr(module, "EFFECTS", {}))
+        d = dict(module.PARAMS, statics=getattr(module, "STATICS", "linear"),
+                 second_order=getattr(module, "SECOND_ORDER", None))
+        return cls.from_dict(d, module.NAME, module.ARM_SHA256, getattr(module, "EFFECTS", {}))
 
     def require_Z(self):
         """Z of every link, or an error naming the first link without them."""
