@@ -152,23 +152,15 @@ def effects_of(arm) -> Effects:
             left_out.append({**rec, "reason": LEFT_OUT_SECOND_ORDER})
             continue
         j = (e.joint or e.link or 1) - 1
-        if e.effect == "joint_offset":
-            offset[j] += v
-        elif e.effect == "joint_compliance":
-            comp[j] += v
-        elif e.effect == "joint_backlash":
-            bl[j] += v
-        elif e.effect == "link_length":
-            dl[j] += v
-        elif e.effect == "shear":
-            shear[j] += v
-        elif e.effect == "tip_weight":
-            tipw[j] += v
+        per_place = {"joint_offset": offset, "joint_compliance": comp, "joint_backlash": bl,
+                     "link_length": dl, "shear": shear, "tip_weight": tipw}
+        if e.effect in per_place:
+            per_place[e.effect][j] += v
         elif e.effect == "gauge_gain":
             gain[j][e.gauge - 1] += v
         elif e.effect == "gravity_tilt":
             tilt += v
-        else:       # a new registry entry needs its physics here too (and a test says so)
+        else:       # a new registry entry needs its physics here too
             raise InputError(f"{arm.path}: effect {e.effect}: flexarm derive does not know how "
                              "it enters the kinematics")
         carried.append(rec)
@@ -465,7 +457,6 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     closed = K.ik_method(n) == "closed-form"
     base = K.closed_form_ik_plan(n) if closed else K.redundant_ik_plan(n)
     seed = base.inputs[3][1] if not closed else ()
-    vars_ = _Vars(n, s.q, P, eff.columns)       # q symbols stand for the encoder estimate below
     outer = tol.IK_EFFECT_ITERATIONS if eff.pose_dependent_geometry else 1
     q_enc = None
     qt = None
@@ -474,9 +465,8 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     for k in range(outer):
         tag = f"o{k}"
         if q_enc is None:
-            L = [_f(L0[i] + eff.dlength[i]) for i in range(n)]
-            # terms in q or tau only: evaluated at the first estimate (q = 0 deg, tau = 0) here and
-            # at the previous estimate in later passes
+            # length terms in q or tau: at q = 0 deg, tau = 0 in the first pass, at the previous
+            # pass' estimate in the later ones; shear from the second pass on
             L = [B.let(f"L{i + 1}_{tag}", e) for i, e in enumerate(
                 _lengths(eff, L0, None, _Vars(n, [0] * n, P, eff.columns)))]
             Dt = list(s.D)
@@ -488,9 +478,9 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
                 Dt = _shear_D(B, eff, s.D, L, Wb, c, wm, tag)
             else:
                 Dt = list(s.D)
-        qt_new = _inline_ik(B, base, s, Dt, L, [q_enc[j] + _f(eff.offset[j]) for j in range(n)]
-                            if (q_enc is not None and seed) else
-                            [sd + _f(eff.offset[j]) for j, sd in enumerate(seed)], tag)
+        # a redundant arm's seed (encoder angles) as true angles: the previous pass' estimate
+        start = seed if q_enc is None else q_enc
+        qt_new = _inline_ik(B, base, s, Dt, L, [start[j] + _f(eff.offset[j]) for j in range(len(seed))], tag)
         if qt is not None and k == outer - 1:
             for j in range(n):
                 guards.append(Guard(EFFECT_TOL - sp.Abs(qt_new[j] - qt[j]), "NO_CONVERGENCE"))
