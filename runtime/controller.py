@@ -49,13 +49,15 @@ def deflections(Z, strains, q, gravity):
     return D, dth
 
 
-def pose_error(pose, target, orientation=True) -> float:
-    """Eq. (5.1): sqrt(dx^2 + dy^2 + dphi^2), phi in rad and wrapped; no phi for 2-link arms."""
+def pose_error(pose, target, orientation, reach) -> float:
+    """Eq. (5.1) made unit-free: sqrt(dx^2 + dy^2 + (reach dphi)^2), phi in rad and wrapped (the
+    orientation error as the arc it sweeps at the arm's reach, flexarm.tolerances); no phi for
+    2-link arms. In the arm's length unit."""
     dx = pose[0] - target[0]
     dy = pose[1] - target[1]
     if not orientation:
         return math.sqrt(dx * dx + dy * dy)
-    dp = math.remainder(pose[2] - target[2], 2 * math.pi)
+    dp = reach * math.remainder(pose[2] - target[2], 2 * math.pi)
     return math.sqrt(dx * dx + dy * dy + dp * dp)
 
 
@@ -80,16 +82,19 @@ class Result:
 
 
 class Controller:
-    """Fig. 13 for one arm: Z constants (n x 6, changeable at run time), gravity, branch."""
+    """Fig. 13 for one arm: Z constants (n x 6, changeable at run time), gravity, branch.
+    `tolerance` (the arm's length unit; default POSE_TOLERANCE_REL of the reach, the sum of the
+    link lengths) bounds `pose_error`, whose orientation part is scaled by the same reach."""
 
     def __init__(self, kinematics: Kinematics, Z, gravity=cv.DEFAULT_GRAVITY, branch=-1,
-                 tolerance=tol.POSE_TOLERANCE, max_iterations=tol.MAX_CONTROL_ITERATIONS,
+                 tolerance=None, max_iterations=tol.MAX_CONTROL_ITERATIONS,
                  predictor=None):
         self.kin = kinematics
         self.Z = np.array(Z, dtype=float).reshape(kinematics.n, 6)
         self.gravity = tuple(float(v) for v in gravity)
         self.branch = int(branch)
-        self.tolerance = float(tolerance)
+        self.reach = float(sum(kinematics.lengths))
+        self.tolerance = tol.POSE_TOLERANCE_REL * self.reach if tolerance is None else float(tolerance)
         self.max_iterations = int(max_iterations)
         self.predictor = predictor
         self.target = None
@@ -118,6 +123,7 @@ class Controller:
             from flexarm.runtime.second_order import SecondOrderController
             return SecondOrderController.from_params(kinematics, params, predictive, **kw)
         pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
+        kw.setdefault("tolerance", params.tolerance)
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
     def rigid_command(self, target, **inputs) -> np.ndarray:
@@ -127,12 +133,6 @@ class Controller:
             self.set_inputs(**inputs)
         z = np.zeros(self.kin.n)
         return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch, **self._inputs())
-
-    def reset(self, target):
-        self.target = np.array(target, dtype=float)
-        if self.target.shape == (2,):
-            self.target = np.append(self.target, 0.0)
-        self.iterations = 0
 
     def set_inputs(self, **values):
         """Values of the arm's run-time inputs (e.g. temperature=21.3, payload=10) for the next
@@ -149,45 +149,82 @@ class Controller:
                              f"(step(..., {missing[0]}=value) or run(..., {missing[0]}=value))")
         return {k: self.input_values[k] for k in self.inputs}
 
-    def _deflections(self, q_meas, strains, inputs):
-        """(D, dth): nominal arms straight from the strains; with effects the readings' terms and
-        gains come off first, and the deflections take the true joint angles' root angles, which
-        depend on the torques and so on the deflections (CONTROL_EFFECT_PASSES passes: each
-        changes D by ~1e-6 of the last change)."""
-        if not self.kin.has_effects:
-            return deflections(self.Z, strains, q_meas, self.gravity)
-        eps = self.kin.readings(q_meas, strains, **inputs, **({"tau": np.zeros(self.kin.n)}
-                                                               if self.kin.readings_need_tau else {}))
-        q_true = q_meas
-        for _ in range(tol.CONTROL_EFFECT_PASSES):
-            D, dth = deflections(self.Z, eps.reshape(self.kin.n, 2), q_true, self.gravity)
-            q_true, tau = self.kin.joints(q_meas, D, dth, **inputs)
-            if self.kin.readings_need_tau:
-                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau)
-        return deflections(self.Z, eps.reshape(self.kin.n, 2), q_true, self.gravity)
+    def reset(self, target):
+        self.target = np.array(target, dtype=float)
+        if self.target.shape == (2,):
+            self.target = np.append(self.target, 0.0)
+        self.iterations = 0
 
     def step(self, q_meas, strains, **inputs) -> Step:
-        """One pass of Fig. 13: q_meas the encoder angles (rad), strains as the gauges read them;
-        `inputs`: values of the arm's run-time inputs (see set_inputs), kept for later steps."""
+        """q_meas (n,) rad, the encoder angles; strains (n, 2) per link as the gauges read them, or
+        flat (2n,) as the C controller takes them; `inputs`: values of the arm's run-time inputs
+        (see set_inputs), kept for later steps."""
         if inputs:
             self.set_inputs(**inputs)
         values = self._inputs()
         q_meas = np.asarray(q_meas, dtype=float)
         strains = np.asarray(strains, dtype=float)
-        nan = np.full(self.kin.n, np.nan)
+        n = self.kin.n
+        if q_meas.shape != (n,):
+            raise ValueError(f"q_meas: expected {n} joint angles, got shape {q_meas.shape}")
+        if strains.size != 2 * n or strains.shape not in ((n, 2), (2 * n,)):
+            raise ValueError(f"strains: expected two per link, shape ({n}, 2) or ({2 * n},), got {strains.shape}")
+        strains = strains.reshape(n, 2)
+        nan = np.full(n, np.nan)
         if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))
                 and all(math.isfinite(v) for v in values.values())):
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
-        D, dth = self._deflections(q_meas, strains, values)
+        got = self.read(q_meas, strains)
+        if isinstance(got, Step):
+            return got
+        return self.command(q_meas, strains, *got)
+
+    def read(self, q_meas, strains):
+        """(D, dth, shift) from finite strains at q_meas through the Z constants; shift None: the
+        chords are the kinematics' lengths. A controller of other statics (flexarm.runtime.
+        second_order) reads them otherwise, or returns the Step that ends this one. An arm with
+        effects: see _effects_deflections."""
+        if self.kin.has_effects:
+            return (*self._effects_deflections(q_meas, strains, self._inputs()), None)
+        D, dth = deflections(self.Z, strains, q_meas, self.gravity)
+        return D, dth, None
+
+    def _effects_deflections(self, q_meas, strains, inputs):
+        """(D, dth) of an arm with effects: the readings' terms and gains come off first, and the
+        deflections take the true joint angles' root angles, which depend on the torques and so
+        on the deflections (CONTROL_EFFECT_PASSES passes: each changes D by ~1e-6 of the last).
+        C: effects_deflections in controller.c."""
+        n = self.kin.n
+        tau0 = {"tau": np.zeros(n)} if self.kin.readings_need_tau else {}
+        eps = self.kin.readings(q_meas, strains, **inputs, **tau0)
+        q_true = q_meas
+        for _ in range(tol.CONTROL_EFFECT_PASSES):
+            D, dth = deflections(self.Z, eps.reshape(n, 2), q_true, self.gravity)
+            q_true, tau = self.kin.joints(q_meas, D, dth, **inputs)
+            if self.kin.readings_need_tau:
+                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau)
+        return deflections(self.Z, eps.reshape(n, 2), q_true, self.gravity)
+
+    def command(self, q_meas, strains, D, dth, shift=None) -> Step:
+        """The rest of a step once the deflections at q_meas are known: pose, error, and the IK's
+        command. `shift` (x, y): chords shorter than the kinematics' lengths by that much (the
+        second-order controller's): the pose falls short of FK by it, the command aims beyond
+        the target by it. C: fa_control_command."""
+        values = self._inputs()
         pose = self.kin.fk(q_meas, D, dth, **values)
-        err = pose_error(pose, self.target, self.kin.orientation)
+        aim = self.target
+        if shift is not None:
+            pose[:2] -= shift
+            aim = aim.copy()
+            aim[:2] += shift
+        err = pose_error(pose, self.target, self.kin.orientation, self.reach)
         if err <= self.tolerance:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
         if self.iterations >= self.max_iterations:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
         try:
             if self.predictor is None:
-                q_new = self.kin.ik(self.target, D, dth, self.branch, seed=q_meas, **values)
+                q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas, **values)
             else:
                 q_new = self.predictor.command(self, q_meas, strains, D, dth)
         except (Unreachable, NoConvergence):     # no command: as the C controller's ik_status

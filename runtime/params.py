@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.runtime.statics import StaticModel
 
@@ -34,8 +35,10 @@ class Params:
     moment: np.ndarray           # (n,) its first moment about the root
     c33: np.ndarray              # (n,) integral W^2 / EI dl
     tip_weight: np.ndarray       # (n,)
-    gravity: np.ndarray          # (2,) the true gravity (an arm file's gravity_tilt applied)
+    gravity: np.ndarray          # (2,) the true gravity (an arm file's gravity_tilt applied); (0, 0) for an arm in a horizontal plane (`gravity: none`)
     payload: float
+    reach: float                 # sum of the link lengths: the scale of every length tolerance
+    tolerance: float             # the compensation loop's pose tolerance (arm file `controller:`, else relative)
     statics: str = "linear"      # the arm file's: which controller from_generated builds
     second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
                                  # controller (flexarm.derive.link_statics); None before they existed
@@ -50,10 +53,13 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "", effects: dict | None = None) -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
-        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "effects")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "reach", "tolerance", "effects")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
                   for k in cls.__dataclass_fields__ if k not in plain}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]),
+        # a folder derived before reach and tolerance were written: the defaults of arm_params
+        reach = float(d.get("reach", np.sum(arrays["length"])))
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), reach=reach,
+                   tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)),
                    statics=str(d.get("statics", "linear")), second_order=d.get("second_order"),
                    effects=dict(effects or {}), **arrays)
 
@@ -83,8 +89,8 @@ class Params:
                            weight=self.weight, moment=self.moment, tip_weight=self.tip_weight)
 
 
-def load(path_or_name) -> Params:
+def load(path_or_name, arm_sha256: str | None = None) -> Params:
     """generated/<name>/params.py, from wherever `flexarm derive` wrote it (as
     flexarm.runtime.kinematics.load: a folder, or a name; see flexarm.runtime.locate)."""
     from flexarm.runtime import locate
-    return Params.from_module(locate.import_part(path_or_name, "params"))
+    return Params.from_module(locate.import_part(path_or_name, "params", arm_sha256))

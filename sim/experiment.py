@@ -7,6 +7,7 @@ the plant really reaches, not what the controller believes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -20,17 +21,23 @@ from flexarm.sim.plant import Plant
 def kinematics_for(arm) -> rk.Kinematics:
     """generated/<arm.name>; else a generated arm with the same lengths (kinematics depend on
     nothing else, e.g. arms/feng2_sim.yaml runs on generated/feng2). Looked up as
-    `flexarm.runtime.kinematics.load` does: ./generated/ first, then the shipped ones."""
-    try:
-        return rk.load(arm.name)
-    except ModuleNotFoundError:
-        pass
-    for where in rk.derived().values():
+    `flexarm.runtime.kinematics.load` does: ./generated/ first, then the shipped ones. A folder
+    of ./generated/ counts only if derived from this very arm file (flexarm.runtime.locate
+    checks its manifest before importing anything); any kinematics only with the arm's lengths."""
+    from flexarm.derive import codegen
+    sha = codegen.arm_file_sha256(arm)
+    lengths = tuple(float(v) for v in arm.lengths)
+    import pkgutil
+    import flexarm.generated as shipped
+    # the shipped ones by their folder (a name would find ./generated/<name> first again)
+    installed = [Path(i.module_finder.path) / i.name for i in pkgutil.iter_modules(shipped.__path__)]
+    local = [w for w in rk.derived().values() if not isinstance(w, str)]
+    for where in (arm.name, *local, *installed):
         try:
-            kin = rk.load(where)
+            kin = rk.load(where, arm_sha256=sha)
         except ModuleNotFoundError:
             continue
-        if kin.lengths == tuple(float(v) for v in arm.lengths):
+        if kin.lengths == lengths:
             return kin
     raise ModuleNotFoundError(f"no generated kinematics for arm {arm.name!r} (lengths {arm.lengths}); "
                               f"run `flexarm derive {arm.path or arm.name}`")
@@ -44,7 +51,7 @@ def params_for(arm) -> rp.Params:
     from flexarm.derive import codegen
     sha = codegen.arm_file_sha256(arm)
     try:
-        p = rp.load(arm.name)
+        p = rp.load(arm.name, arm_sha256=sha)
         if p.arm_sha256 == sha:
             return p
     except ModuleNotFoundError:
@@ -92,8 +99,14 @@ class PointResult:
     q: np.ndarray
     pose: np.ndarray
     iterations: int
-    error: float                     # eq. 5.1 of the pose the plant really reached
+    error: float                     # pose_error (eq. 5.1, unit-free) of the pose the plant really reached
     history: list = field(default_factory=list)
+    reach: float = float("nan")      # the arm's: the scale of `error` and of the orientation in it
+
+    @property
+    def rigid_error(self) -> float:
+        """pose_error of the pose the rigid command reaches."""
+        return rc.pose_error(self.rigid_pose, self.target, len(self.q) >= 3, self.reach)
 
     def as_dict(self):
         deg = np.degrees
@@ -120,9 +133,9 @@ def point_to_point(setup: Setup, target, payload=None, predictive=False, control
     rigid = setup.plant.solve(q_rigid, payload)
     res = ctrl.run(target, setup.sense(payload), q_rigid)
     final = setup.plant.solve(res.q, payload)
-    err = rc.pose_error(final.pose, target, setup.kin.orientation)
+    err = rc.pose_error(final.pose, target, setup.kin.orientation, sum(setup.kin.lengths))
     return PointResult(target, q_rigid, rigid.pose, res.status, res.q, final.pose,
-                       res.iterations, err, res.history)
+                       res.iterations, err, res.history, sum(setup.kin.lengths))
 
 
 @dataclass
@@ -137,13 +150,13 @@ class PathResult:
 
 
 def path(setup: Setup, start, end, duration, steps, payload=None, predictive=False,
-         controller=None) -> PathResult:
+         controller=None, tolerance=None) -> PathResult:
     """Straight line at uniform speed, compensated at every path point (Fig. 16). The loop at
     point k starts from the configuration reached at point k-1: the current deflections stand in
     for those at the next point."""
     payload = setup.arm.payload if payload is None else payload
     t, targets = trajectory.straight_line(start, end, duration, steps)
-    ctrl = controller or setup.controller(predictive)
+    ctrl = controller or setup.controller(predictive, **({} if tolerance is None else {"tolerance": tolerance}))
     q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
     rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid))
     flexible = setup.plant.solve(q_rigid, payload).pose
