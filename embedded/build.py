@@ -405,12 +405,15 @@ def m4f_cost_step(arm: ArmC, out: Path) -> dict:
     c = sample_cases(arm, 1, seed=6)
     rng = np.random.default_rng(7)
     case = [*c["pose"][0], *(c["q"][0] + rng.uniform(-0.01, 0.01, arm.n)),
-            *rng.uniform(-STRAIN, STRAIN, 2 * arm.n)]
+            *rng.uniform(-STRAIN, STRAIN, 2 * arm.n), *arm.input_values(rng, 1)[0]]
+    # an arm with effects: its linear step (with its inputs); the second-order controller does
+    # not take effects (docs/adr/0014)
+    kinds = ((1, "linear"),) if arm.effects else ((1, "linear"), (2, "second_order"))
     cflags = (*M4F_ARCH, "-O2", *STRICT, "-ffunction-sections", "-fdata-sections", "-DFA_FLOAT")
     start = out / f"{arm.name}_cost_startup.o"
     run([cc, *cflags, "-c", FUZZ / "m4f_startup.c", "-o", start])
     counts, texts = {}, {}
-    for kind, label in ((1, "linear"), (2, "second_order")):
+    for kind, label in kinds:
         for steps in (0, 1):
             exe = out / f"{arm.name}_cost_{label}_{steps}.elf"
             objs = []
@@ -429,6 +432,9 @@ def m4f_cost_step(arm: ArmC, out: Path) -> dict:
             log.unlink()
             texts[(label, steps)] = int(run([size, exe]).stdout.splitlines()[1].split()[0])
     lin = counts[("linear", 1)] - counts[("linear", 0)]
+    if arm.effects:
+        return {"instructions": {"linear": lin}, "text_bytes": {"linear": texts[("linear", 1)]},
+                "case": [float(v) for v in case]}
     so = counts[("second_order", 1)] - counts[("second_order", 0)]
     return {"instructions": {"linear": lin, "second_order": so, "ratio": so / lin},
             "text_bytes": {"linear": texts[("linear", 1)], "second_order": texts[("second_order", 1)]},
@@ -622,7 +628,11 @@ def main(argv=None) -> int:
         if m4f:
             print_sizes(arm.name, m4f)
         cost = _attempt(outcome, arm, "cortex-m4f-cost", m4f_cost_step, arm, out)
-        if cost and "instructions" in cost:
+        if cost and "instructions" in cost and "second_order" not in cost["instructions"]:
+            print(f"  {arm.name}: one float controller step with its effects on the Cortex-M4F (qemu, "
+                  f"instructions executed): {cost['instructions']['linear']}; image text "
+                  f"{cost['text_bytes']['linear']} B")
+        elif cost and "instructions" in cost:
             ins, txt = cost["instructions"], cost["text_bytes"]
             print(f"  {arm.name}: one float controller step on the Cortex-M4F (qemu, instructions executed): "
                   f"linear {ins['linear']}, second-order {ins['second_order']} ({ins['ratio']:.1f} x; "

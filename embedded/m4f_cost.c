@@ -8,8 +8,8 @@
 #include "second_order.h"
 #include "arm_glue.h"
 
-/* target[3], q_meas[n], strains[2n] */
-static const float cost_in[3 + 3 * ARM_N] = {COST_IN};
+/* target[3], q_meas[n], strains[2n]; an arm with effects: then its run-time inputs */
+static const float cost_in[3 + 3 * ARM_N + ARM_N_INPUTS] = {COST_IN};
 volatile float cost_out[ARM_N];
 volatile int cost_status;
 
@@ -36,8 +36,16 @@ int main(void)
         q_cmd[i] = 0.0f;
     }
 #if COST_KIND == 1
+#ifdef ARM_EFFECTS
+    {
+        const fa_effects_fns_f fx = {ARM_FK_F, ARM_IK_F, ARM_READINGS_F, ARM_JOINTS_F};
+        st = fa_control_init_effects_f(&c, ARM_N, &params.Z[0][0], params.gravity, &fx, ARM_N_INPUTS,
+                                       cost_in + 3 + 3 * ARM_N, -1, params.reach, params.tolerance, 50);
+    }
+#else
     st = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, -1,
                            params.reach, params.tolerance, 50);
+#endif
     for (k = 0; k < COST_STEPS; ++k) {
         fa_control_reset_f(&c, target);
         st += fa_control_step_f(&c, q, strains, q_cmd);
