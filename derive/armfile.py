@@ -22,6 +22,7 @@ from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError, located
 from flexarm.names import NAME_RE, RESERVED_NAMES
 from flexarm.numbers import is_decimal
+from flexarm.vocabulary import QUANTITIES
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 from flexarm.derive.positivity import first_violation
@@ -114,8 +115,9 @@ class Effect:
 
 
 # Terms (arm-file spec *Terms*): a correction to one quantity at one place, as an expression.
-TERM_QUANTITIES = {"joint_angle": ("joint",), "link_length": ("link",), "gauge": ("link", "gauge")}
-TERM_UNITS = {"joint_angle": "deg", "link_length": "{L}", "gauge": "microstrain"}
+# (the quantities, their places and units are the vocabulary's: flexarm.vocabulary.QUANTITIES)
+TERM_QUANTITIES = {q.name: q.where for q in QUANTITIES.values()}
+TERM_UNITS = {q.name: q.unit for q in QUANTITIES.values()}
 TERM_FIELDS = {"effect", "quantity", "expression", "joint", "link", "gauge", "note", "stderr",
                "interpretation", "depends_on", "unit", "tentative"}
 TERM_NAME_RE = re.compile(r"[a-z][a-z0-9_]*", re.ASCII)   # matched in full

@@ -19,15 +19,17 @@ from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_result as OR
 from flexarm.diagnose import open_search as OS
 from flexarm.diagnose import search as SR
+from flexarm.diagnose import selector as SL
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import depends_on, unit
 from flexarm.diagnose.model import RecordingModel
 from flexarm.diagnose.summary import summary_text
+from flexarm.vocabulary import BLOCKS
 
 
 @dataclass
 class Result:
-    search: SR.Search
+    search: SL.Search
     findings: list[dict]
     explained: bool
     rms_before: dict
@@ -49,7 +51,7 @@ class Result:
         fit = self.search.final
         out["identifiability"] = {"rank": fit.ident["rank"], "condition": _finite(fit.ident["condition"]),
                                   "parameters": fit.ident["columns"]}
-        out["where"] = [{"coordinate": d["coordinate"], "rms_before": _display(d), "follows": d["follows"],
+        out["where"] = [{"coordinate": d["coordinate"], "rms_before": display_rms(d), "follows": d["follows"],
                          "r": _finite(d["r"])} for d in self.located]
         out["flagged_rows"] = {"lines": self.flagged_lines, "why": f"residual above {tol.OUTLIER_Z:g} robust sigmas"}
         out["not_identifiable"] = [c.label for c in self.search.unidentifiable]
@@ -57,9 +59,9 @@ class Result:
         return out
 
 
-def _display(d) -> float:
+def display_rms(d) -> float:
     """A located coordinate's RMS in the report's units (length, deg, microstrain)."""
-    return {"strain": d["rms"] * 1e6, "phi": math.degrees(d["rms"])}.get(d["block"], d["rms"])
+    return BLOCKS[d["block"]].display(d["rms"])
 
 
 def _finite(v):
@@ -120,7 +122,7 @@ def diagnose(arm, rec) -> Result:
     return res
 
 
-def _stability(search: SR.Search, res: Result) -> None:
+def _stability(search: SL.Search, res: Result) -> None:
     """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
     model = search.model
     N = model.rec.n
@@ -146,12 +148,7 @@ def _rms(blocks) -> dict:
         if not v.size:
             continue
         rms = float(np.sqrt(np.mean(v * v)))
-        if b == "xy":
-            out["pose"] = rms
-        elif b == "phi":
-            out["phi"] = math.degrees(rms)
-        else:
-            out["strain"] = rms * 1e6
+        out[BLOCKS[b].report] = BLOCKS[b].display(rms)
     return out
 
 
@@ -161,12 +158,11 @@ def _noise(fit) -> dict:
         s = S.robust_sigma(r.ravel(), dof=len(fit.cands))
         if not math.isfinite(s):
             continue
-        out[{"xy": "pose", "phi": "phi", "strain": "strain"}[b]] = (
-            s if b == "xy" else math.degrees(s) if b == "phi" else s * 1e6)
+        out[BLOCKS[b].report] = BLOCKS[b].display(s)
     return out
 
 
-def _result(search: SR.Search, notes, flagged_lines, osr=None, left=None) -> Result:
+def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Result:
     arm = search.model.arm
     findings, evid = [], []
     for step in search.steps:

@@ -22,12 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexarm.derive.armfile import TERM_UNITS
 from flexarm.diagnose.effects import Candidate
-from flexarm.vocabulary import EffectKind
+from flexarm.vocabulary import QUANTITIES, EffectKind, Place
 
 HARMONICS = (1, 2, 3)
-PLACE_KEYS = {"joint_angle": ("joint",), "link_length": ("link",), "gauge": ("link", "gauge")}
+PLACE_KEYS = {name: q.where for name, q in QUANTITIES.items()}
 
 
 @dataclass(eq=False)
@@ -62,14 +61,13 @@ class Basis:
 
     @property
     def label(self) -> str:
-        where = ", ".join(f"{k} {v}" for k, v in self.place.items())
-        return f"term {self.form} on {self.quantity} ({where})"
+        return f"term {self.form} on {self.quantity} ({Place(**self.place).words()})"
 
     @property
     def kind(self) -> EffectKind:
         k = self.__dict__.get("_kind")
         if k is None:
-            k = EffectKind("term", PLACE_KEYS[self.quantity], TERM_UNITS[self.quantity], self.form,
+            k = EffectKind("term", PLACE_KEYS[self.quantity], QUANTITIES[self.quantity].unit, self.form,
                            depends_on=lambda p, n: list(self.variables), shape="grows",
                            scale=lambda ctx, p: self.scale)
             self.__dict__["_kind"] = k
@@ -156,7 +154,6 @@ def build(model, tau: np.ndarray) -> list[tuple[str, list[Basis]]]:
     places = [("joint_angle", (j,)) for j in range(n)] + [("link_length", (i,)) for i in range(n)]
     if rec.has_strain:
         places += [("gauge", (i, g)) for i in range(n) if model.gauged[i] for g in range(2)]
-    scale = {"joint_angle": 0.1, "link_length": 1e-3 * span, "gauge": 1.0}
     out = []
     for quantity, idx in places:
         groups: dict[str, list[Basis]] = {}
@@ -166,9 +163,9 @@ def build(model, tau: np.ndarray) -> list[tuple[str, list[Basis]]]:
             m = float(np.max(np.abs(f - center))) if f.size else 0.0
             if not np.isfinite(m) or m == 0.0 or (family != "constant" and np.ptp(f) <= 1e-9 * m):
                 continue
-            b = Basis(quantity, idx, family, form, variables, g, fn, 1.0 / m, center, scale[quantity])
+            b = Basis(quantity, idx, family, form, variables, g, fn, 1.0 / m, center, QUANTITIES[quantity].scale(span))
             groups.setdefault(g, []).append(b)
-        where = ", ".join(f"{k} {i + 1}" for k, i in zip(PLACE_KEYS[quantity], idx))
+        where = Place(**{k: i + 1 for k, i in zip(PLACE_KEYS[quantity], idx)}).words()
         for g, bases in groups.items():
             out.append((f"{quantity} ({where}): {g}", bases))
     return out
@@ -186,13 +183,12 @@ def linear_columns(fitter, bases: list[Basis], tau: np.ndarray) -> None:
     unit_cols = {}
     for b in bases:
         c = b.candidate()
-        if c in fitter._cols:
+        if fitter.has_column(c):
             continue
-        fitter.scales[c] = b.scale
         key = (b.quantity, b.index)
         if key not in unit_cols:
             uc = Basis.unit(b.quantity, b.index, b.scale).candidate()
             fitter.scales[uc] = b.scale
             unit_cols[key] = fitter.raw_column(uc)
         f = b(values)
-        fitter._cols[c] = {blk: col * f[:, None] for blk, col in unit_cols[key].items()}
+        fitter.set_column(c, {blk: col * f[:, None] for blk, col in unit_cols[key].items()}, b.scale)

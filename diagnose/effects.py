@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexarm.sim.plant import Physics
-from flexarm.vocabulary import REGISTRY, ScaleContext
+from flexarm.vocabulary import REGISTRY, Place, ScaleContext
 
 __all__ = ["REGISTRY", "Candidate", "candidates", "unit", "with_values", "typical_scale", "depends_on"]
 
@@ -30,17 +30,14 @@ class Candidate:
     def label(self) -> str:
         if self.term is not None:
             return self.term.label
-        where = []
-        if self.joint:
-            where.append(f"joint {self.joint}")
-        if self.link:
-            where.append(f"link {self.link}")
-        if self.gauge:
-            where.append(f"gauge {self.gauge}")
-        return self.effect + (" at " + ", ".join(where) if where else "")
+        return self.where.label(self.effect)
+
+    @property
+    def where(self) -> Place:
+        return Place(self.joint, self.link, self.gauge)
 
     def place(self) -> dict:
-        return {k: v for k, v in (("joint", self.joint), ("link", self.link), ("gauge", self.gauge)) if v}
+        return self.where.as_dict()
 
     @property
     def kind(self):

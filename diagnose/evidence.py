@@ -17,7 +17,8 @@ from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import Candidate, unit
 from flexarm.diagnose.model import RecordingModel
 from flexarm.diagnose.fitting import Fit, Fitter
-from flexarm.diagnose.search import Search, Step, scaled
+from flexarm.diagnose.selector import Search, Step, scaled
+from flexarm.vocabulary import BLOCKS
 
 
 def per_row(fitter: Fitter, vec):
@@ -95,10 +96,10 @@ def evidence(search: Search, step: Step) -> dict:
         r1 = step.fit.blocks[blk]
         s2 = step.fit.sigma[blk] ** 2
         drops[blk] = (np.nansum(r0 * r0, axis=0) - np.nansum(r1 * r1, axis=0)) / s2
-    channel_of = {"xy": "pose", "phi": "pose", "strain": "strain"}
     tot = {}
     for blk, d in drops.items():
-        tot[channel_of[blk]] = tot.get(channel_of[blk], 0.0) + float(np.sum(d))
+        ch = BLOCKS[blk].channel
+        tot[ch] = tot.get(ch, 0.0) + float(np.sum(d))
     channel = max(tot, key=tot.get)
     names = coordinate_names(search.model)
     flat = [(float(d[k]), names[blk][k]) for blk, d in drops.items() for k in range(d.size)]

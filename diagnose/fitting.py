@@ -103,6 +103,15 @@ class Fitter:
                 self._cols[c] = {b: (r1[b] - self._base_blocks[b]) / FD_STEP for b in r1}
         return self._cols[c]
 
+    def has_column(self, c) -> bool:
+        return c in self._cols
+
+    def set_column(self, c, column: dict, scale: float) -> None:
+        """A candidate whose column is known without a plant solve (a dictionary basis: its place's
+        constant correction times the basis' value at each pose), in units of `scale`."""
+        self.scales[c] = scale
+        self._cols[c] = column
+
     def columns(self, cands, p, extra, sigma, base_vec=None):
         """Weighted d residual / d (scaled parameter) of each candidate in `extra`, at (cands, p)."""
         if base_vec is None:

@@ -7,6 +7,7 @@ import yaml
 
 from flexarm.comments import comment_safe
 from flexarm.diagnose.diagnosis import Result
+from flexarm.vocabulary import Place
 
 
 def write_improved(arm, res: Result, path, tentative: bool = False) -> None:
@@ -23,12 +24,12 @@ def write_improved(arm, res: Result, path, tentative: bool = False) -> None:
         if f.get("tentative") and not tentative:
             continue
         if "quantity" in f:      # a term: its expression is the model (arm-file spec, Terms)
-            effects.append({"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
+            effects.append({"effect": f["effect"], **Place.of(f).as_dict(),
                             "quantity": f["quantity"], "expression": f["expression"],
                             "depends_on": list(f["depends_on"]), "interpretation": f["interpretation"],
                             "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"})
             continue
-        e = {"effect": f["effect"], **{k: f[k] for k in ("joint", "link", "gauge") if k in f},
+        e = {"effect": f["effect"], **Place.of(f).as_dict(),
              "value": float(f"{f['value']:.6g}"), "unit": f["unit"], "stderr": float(f"{f['stderr']:.3g}"),
              "note": f"fitted by flexarm diagnose on {Path(res.search.model.rec.path).name}"
                      + (f" (tentative: {f['strength']} evidence only)" if f["tentative"] else "")}

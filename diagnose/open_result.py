@@ -14,11 +14,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flexarm.derive.armfile import TERM_UNITS
+from flexarm.vocabulary import QUANTITIES
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_search as OS
 from flexarm.diagnose.dictionary import Basis, PLACE_KEYS
 from flexarm.diagnose.interpretations import interpret
+from flexarm.diagnose.selector import moves
 
 _CONSTANT_OF = {"joint_angle": "joint_offset", "link_length": "link_length"}
 
@@ -49,7 +50,7 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
         for c in st.cands:
             step_of[c] = st
     findings, evid, folded = [], [], set()
-    for key, cs in OS._moves(fit.cands):
+    for key, cs in moves(fit.cands):
         if cs[0].term is None:
             continue
         parts = [(c.term, fit.value_of(c)) for c in cs]
@@ -79,7 +80,7 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
         name, sentence = interpret(b0.quantity, fam, var, place, k)
         st = step_of.get(cs[0])
         gain = _gain(st) if st is not None else 0.0
-        unit = TERM_UNITS[b0.quantity].format(L=units.get("length", "length"))
+        unit = QUANTITIES[b0.quantity].unit_in(units)
         se = float(np.sqrt(np.sum([fit.stderr[fit.cands.index(c)] ** 2 for c in cs])))
         channel = "strain" if (b0.quantity == "gauge" and model.has_strain_channel) else "pose"
         f = {"effect": name, **place, "quantity": b0.quantity, "expression": expr,
@@ -114,7 +115,7 @@ def _evidence(search, osr, b0: Basis, var: str, values: dict, st) -> dict:
     where = ", ".join(f"{k} {v}" for k, v in zip(PLACE_KEYS[b0.quantity], (i + 1 for i in b0.index)))
     return {"variable": var or "sample", "x": np.asarray(x, dtype=float), "before": before, "after": after,
             "ok": np.isfinite(before), "shown_as": f"apparent {b0.quantity.replace('_', ' ')} correction ({where})",
-            "unit": TERM_UNITS[b0.quantity].format(L=search.model.arm.units.get("length", "length"))}
+            "unit": QUANTITIES[b0.quantity].unit_in(search.model.arm.units)}
 
 
 def still_left(search, osr) -> dict:

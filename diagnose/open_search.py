@@ -24,10 +24,9 @@ import numpy as np
 from flexarm import tolerances as tol
 from flexarm.diagnose import dictionary as DI
 from flexarm.diagnose import evidence as EV
-from flexarm.diagnose import selection as S
 from flexarm.diagnose import structure as ST
 from flexarm.diagnose.fitting import Fit
-from flexarm.diagnose.search import _physical, held_out, scaled
+from flexarm.diagnose.selector import criterion, held_out, move_price, moves, physical, scaled
 
 
 def test_variables(model, fit) -> dict:
@@ -87,28 +86,6 @@ class OpenSearch:
     groups: int = 0
 
 
-def _moves(cands) -> list[tuple]:
-    """The chosen moves of a fit: each named effect alone, each term group as one."""
-    out, seen = [], {}
-    for c in cands:
-        key = (c.term.quantity, c.term.index, c.term.group) if c.term is not None else c
-        if key not in seen:
-            seen[key] = len(out)
-            out.append([key, [c]])
-        else:
-            out[seen[key]][1].append(c)
-    return [(k, tuple(v)) for k, v in out]
-
-
-def criterion(fit: Fit, K: int) -> float:
-    """Extended BIC: parameters pay log n each, and choosing m moves of K pays 2 gamma log C(K, m)."""
-    flat = {b: fit.blocks[b].ravel() for b in fit.blocks}
-    n = S.n_obs(flat)
-    m = len(_moves(fit.cands))
-    return (S.neg2loglik(flat) + len(fit.cands) * math.log(max(n, 2))
-            + 2.0 * tol.EBIC_GAMMA * S._log_binom(max(K, m), m))
-
-
 def skipped(search, why: str) -> OpenSearch:
     return OpenSearch(False, why, search.final, search.cv_final)
 
@@ -130,13 +107,12 @@ def run(search) -> OpenSearch:
         chosen = set(cur.cands)
         ranked = _screen(fitter, cur, [(lb, cs) for lb, cs in pool if not set(cs) & chosen])
         trials = []
-        m = len(_moves(cur.cands))
-        pen = 2.0 * tol.EBIC_GAMMA * (S._log_binom(K, m + 1) - S._log_binom(K, m))
+        pen = move_price(K, len(moves(cur.cands)))
         for gain, label, cs, coef in ranked[:tol.OPEN_SCREEN_KEEP]:
             if gain - pen <= tol.OPEN_MIN_GAIN:
                 break          # linearised, it cannot pay for its place in the pool: no full fit
             f = fitter.fit([*cur.cands, *cs], K, x0=[*scaled(cur, fitter), *coef])
-            if not _physical(f):
+            if not physical(f):
                 # A named effect that stood in for this term turns unphysical beside it (a joint
                 # spring gone negative): the term replaces it.
                 bad = [c for c, v in zip(f.cands, f.values) if c.term is None and c.kind.positive and v <= 0]
@@ -145,7 +121,7 @@ def run(search) -> OpenSearch:
                 f = fitter.fit([*keep, *cs], K, x0=[*x0, *coef])
             f.crit = criterion(f, K)
             trials.append((f, label, cs))
-        ok = [t for t in trials if t[0].ident["identifiable"] and _physical(t[0])]
+        ok = [t for t in trials if t[0].ident["identifiable"] and physical(t[0])]
         for f, label, _ in trials:
             if f.crit < cur.crit and not f.ident["identifiable"]:
                 out.rejected.append((label, f"not identifiable with the model so far (condition {f.ident['condition']:.3g})"))
@@ -193,7 +169,7 @@ def _backward(fitter, cur: Fit, cv_cur: dict, K: int, out: OpenSearch):
     changed = True
     while changed and len(cur.cands) > 1:
         changed = False
-        for key, cs in _moves(cur.cands):
+        for key, cs in moves(cur.cands):
             rest = [c for c in cur.cands if c not in cs]
             x0 = [v / fitter.scales[c] for c, v in zip(cur.cands, cur.values) if c not in cs]
             f = fitter.fit(rest, K, x0=x0)

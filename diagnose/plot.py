@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.diagnose.diagnosis import Result
+from flexarm.vocabulary import Place
 
 
 def plot(res: Result, path) -> None:
@@ -30,7 +31,7 @@ def plot(res: Result, path) -> None:
         ax.axhline(0.0, color="0.5", lw=0.8)
         ax.set_xlabel(ev["variable"])
         ax.set_ylabel(f"{ev['shown_as']} [{ev['unit']}]")
-        where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        where = Place.of(f).words()
         ax.set_title(f"{f['effect']} {where}: {f['value']:.3g} {f['unit']}", fontsize=9)
         ax.legend(fontsize=8)
     fig.tight_layout()

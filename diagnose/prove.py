@@ -20,6 +20,7 @@ import numpy as np
 
 from flexarm.diagnose import generate as G
 from flexarm.diagnose.diagnosis import CONFIDENT, GRADES
+from flexarm.vocabulary import Place
 
 ACCEPT_RECOVERY = 0.90
 ACCEPT_SIZE = 0.30
@@ -118,23 +119,22 @@ def _worker_case(run, *args):
 def _extras(findings, truths) -> list[dict]:
     """Findings beyond the concealed effects: neither a truth nor a stand-in that names one as alias."""
     names = {_label(e) for e in truths}
-    return [{"finding": _finding_label(f), "value": f["value"], "unit": f["unit"], "strength": f["strength"],
+    return [{"finding": finding_label(f), "value": f["value"], "unit": f["unit"], "strength": f["strength"],
              "tentative": bool(f.get("tentative")), "delta_ebic": f["delta_ebic"]}
-            for f in findings if _finding_label(f) not in names and not names & set(f["aliases"])]
+            for f in findings if finding_label(f) not in names and not names & set(f["aliases"])]
 
 
-def _finding_label(f) -> str:
+def finding_label(f) -> str:
     """A finding's name as Candidate.label spells it (an open-world term has no Candidate)."""
-    where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
-    return f["effect"] + (" at " + where if where else "")
+    return Place.of(f).label(f["effect"])
 
 
 def _place(e):
-    return tuple((k, getattr(e, k)) for k in ("joint", "link", "gauge") if getattr(e, k))
+    return Place(e.joint, e.link, e.gauge).items()
 
 
 def _place_of(f):
-    return tuple((k, f[k]) for k in ("joint", "link", "gauge") if k in f)
+    return Place.of(f).items()
 
 
 def _label(e):
@@ -142,7 +142,7 @@ def _label(e):
     return Candidate(e.effect, e.joint, e.link, e.gauge).label
 
 
-def _run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
+def run_all(seed, cases, jobs, progress, size_scale=1.0, run=None):
     """`run(seed, *case, size_scale)` for every case (default: this module's `run_case`)."""
     run = run or run_case
     results = []
@@ -272,14 +272,14 @@ def table(summary) -> str:
     if tot["sparse"]:
         lines.append(f"sparse recordings ({G.SPARSE_POSES[0]}-{G.SPARSE_POSES[1]} poses, {G.SPARSE_NOISE:g} x the noise): "
                      f"right effect first in {tot['sparse_right_first']}/{tot['sparse']}")
-    lines += _beyond_table(summary["beyond_truth"])
+    lines += beyond_table(summary["beyond_truth"])
     lines.append("med|z|: median of |value - truth| / stderr (0.67 if the standard errors are honest)")
     lines.append(f"mean diagnosis time per case: {f(tot['seconds_per_case'])} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
 
 
-def _beyond_table(beyond) -> list[str]:
+def beyond_table(beyond) -> list[str]:
     head = "".join(f"{g:>12}" for g in GRADES)
     lines = ["", "recordings with a finding beyond the concealed effects, by the grade of the strongest one",
              f"  {'kind':<12}{'cases':>6}{'any':>5}{head}   confident (strong or more)"]
@@ -309,10 +309,10 @@ def listing(results) -> str:
 
 
 def _label_of(effect, place) -> str:
-    return _finding_label({"effect": effect, **dict(place)})
+    return finding_label({"effect": effect, **dict(place)})
 
 
-def _jsonable(v):
+def jsonable(v):
     if isinstance(v, (np.floating, np.integer)):
         return v.item()
     if isinstance(v, float) and not math.isfinite(v):

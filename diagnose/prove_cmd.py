@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from flexarm import outpaths
-from flexarm.diagnose.prove import _jsonable, _run_all, listing, plan, summarise, table
+from flexarm.diagnose.prove import jsonable, run_all, listing, plan, summarise, table
 from flexarm.errors import InputError
 
 
@@ -52,14 +52,14 @@ def run(args) -> int:
     if args.open_world:
         from flexarm.diagnose import prove_open as O
         cases = O.plan(args.per_family, args.nulls)
-        results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
+        results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
         summary = O.summarise(results)
         print(O.table(summary))
         if args.verbose:
             print(O.listing(results))
     else:
         cases = plan(args.cases, args.nulls, args.corrupted, args.pairs, args.aliased, args.sparse)
-        results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
+        results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale)
         summary = summarise(results)
         print(table(summary))
         if args.verbose:
@@ -67,6 +67,6 @@ def run(args) -> int:
     print(f"wall time {time.perf_counter() - t0:.0f} s, seed {args.seed}, {args.jobs} job(s)"
           + (f", effect sizes x {args.scale:g}" if args.scale != 1.0 else ""))
     if args.json:           # written whole at the end (flexarm.outpaths): an old FILE stays until then
-        text = json.dumps({"summary": summary, "cases": results}, indent=1, default=_jsonable)
+        text = json.dumps({"summary": summary, "cases": results}, indent=1, default=jsonable)
         outpaths.write_file("--json", args.json, lambda p: Path(p).write_text(text))
     return 0 if summary["total"]["accepted"] else 1

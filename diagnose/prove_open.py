@@ -117,8 +117,8 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
 
 def beyond(findings, case) -> list[dict]:
     """Findings away from the truth's place (on a null: every finding), as prove's extras."""
-    from flexarm.diagnose.prove import _finding_label
-    return [{"finding": _finding_label(f), "value": f.get("value"), "unit": f.get("unit", ""),
+    from flexarm.diagnose.prove import finding_label
+    return [{"finding": finding_label(f), "value": f.get("value"), "unit": f.get("unit", ""),
              "expression": f.get("expression"), "strength": f["strength"], "tentative": bool(f.get("tentative")),
              "delta_ebic": f["delta_ebic"]}
             for f in findings if case.null or any(f.get(k) != v for k, v in case.place.items())]
@@ -318,8 +318,8 @@ def table(summary) -> str:
     else:
         lines.append(f"SINDy anchor (pysindy STLSQ, threshold {STLSQ_FACTOR:g} sqrt(2 ln p) on unit-norm columns, same "
                      f"residuals and dictionary): localised {pct(R['sindy_localised'])}, held-out {pct(R['sindy_held_out'])}")
-    from flexarm.diagnose.prove import _beyond_table
-    lines += _beyond_table(summary["beyond_truth"])
+    from flexarm.diagnose.prove import beyond_table
+    lines += beyond_table(summary["beyond_truth"])
     lines.append(f"mean time per case (two diagnoses and the anchor): {f(tot['seconds_per_case'], '.3g')} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)

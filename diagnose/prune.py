@@ -18,7 +18,7 @@ that and its gain when it was added (flexarm.diagnose.diagnosis).
 from __future__ import annotations
 
 from flexarm import tolerances as tol
-from flexarm.diagnose import search as SR
+from flexarm.diagnose import selector as SR
 
 
 def prune(s: SR.Search) -> SR.Search:
@@ -45,10 +45,10 @@ def _exchange(s: SR.Search) -> bool:
         p = SR.scaled(base, fitter)
         trials = []
         for _, c, col in ranked[:tol.SCREEN_KEEP]:
-            x0 = [*p[:i], SR._guess(base, fitter, col), *p[i:]]
+            x0 = [*p[:i], SR.guess(base, fitter, col), *p[i:]]
             trials.append((_trial(fitter, K, [*rest[:i], c, *rest[i:]], x0, c), c, col))
         for f, c, col in trials:
-            if (c != st.cand and f.ident["identifiable"] and SR._physical(f) and f.crit < s.final.crit
+            if (c != st.cand and f.ident["identifiable"] and SR.physical(f) and f.crit < s.final.crit
                     and (best is None or f.crit < best[0].crit)):
                 best = (f, c, col, i, ranked, trials)
     if best is None:
@@ -62,7 +62,7 @@ def _exchange(s: SR.Search) -> bool:
         return False
     s.rejected.append((old.cand, f"exchanged for {c.label}: EBIC {f.crit - s.final.crit:+.1f}, "
                                  f"held-out -2logL {cv['crit'] - s.cv_final['crit']:+.1f}"))
-    new = SR.Step(f, s.nominal, c, SR._aliases(f, c, col, ranked, trials), 0.0, 0.0)
+    new = SR.Step(f, s.nominal, c, SR.aliases(f, c, col, ranked, trials), 0.0, 0.0)
     kept = {x.cand: x for x in s.steps}
     for gone in (x for x in s.steps if x is not old and x.cand not in f.cands):
         s.rejected.append((gone.cand, f"taken out with the exchange: unphysical beside {c.label}"))

@@ -1,7 +1,8 @@
 """The human report of `flexarm diagnose` (without --json)."""
 from __future__ import annotations
 
-from flexarm.diagnose.diagnosis import Result, _display
+from flexarm.diagnose.diagnosis import Result, display_rms
+from flexarm.vocabulary import Place
 
 
 def report_text(res: Result) -> str:
@@ -14,10 +15,10 @@ def report_text(res: Result) -> str:
     lines.append("Where the nominal model disagrees (before any fit):")
     lines.append(f"  {'coordinate':<12} {'RMS':>11}  follows (r)")
     for d in res.located:
-        lines.append(f"  {d['coordinate']:<12} {_display(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
+        lines.append(f"  {d['coordinate']:<12} {display_rms(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
     lines.append("")
     steps = {(st.cand.effect, tuple(sorted(st.cand.place().items()))): st for st in s.steps}
-    pairs = [(f, steps.get((f["effect"], tuple((k, f[k]) for k in ("gauge", "joint", "link") if k in f))))
+    pairs = [(f, steps.get((f["effect"], tuple(sorted(Place.of(f).items())))))
              for f in res.findings]
     sure = [(f, st) for f, st in pairs if not f["tentative"]]
     maybe = [(f, st) for f, st in pairs if f["tentative"]]
@@ -48,7 +49,7 @@ def report_text(res: Result) -> str:
 def _listed(pairs) -> list[str]:
     lines = []
     for f, st in pairs:
-        where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        where = Place.of(f).words()
         if "quantity" in f or st is None:       # a term, or a named effect the open search added
             lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}"
                          + (f": {f['quantity']} + {f['expression']} {f['unit']}, depends on "

@@ -15,39 +15,12 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
 from flexarm import tolerances as tol
-from flexarm.diagnose import selection as S
-from flexarm.diagnose.effects import Candidate, candidates
+from flexarm.diagnose.effects import candidates
+from flexarm.diagnose.fitting import Fitter
 from flexarm.diagnose.model import RecordingModel
-from flexarm.diagnose.fitting import Fit, Fitter
-
-
-@dataclass
-class Step:
-    fit: Fit                      # the model after this step
-    prev: Fit
-    cand: Candidate
-    aliases: list                 # [(Candidate, reason)]
-    cv_prev: float
-    cv_new: float
-    earned: float | None = None   # EBIC of the final model without this effect minus with it (prune)
-
-
-@dataclass
-class Search:
-    model: RecordingModel
-    fitter: Fitter
-    nominal: Fit
-    final: Fit
-    steps: list[Step]
-    K: int
-    cv_final: dict
-    rejected: list = field(default_factory=list)    # (Candidate, why) of steps not taken
-    unidentifiable: list = field(default_factory=list)
+from flexarm.diagnose.prune import prune
+from flexarm.diagnose.selector import Search, Step, aliases, guess, held_out, physical, scaled
 
 
 def run(model: RecordingModel) -> Search:
@@ -64,15 +37,15 @@ def run(model: RecordingModel) -> Search:
             break
         trials = []
         for score, c, col in ranked[:tol.SCREEN_KEEP]:
-            guess = _guess(cur, fitter, col)
-            x0 = [*scaled(cur, fitter), guess]
+            start = guess(cur, fitter, col)
+            x0 = [*scaled(cur, fitter), start]
             f = fitter.fit([*cur.cands, c], K, x0=x0)
             trials.append((f, c, col))
-        ok = [t for t in trials if t[0].ident["identifiable"] and _physical(t[0])]
+        ok = [t for t in trials if t[0].ident["identifiable"] and physical(t[0])]
         for f, c, _ in trials:
             if not f.crit < cur.crit:
                 continue          # not an improvement anyway: nothing to report
-            if f.ident["identifiable"] and not _physical(f):
+            if f.ident["identifiable"] and not physical(f):
                 rejected.append((c, f"fitted value {f.value_of(c):.3g} is unphysical (must be positive)"))
             if not f.ident["identifiable"]:
                 rejected.append((c, f"not identifiable with {', '.join(x.label for x in cur.cands) or 'the nominal model'} "
@@ -86,46 +59,7 @@ def run(model: RecordingModel) -> Search:
         if not cv_new["crit"] < cv_cur["crit"]:
             rejected.append((c, "improves the fit but not on held-out poses"))
             break
-        aliases = _aliases(best, c, col, ranked, trials)
-        steps.append(Step(best, cur, c, aliases, cv_cur["crit"], cv_new["crit"]))
+        named = aliases(best, c, col, ranked, trials)
+        steps.append(Step(best, cur, c, named, cv_cur["crit"], cv_new["crit"]))
         cur, cv_cur = best, cv_new
-    from flexarm.diagnose.prune import prune     # prune builds on this module's Search and held_out
     return prune(Search(model, fitter, nominal, cur, steps, K, cv_cur, rejected, list(fitter.dead)))
-
-
-def _physical(fit: Fit) -> bool:
-    """A play, a joint spring, a shear flexibility, a missing weight cannot be negative (registry)."""
-    return all(v > 0 for c, v in zip(fit.cands, fit.values) if c.kind.positive)
-
-
-def scaled(fit: Fit, fitter: Fitter):
-    """A fit's values in the fitter's scaled units (where its steps and Jacobians live)."""
-    return [v / fitter.scales[c] for c, v in zip(fit.cands, fit.values)]
-
-
-def _guess(cur: Fit, fitter: Fitter, col):
-    # r(p) ~ r + J p is minimised at p = -(J.r)/(J.J): the Gauss-Newton step from zero.
-    r = fitter.weighted(cur.blocks, cur.sigma)
-    jj = float(col @ col)
-    return 0.0 if jj == 0 else -float(col @ r) / jj
-
-
-def _aliases(best: Fit, c, col, ranked, trials):
-    out = []
-    for score, other, ocol in ranked:
-        if other == c:
-            continue
-        cos = S.cosine(col, ocol)
-        if abs(cos) > tol.ALIAS_COSINE:
-            out.append((other, f"same signature on this data (|cos| = {abs(cos):.4f})"))
-    named = {o for o, _ in out}
-    for f, other, _ in trials:
-        if (other != c and other not in named and f.ident["identifiable"] and _physical(f)
-                and f.crit - best.crit < tol.ALIAS_DELTA_BIC):
-            out.append((other, f"fits as well (EBIC {f.crit - best.crit:+.1f})"))
-    return out
-
-
-def held_out(fitter: Fitter, fit: Fit) -> dict:
-    """k-fold: every pose predicted by a fit of the same effects that did not see it."""
-    return fitter.held_out(fit)

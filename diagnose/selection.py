@@ -39,14 +39,14 @@ def n_obs(blocks: dict[str, np.ndarray]) -> int:
 def ebic(blocks, k: int, K: int, gamma: float = tol.EBIC_GAMMA) -> float:
     """Extended BIC of a model with k effect parameters chosen from K candidates."""
     n = n_obs(blocks)
-    return neg2loglik(blocks) + k * math.log(max(n, 2)) + 2.0 * gamma * _log_binom(max(K, k), k)
+    return neg2loglik(blocks) + k * math.log(max(n, 2)) + 2.0 * gamma * log_binom(max(K, k), k)
 
 
 def bic(blocks, k: int) -> float:
     return neg2loglik(blocks) + k * math.log(max(n_obs(blocks), 2))
 
 
-def _log_binom(K, k):
+def log_binom(K, k):
     return math.lgamma(K + 1) - math.lgamma(k + 1) - math.lgamma(K - k + 1)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.special import gammaincc     # chi-square survival, without scipy.stats' import cost
 
 from flexarm import tolerances as tol
+from flexarm.vocabulary import BLOCKS
 
 
 def _standardise(blocks: dict) -> np.ndarray:
@@ -93,16 +94,13 @@ def smoother_test(blocks: dict, variables: dict, *, k: int = tol.STRUCTURE_NEIGH
     return {"p": p, "share": float(s[best]), "variable": names[best], "tested": len(names)}
 
 
-CHANNEL_OF = {"xy": ("x", "y"), "phi": ("phi",), "strain": ("eps",)}
-
-
 def declared_check(blocks: dict, noise: dict | None) -> list[dict]:
     """Per block with a declared noise: RMS / declared, chi-square p, excess, suspicious."""
     if not noise:
         return []
     out = []
     for b, r in blocks.items():
-        keys = [c for c in CHANNEL_OF.get(b, ()) if c in noise]
+        keys = [c for c in BLOCKS[b].coordinates if c in noise]
         if not keys:
             continue
         r = np.asarray(r, dtype=float)

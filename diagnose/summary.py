@@ -1,6 +1,8 @@
 """The summary prose of a diagnosis: what was left out, the evidence, the residuals, cautions."""
 from __future__ import annotations
 
+from flexarm.vocabulary import Place
+
 
 def _fmt(v):
     return f"{v:.4g}"
@@ -8,12 +10,12 @@ def _fmt(v):
 
 def _describe(f) -> str:
     if "quantity" in f:      # a term: what was left out, and what it depends on, in one sentence
-        where = ", ".join(f"{k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+        where = Place.of(f).words()
         dep = ", ".join(f["depends_on"]) or "nothing recorded"
         return (f"{f['effect'].replace('_', ' ')} ({f['quantity'].replace('_', ' ')} at {where}, "
                 f"depending on {dep}: {f['expression']} {f['unit']}, up to {_fmt(f['value'])}; "
                 f"{f['strength']} evidence): {f['interpretation']}")
-    s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {f[k]}" for k in ("joint", "link", "gauge") if k in f)
+    s = f"{f['effect'].replace('_', ' ')}" + "".join(f" {k} {v}" for k, v in Place.of(f).items())
     s += f" = {_fmt(f['value'])} +- {f['stderr']:.2g} {f['unit']} ({f['strength']} evidence)"
     if f["aliases"]:
         s += (" (the data cannot tell it apart from " + ", ".join(f["aliases"]) + ")")

@@ -12,13 +12,96 @@ derive/ may not import the diagnosis.
 
 A new effect is one entry here (`register`) plus its physics in the plant
 (`flexarm.sim.plant.STATICS` or `READINGS`).
+
+Beside the effects it declares the other words the layers share: a `Place` (joint, link, gauge),
+the `QUANTITIES` a term (arm-file spec *Terms*) corrects, with their places, unit and the size
+the diagnosis' dictionary scales them to, and the residual `BLOCKS` of the diagnosis (position,
+orientation, strain: the channel a finding is reported in, the report's name and unit).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
 PLACES = ("joint", "link", "gauge")
+
+
+@dataclass(frozen=True)
+class Place:
+    """Where an effect or a term acts: 1-based joint, link and gauge numbers (None: not used)."""
+    joint: int | None = None
+    link: int | None = None
+    gauge: int | None = None
+
+    @classmethod
+    def of(cls, mapping) -> "Place":
+        """The place of a dict with place keys (a finding, an arm-file entry); other keys are ignored."""
+        return cls(**{k: mapping[k] for k in PLACES if mapping.get(k)})
+
+    def as_dict(self) -> dict:
+        return {k: v for k in PLACES if (v := getattr(self, k))}
+
+    def items(self) -> tuple:
+        return tuple(self.as_dict().items())
+
+    def words(self, sep: str = ", ") -> str:
+        """'joint 2', 'link 1, gauge 2' (empty for an effect of the whole arm)."""
+        return sep.join(f"{k} {v}" for k, v in self.as_dict().items())
+
+    def label(self, effect: str) -> str:
+        """An effect at this place as the reports name it: 'joint_offset at joint 2'."""
+        where = self.words()
+        return effect + (" at " + where if where else "")
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A quantity a term corrects (arm-file spec *Terms*)."""
+    name: str
+    where: tuple[str, ...]            # the places it needs
+    unit: str                         # template in {L} (length)
+    scale: Callable[[float], float]   # the dictionary's scaled unit, from the arm's span
+
+    def unit_in(self, units: dict) -> str:
+        return self.unit.format(L=units.get("length", "length"))
+
+
+QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
+    Quantity("joint_angle", ("joint",), "deg", lambda span: 0.1),
+    Quantity("link_length", ("link",), "{L}", lambda span: 1e-3 * span),
+    Quantity("gauge", ("link", "gauge"), "microstrain", lambda span: 1.0),
+)}
+
+
+def _identity(v):
+    return v
+
+
+def _degrees(v):
+    return math.degrees(v)
+
+
+def _micro(v):
+    return v * 1e6
+
+
+@dataclass(frozen=True)
+class Block:
+    """A block of the diagnosis' residuals: entries that share one unknown noise level."""
+    name: str                         # xy | phi | strain
+    channel: str                      # the channel a finding's evidence is reported in
+    report: str                       # its name in the report's RMS and noise (pose, phi, strain)
+    coordinates: tuple[str, ...]      # what its columns are called
+    unit: str                         # in the report (template in {L}), after `display`
+    display: Callable[[float], float] # model units (length, rad, strain) -> the report's
+
+
+BLOCKS: dict[str, Block] = {b.name: b for b in (
+    Block("xy", "pose", "pose", ("x", "y"), "{L}", _identity),
+    Block("phi", "pose", "phi", ("phi",), "deg", _degrees),
+    Block("strain", "strain", "strain", ("eps",), "microstrain", _micro),
+)}
 
 
 @dataclass(frozen=True)

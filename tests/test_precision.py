@@ -16,7 +16,7 @@ from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.diagnose import generate as G
 from flexarm.diagnose import prove as P
-from flexarm.diagnose import search as SR
+from flexarm.diagnose import selector as SR
 from flexarm.diagnose.diagnosis import CONFIDENT, _result, diagnose
 from flexarm.diagnose.effects import Candidate
 from flexarm.diagnose.improved import write_improved

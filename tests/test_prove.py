@@ -52,7 +52,7 @@ def test_backlash_cases_have_both_torque_signs():
 
 def test_small_prove_meets_the_acceptance_rates():
     cases = P.plan(16, 8, 2, 2, 2)
-    results = P._run_all(2024, cases, jobs=1, progress=False)
+    results = P.run_all(2024, cases, jobs=1, progress=False)
     summary = P.summarise(results)
     tot = summary["total"]
     assert tot["concealed"] == 16 and tot["null"] == 8

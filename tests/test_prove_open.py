@@ -188,8 +188,8 @@ def test_sindy_anchor_on_a_stub_dictionary(arm_set, monkeypatch):
 def test_small_open_prove_gives_the_table():
     cases = P.plan(1, 2)
     assert [c[1] for c in cases] == [*G.FAMILIES, None, None] and [c[2] for c in cases[-2:]] == [True, False]
-    from flexarm.diagnose.prove import _run_all
-    results = _run_all(2027, cases, 2, False, 1.0, P.run_case)
+    from flexarm.diagnose.prove import run_all
+    results = run_all(2027, cases, 2, False, 1.0, P.run_case)
     summary = P.summarise(results)
     json.dumps(summary)
     json.dumps(results)
