@@ -36,14 +36,15 @@ int main(void)
         q_cmd[i] = 0.0f;
     }
 #if COST_KIND == 1
-    st = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, -1, 1e-4f, 50);
+    st = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, -1,
+                           params.reach, params.tolerance, 50);
     for (k = 0; k < COST_STEPS; ++k) {
         fa_control_reset_f(&c, target);
         st += fa_control_step_f(&c, q, strains, q_cmd);
     }
 #else
     st = fa_so_control_init_f(&c, ARM_N, &m, params.weight, params.tip_weight, params.payload, params.gravity,
-                              ARM_FK_F, ARM_IK_F, -1, 1e-4f, 50);
+                              ARM_FK_F, ARM_IK_F, -1, params.reach, params.tolerance, 50);
     for (k = 0; k < COST_STEPS; ++k) {
         fa_control_reset_f(&c.base, target);
         st += fa_so_control_step_f(&c, q, strains, q_cmd);

@@ -262,13 +262,13 @@ int main(void)
     int i, st;
     bad.nodes = FA_SO_MAX_NODES + 1;
     printf("%d", FA_NAME(fa_so_control_init)(&c, 3, &bad, p.weight, p.tip_weight, p.payload, p.gravity,
-                                            KIN_FK, KIN_IK, -1, (fa_real)1e-4, 50));
+                                            KIN_FK, KIN_IK, -1, p.reach, p.tolerance, 50));
     bad.nodes = FENG3_SO_NODES;
     bad.Q = 0;
     printf(" %d\n", FA_NAME(fa_so_control_init)(&c, 3, &bad, p.weight, p.tip_weight, p.payload, p.gravity,
-                                               KIN_FK, KIN_IK, -1, (fa_real)1e-4, 50));
+                                               KIN_FK, KIN_IK, -1, p.reach, p.tolerance, 50));
     st = FA_NAME(fa_so_control_init)(&c, 3, &m, p.weight, p.tip_weight, p.payload, p.gravity,
-                                     KIN_FK, KIN_IK, -1, (fa_real)1e-4, 50);
+                                     KIN_FK, KIN_IK, -1, p.reach, p.tolerance, 50);
     if (st != FA_CONVERGED) {
         return 1;
     }

@@ -13,16 +13,7 @@
 #define R_FABS fabs
 #endif
 
-static int finite_all(const fa_real *v, int m)
-{
-    int i;
-    for (i = 0; i < m; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
+#define finite_all FA_NAME(fa_all_finite)      /* controller.c's */
 
 static fa_real dot(const fa_real *a, const fa_real *b, int m)
 {
@@ -51,7 +42,7 @@ static fa_real larger(fa_real a, fa_real b)
 int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
                                 const fa_real weight[], const fa_real tip_weight[], fa_real payload,
                                 const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
-                                int branch, fa_real tolerance, int max_iterations)
+                                int branch, fa_real reach, fa_real tolerance, int max_iterations)
 {
     fa_real zero[6 * FA_MAX_LINKS] = {0}, own, acc = 0;
     int N, i, st;
@@ -68,7 +59,7 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
         || !isfinite(payload)) {
         return FA_BAD_ARGUMENT;
     }
-    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, tolerance, max_iterations);
+    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, reach, tolerance, max_iterations);
     if (st != FA_CONVERGED) {
         return st;
     }

@@ -69,7 +69,7 @@ typedef struct {
 int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
                                 const fa_real weight[], const fa_real tip_weight[], fa_real payload,
                                 const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
-                                int branch, fa_real tolerance, int max_iterations);
+                                int branch, fa_real reach, fa_real tolerance, int max_iterations);
 
 /* D, T of every link from strains[2*i], strains[2*i+1] and the joint angles q; the shortenings,
  * root angles, payload and passes in c. FA_CONVERGED, FA_NONFINITE (a result is not finite), or
