@@ -1,6 +1,7 @@
 /* `make bench`: ns per call of an arm derived with effects (docs/adr/0014) next to the nominal
  * arm it is built on, in one library so that both are timed in the same process.
  * Compiled by bench/run.py with -DFX=<name> -DFX_N=<links> -DFX_IN=<inputs> -DNOM=<name>. */
+#define _POSIX_C_SOURCE 199309L   /* clock_gettime under -std=c99 */
 #include <time.h>
 
 #define CAT2(a, b) a##b
