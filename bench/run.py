@@ -434,6 +434,32 @@ def print_table(name: str, r: dict):
     print(f"  generated vs CasADi IK agree to {r['ik_agreement']:.2g} rad")
 
 
+def time_effects(arm, build: Path, m: int, reps: int, repeats: int) -> dict:
+    """ns per call of an arm's effects fk/ik (bench/effects.c) and of the nominal arm whose links
+    it has (the arm file's name before `_`, e.g. feng3 for feng3_effects), in one library."""
+    nominal = arm.name.split("_")[0]
+    nom = REPO / "generated" / nominal
+    lib = build / f"lib{arm.name}_effects_bench.so"
+    subprocess.run([tool("gcc"), *CFLAGS, f"-DFX={arm.name}", f"-DFX_N={arm.n}", f"-DFX_IN={len(arm.inputs)}",
+                    f"-DNOM={nominal}", str(HERE / "effects.c"), str(arm.source), str(nom / f"{nominal}.c"),
+                    "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
+    dll = ctypes.CDLL(str(lib))
+    dll.fx_time.restype = ctypes.c_double
+    c = {k: np.ascontiguousarray(v) for k, v in sample_cases(arm, m).items()}
+    ins = np.ascontiguousarray(arm.input_values(np.random.default_rng(4), m))
+    kin = arm.module()
+    names = dict(zip(arm.inputs, ins.T))
+    x, y, phi = kin.fk(c["q"], c["D"], c["T"], **names)
+    pose = np.ascontiguousarray(np.stack([x, y, phi], axis=-1))
+    br = np.ascontiguousarray(np.where(c["q"][:, 1] >= 0, 1, -1).astype(np.int32))
+    ptr = lambda a: a.ctypes.data_as(D_PTR)  # noqa: E731
+    args = (ptr(c["q"]), ptr(c["D"]), ptr(c["T"]), ptr(pose), ptr(ins),
+            br.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), ctypes.c_long(m), ctypes.c_long(reps))
+    t = [min(dll.fx_time(w, *args) for _ in range(repeats)) for w in range(4)]
+    return {"nominal": nominal, "fk": t[0], "ik": t[1], "nominal_fk": t[2], "nominal_ik": t[3],
+            "fk_ratio": t[0] / t[2], "ik_ratio": t[1] / t[3], "cases": m}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="ns per call of the generated kinematics")
     ap.add_argument("--out", default="build/bench.json")
@@ -448,7 +474,9 @@ def main(argv=None) -> int:
     out = Path(args.out)
     build = out.parent / "bench"
     build.mkdir(parents=True, exist_ok=True)
-    arms = [a for a in find_arms() if not args.arms or a.name in args.arms]
+    found = [a for a in find_arms() if not args.arms or a.name in args.arms]
+    arms = [a for a in found if not a.effects]      # arms with effects: time_effects below
+    effect_arms = [a for a in found if a.effects]
     results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                            "python": platform.python_version(), "numpy": np.__version__,
                            "cflags": " ".join(CFLAGS), "cpus": os.cpu_count()},
@@ -473,6 +501,12 @@ def main(argv=None) -> int:
                 t["ratio_to_floor_thesis"] = t["generated_c"] / t["floor_thesis"]
         results["arms"][arm.name] = r
         print_table(arm.name, r)
+    for arm in effect_arms:
+        r = time_effects(arm, build, m, reps, repeats)
+        results.setdefault("effects", {})[arm.name] = r
+        print(f"\n{arm.name} (effects, inputs {', '.join(arm.inputs)}), C double, ns per call: "
+              f"fk {r['fk']:.1f} (nominal {r['nominal']} {r['nominal_fk']:.1f}, {r['fk_ratio']:.1f} x), "
+              f"ik {r['ik']:.1f} (nominal {r['nominal_ik']:.1f}, {r['ik_ratio']:.1f} x)")
     results["plant_statics"] = time_plant_statics(*((16, 2) if args.quick else (500, 15)))
     ps = results["plant_statics"]
     print(f"\nplant equilibrium, {ps['poses']} feng3 poses: linear {ps['ms']['linear']:.2f} ms, "

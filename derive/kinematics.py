@@ -40,6 +40,7 @@ REDUNDANT_LINKS = (4, 5, 6)
 REACH_REL = sp.Symbol("IK_REACH_REL", positive=True)
 ONE_LINK_RADIUS_REL = sp.Symbol("IK_ONE_LINK_RADIUS_REL", positive=True)
 TINY = sp.Symbol("IK_TINY", positive=True)
+EFFECT_TOL = sp.Symbol("IK_EFFECT_TOL", positive=True)   # flexarm.derive.effects' iterations
 MAX_ANGLE = sp.Symbol("IK_MAX_ANGLE", positive=True)
 ARC_MARGIN = sp.nsimplify(tol.IK_ARC_MARGIN)
 
@@ -47,9 +48,9 @@ ARC_MARGIN = sp.nsimplify(tol.IK_ARC_MARGIN)
 def tolerance_constants(precision: str = "double") -> dict:
     if precision == "float":
         return {REACH_REL: tol.IK_REACH_REL_FLOAT, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL_FLOAT,
-                TINY: tol.IK_TINY_FLOAT, MAX_ANGLE: tol.IK_MAX_ANGLE}
+                TINY: tol.IK_TINY_FLOAT, MAX_ANGLE: tol.IK_MAX_ANGLE, EFFECT_TOL: tol.IK_EFFECT_TOL_FLOAT}
     return {REACH_REL: tol.IK_REACH_REL, ONE_LINK_RADIUS_REL: tol.IK_ONE_LINK_RADIUS_REL,
-            TINY: tol.IK_TINY, MAX_ANGLE: tol.IK_MAX_ANGLE}
+            TINY: tol.IK_TINY, MAX_ANGLE: tol.IK_MAX_ANGLE, EFFECT_TOL: tol.IK_EFFECT_TOL}
 
 
 @dataclass(frozen=True)

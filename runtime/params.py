@@ -35,35 +35,39 @@ class Params:
     moment: np.ndarray           # (n,) its first moment about the root
     c33: np.ndarray              # (n,) integral W^2 / EI dl
     tip_weight: np.ndarray       # (n,)
-    gravity: np.ndarray          # (2,); (0, 0) for an arm in a horizontal plane (`gravity: none`)
+    gravity: np.ndarray          # (2,) the true gravity (an arm file's gravity_tilt applied); (0, 0) for an arm in a horizontal plane (`gravity: none`)
     payload: float
     reach: float                 # sum of the link lengths: the scale of every length tolerance
     tolerance: float             # the compensation loop's pose tolerance (arm file `controller:`, else relative)
     statics: str = "linear"      # the arm file's: which controller from_generated builds
     second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
                                  # controller (flexarm.derive.link_statics); None before they existed
+    # The arm file's effects as derived (flexarm.derive.effects): {"carried": [...], "left_out":
+    # [{..., "reason"}], "inputs": [...]}; {} for a nominal arm.
+    effects: dict = None
 
     @property
     def n(self) -> int:
         return len(self.length)
 
     @classmethod
-    def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
+    def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "", effects: dict | None = None) -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
-        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "reach", "tolerance")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "reach", "tolerance", "effects")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
                   for k in cls.__dataclass_fields__ if k not in plain}
         # a folder derived before reach and tolerance were written: the defaults of arm_params
         reach = float(d.get("reach", np.sum(arrays["length"])))
         return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), reach=reach,
                    tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)),
-                   statics=str(d.get("statics", "linear")), second_order=d.get("second_order"), **arrays)
+                   statics=str(d.get("statics", "linear")), second_order=d.get("second_order"),
+                   effects=dict(effects or {}), **arrays)
 
     @classmethod
     def from_module(cls, module) -> "Params":
         d = dict(module.PARAMS, statics=getattr(module, "STATICS", "linear"),
                  second_order=getattr(module, "SECOND_ORDER", None))
-        return cls.from_dict(d, module.NAME, module.ARM_SHA256)
+        return cls.from_dict(d, module.NAME, module.ARM_SHA256, getattr(module, "EFFECTS", {}))
 
     def require_Z(self):
         """Z of every link, or an error naming the first link without them."""
