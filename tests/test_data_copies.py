@@ -8,10 +8,12 @@ import pytest
 from flexarm.data import SPEC_EXAMPLES, THESIS_TABLES
 
 SHARED = pathlib.Path(__file__).resolve().parents[2] / "shared"
-PAIRS = [(SHARED / "thesis" / "tables", THESIS_TABLES), (SHARED / "spec" / "examples", SPEC_EXAMPLES)]
+SPEC_PAGES = pathlib.Path(__file__).resolve().parents[1] / "spec"
+PAIRS = [(SHARED / "thesis" / "tables", THESIS_TABLES), (SHARED / "spec" / "examples", SPEC_EXAMPLES),
+         (SHARED / "spec", SPEC_PAGES)]
 
 
-@pytest.mark.parametrize("original,copy", PAIRS, ids=["thesis_tables", "spec_examples"])
+@pytest.mark.parametrize("original,copy", PAIRS, ids=["thesis_tables", "spec_examples", "spec_pages"])
 def test_copies_equal_the_shared_originals(original, copy):
     if not original.is_dir():
         pytest.skip(f"{original} is not beside this clone")

@@ -35,3 +35,14 @@ def test_no_top_level_derive_or_runtime_importable_from_elsewhere(tmp_path):
             "print(importlib.util.find_spec('derive') is None and importlib.util.find_spec('runtime') is None)")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True"
+
+
+def test_spec_links_resolve_in_the_clone():
+    """`../../spec/<page>.md` in generated headers and modules and in runtime/c: pages of spec/."""
+    import re
+    root = pathlib.Path(__file__).resolve().parents[1]
+    files = [*root.glob("generated/*/*.h"), *root.glob("generated/*/kinematics.py"), *root.glob("runtime/c/*.h")]
+    links = [(f, m) for f in files for m in re.findall(r"\.\./\.\./spec/[a-z-]+\.md", f.read_text())]
+    assert len(links) >= len(list(root.glob("generated/*/kinematics.py")))
+    for f, link in links:
+        assert (f.parent / link).resolve().is_file(), (f, link)

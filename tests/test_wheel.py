@@ -281,3 +281,30 @@ def test_nothing_was_written_inside_site_packages(installed):
     added = sorted(set(after) - set(installed.before))
     changed = sorted(k for k in installed.before if after.get(k) != installed.before[k])
     assert added == [] and changed == []
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not installed")
+def test_cmake_builds_both_libraries_of_a_folder_derived_by_the_install(installed, g3, tmp_path):
+    """Issue 23 item 4: outside a clone the folder finds the installed runtime/c through the
+    `flexarm` on PATH (an activated venv); without one it stops with an error, not a silent skip."""
+    env = dict(installed.env, PATH=f"{installed.flexarm.parent}{os.pathsep}{installed.env.get('PATH', '')}")
+    _run(["cmake", "-S", g3, "-B", tmp_path / "b"], installed.work, env)
+    _run(["cmake", "--build", tmp_path / "b"], installed.work, env)
+    assert (tmp_path / "b" / "libflexarm_feng3.a").is_file()
+    assert (tmp_path / "b" / "libflexarm_controller.a").is_file()
+    bare = dict(installed.env, PATH=os.pathsep.join(p for p in installed.env.get("PATH", "").split(os.pathsep)
+                                                     if not (Path(p) / "flexarm").exists()))
+    res = _run(["cmake", "-S", g3, "-B", tmp_path / "c", f"-DFLEXARM_PYTHON={sys.executable}x"],
+               installed.work, bare, check=False)
+    assert res.returncode != 0 and "no controller.c found" in res.stderr
+
+
+def test_spec_links_resolve_in_the_install(installed):
+    """The headers' and modules' `../../spec/<page>.md` links point at pages the wheel ships."""
+    import re
+    pkg = installed.site / "flexarm"
+    files = [*pkg.glob("generated/*/*.h"), *pkg.glob("generated/*/kinematics.py"), *pkg.glob("runtime/c/*.h")]
+    links = [(f, m) for f in files for m in re.findall(r"\.\./\.\./spec/[a-z-]+\.md", f.read_text())]
+    assert links
+    for f, link in links:
+        assert (f.parent / link).resolve().is_file(), (f, link)

@@ -7,7 +7,7 @@
  * file serves every arm; the Z constants are copied from the generated constants header at
  * init and may be changed at run time (ctl.Z[i][k]).
  *
- * Conventions: ../../../shared/spec/conventions.md (rad, strain dimensionless, c = g . n_i).
+ * Conventions: ../../spec/conventions.md (rad, strain dimensionless, c = g . n_i).
  * Mirrors flexarm/runtime/controller.py (same statuses, same iteration count).
  *
  * Build -DFA_FLOAT for the single-precision variant: every name gets the suffix _f and
