@@ -180,7 +180,8 @@ def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Res
              "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
              "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
              "delta_ebic_final": float(-step.earned) if step.earned is not None else None,
-             "evidence": ev["text"], "strength": strength(_graded(step))}
+             "evidence": ev["text"], "strength": strength(_graded(step)),
+             "delta_ebic_graded": float(_graded(step))}      # the number the strength is read from
         # Below "strong" the data only lean towards the effect: a repair to check, not to make.
         f["tentative"] = f["strength"] not in CONFIDENT
         findings.append(f)

@@ -36,9 +36,18 @@ def _expression(parts) -> tuple[str, str, int | None]:
         a, b = cs * bs.norm, cc * bc.norm
         k = int(bs.form.split("*")[0][4:])
         var = bs.variables[0]
-        return (f"{math.hypot(a, b):.6g}*sin({k}*pi/180*{var} + {math.atan2(b, a):.4f})", fam, k)
+        phase = math.atan2(b, a)
+        return (f"{math.hypot(a, b):.6g}*sin({k}*pi/180*{var} {'-' if phase < 0 else '+'} {abs(phase):.4f})", fam, k)
     k = int(parts[0][0].form.split("*")[0][4:]) if fam == "harmonic" else None
-    return (" + ".join(b.expression(c) for b, c in parts), fam, k)
+    return (signed_sum([b.expression(c) for b, c in parts]), fam, k)
+
+
+def signed_sum(terms) -> str:
+    """`a + b - c`, never `a + -c`."""
+    out = terms[0]
+    for t in terms[1:]:
+        out += f" - {t[1:]}" if t.startswith("-") else f" + {t}"
+    return out
 
 
 def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set]:
@@ -90,7 +99,8 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
              "delta_ebic": float(st.fit.crit - st.prev.crit) if st else 0.0,
              "channel": channel, "variable": var, "aliases": [], "alias_reasons": [],
              "evidence": f"the {b0.quantity.replace('_', ' ')} correction follows {var or 'nothing'}: "
-                         f"the term removes {gain:.0%} of what the named effects left",
+                         f"the term removes {gain:.0%} of the squared residual, in declared or estimated "
+                         f"noise units, that the named effects left",
              "term_group": b0.group}
         findings.append(f)
         evid.append(_evidence(search, osr, b0, var, values, st))

@@ -1,10 +1,30 @@
 """`--plot FILE.png`: residuals before and after against the variable that explains them."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from flexarm.diagnose.diagnosis import Result
 from flexarm.vocabulary import Place
+
+
+def axis_label(var: str, units: dict) -> str:
+    """A variable with its unit, as the recording and the arm file give them: `q1 [deg]`."""
+    L, F = units.get("length", ""), units.get("force", "")
+    if re.fullmatch(r"q\d+(_cmd)?|link \d+ angle", var):
+        unit = "deg"
+    elif re.fullmatch(r"eps\d+_\d", var):
+        unit = "microstrain"
+    elif re.fullmatch(r"tau_?\d+", var):
+        unit = f"{F}*{L}" if F and L else ""
+    elif var == "payload":
+        unit = F
+    elif var == "reach" or var.startswith("shear integral"):
+        unit = L if var == "reach" else (f"{F}*{L}" if F and L else "")
+    else:
+        unit = ""                          # sample (an order), or a recording's own column
+    return f"{var} [{unit}]" if unit else var
 
 
 def plot(res: Result, path) -> None:
@@ -21,7 +41,7 @@ def plot(res: Result, path) -> None:
         r = res.search.nominal.blocks[d["block"]]
         k = [x["coordinate"] for x in res.located if x["block"] == d["block"]].index(d["coordinate"])
         ax.plot(var, r[:, k], ".", color="0.4")
-        ax.set_xlabel(d["follows"])
+        ax.set_xlabel(axis_label(d["follows"], res.search.model.arm.units) if d["follows"] else "pose")
         ax.set_ylabel(f"{d['coordinate']} residual")
         ax.set_title("no finding: largest residual coordinate")
     for ax, ev, f in zip(axes[0], evid, res.findings):
@@ -29,7 +49,7 @@ def plot(res: Result, path) -> None:
         ax.plot(ev["x"][ok], ev["before"][ok], "o", ms=4, color="tab:red", alpha=0.7, label="before")
         ax.plot(ev["x"][ok], ev["after"][ok], "o", ms=4, color="tab:blue", alpha=0.7, label="after")
         ax.axhline(0.0, color="0.5", lw=0.8)
-        ax.set_xlabel(ev["variable"])
+        ax.set_xlabel(axis_label(ev["variable"], res.search.model.arm.units))
         ax.set_ylabel(f"{ev['shown_as']} [{ev['unit']}]")
         where = Place.of(f).words()
         ax.set_title(f"{f['effect']} {where}: {f['value']:.3g} {f['unit']}", fontsize=9)

@@ -197,8 +197,8 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         notes.append(f"{comments} comment and {blanks} blank line(s) skipped")
     for name, k in sorted(empty_counts.items()):
         notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
-    if unknown:
-        notes.append("ignored unknown column(s): " + ", ".join(unknown))
+    # every column beyond the table is one of the two notes below (read as a candidate, or
+    # ignored as not numeric): said once, not also as "unknown"
     measured = [cols[c] for c in cols if c != "sample"]
     repeats = N - len(np.unique(np.nan_to_num(data[:, measured], nan=np.inf), axis=0))
     if repeats:

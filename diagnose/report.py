@@ -46,6 +46,14 @@ def report_text(res: Result) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _grade(f) -> str:
+    """The strength beside the number it was read from (spec diagnosis.md): the EBIC change the
+    finding is graded on, and the change when it entered the search where that differs."""
+    graded = f.get("delta_ebic_graded", f["delta_ebic"])
+    entered = "" if abs(graded - f["delta_ebic"]) < 0.05 else f"; {f['delta_ebic']:.1f} when it entered"
+    return f"delta EBIC {graded:.1f} ({f['strength']}{entered})"
+
+
 def _listed(pairs) -> list[str]:
     lines = []
     for f, st in pairs:
@@ -55,11 +63,11 @@ def _listed(pairs) -> list[str]:
                          + (f": {f['quantity']} + {f['expression']} {f['unit']}, depends on "
                             f"{', '.join(f['depends_on']) or 'nothing'}" if "quantity" in f else
                             f": {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}")
-                         + f"   delta EBIC {f['delta_ebic']:.1f} ({f['strength']})")
+                         + f"   {_grade(f)}")
             lines.append(f"      {f.get('interpretation', f['evidence'])}")
             continue
         lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
-                     f"   delta BIC {f['delta_bic']:.1f}, delta EBIC {f['delta_ebic']:.1f} ({f['strength']}), held-out -2logL "
+                     f"   delta BIC {f['delta_bic']:.1f}, {_grade(f)}, held-out -2logL "
                      f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
         lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
         for a, why in st.aliases:

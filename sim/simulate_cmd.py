@@ -144,8 +144,15 @@ def _print_point(r, orientation, digits, unit):
           f"   error {r.rigid_error:.2e} {unit} ({r.rigid_error / reach:.1e} of the reach)".replace("  (", " ("))
     print(f"compensated x {c['x']:{w}.{digits}f}  y {c['y']:{w}.{digits}f}" + ph(c["phi_deg"]) +
           "   q_deg " + " ".join(f"{v:8.3f}" for v in c["q_deg"]) +
-          f"   iterations {c['iterations']}  {c['status']}  error {c['error']:.2e} {unit} "
-          f"({c['error'] / reach:.1e} of the reach)".replace("  (", " ("))
+          f"   iterations {c['iterations']}  {c['status']}: " + _errors(r, c, unit, reach))
+
+
+def _errors(r, c, unit, reach) -> str:
+    """What the controller believes (its last pose error, from its own model of the strains) and
+    what the plant shows: they differ where the plant's statics are not the controller's."""
+    believed = r.history[-1].error if r.history else float("nan")
+    return (f"the controller's pose error {believed:.2e}, the plant's {c['error']:.2e} {unit} "
+            f"({c['error'] / reach:.1e} of the reach)").replace(" (", " (", 1).replace("  (", " (")
 
 
 def _path(args, setup, targets, payload):
