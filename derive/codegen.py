@@ -184,6 +184,21 @@ def _loop_scale(lengths, tolerance=None) -> dict:
     return {"reach": reach, "tolerance": float(tol.POSE_TOLERANCE_REL * reach if tolerance is None else tolerance)}
 
 
+def base_frame_text(arm) -> str:
+    """The arm file's `base_frame` (flexarm import-urdf) as the sentence fk's documentation
+    gives: where the pose (x, y) sits in the URDF. A link name beyond [A-Za-z0-9_./-] is not
+    printed (it would end up inside a docstring and a C comment)."""
+    bf = arm.base_frame
+    if not bf:
+        return ""
+    import re
+    vec = lambda v: "(" + ", ".join(f"{c:.12g}" for c in v) + ")"
+    link = bf.get("urdf_link", "")
+    link = f"link {link}" if re.fullmatch(r"[A-Za-z0-9_./-]{1,64}", link) else "its root link"
+    return (f"the base frame sits at {vec(bf['origin'])} m of the URDF's {link}, x along {vec(bf['x'])}, "
+            f"y along {vec(bf['y'])}: a pose maps back as origin + (x x_axis + y y_axis) * (m per length unit)")
+
+
 def build_module(arm, prov: dict, t0: float) -> ir.Module:
     from flexarm.derive import effects as E
     eff = E.effects_of(arm)
@@ -193,9 +208,11 @@ def build_module(arm, prov: dict, t0: float) -> ir.Module:
     if not eff.any:
         mod = kinematics_module(arm.name, arm.lengths, _header(prov), params, t0,
                                 prov["arm_file_sha256"])
-        return dataclasses.replace(mod, effects=prov.get("effects", {}))
-    return effects_module(arm.name, arm.lengths, eff, _header(prov), params, t0,
-                          prov["arm_file_sha256"])
+        mod = dataclasses.replace(mod, effects=prov.get("effects", {}))
+    else:
+        mod = effects_module(arm.name, arm.lengths, eff, _header(prov), params, t0,
+                             prov["arm_file_sha256"])
+    return dataclasses.replace(mod, base_frame=base_frame_text(arm))
 
 
 def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float | None = None,

@@ -94,6 +94,7 @@ class Module:
     arm_sha256: str = ""             # of the arm file (the Python params carry it)
     effects: dict = field(default_factory=dict)   # carried / left out (flexarm.derive.effects); {} nominal
     inputs: tuple = ()               # run-time inputs of fk/ik/readings (payload, recording columns)
+    base_frame: str = ""             # where the pose's frame sits in the URDF it came from (one line), or ""
 
 
 def lower(fn: Function, inline: bool = True) -> Function:

@@ -96,3 +96,16 @@ def test_gravity_none_is_read_and_checked():
     assert not loads_arm(base).horizontal
     with pytest.raises(InputError, match="gravity: expected two numbers"):
         loads_arm(base + "gravity: nothing\n")
+
+
+def test_fk_documents_the_base_frame(tmp_path):
+    """The derived kinematics say where their pose sits in the URDF (Python and C)."""
+    from flexarm.cli import main
+    text, _, _ = U.import_urdf(HERE / "rrbot.urdf", "m", 2e3, tool="hokuyo_link", gauges=(0.2, 0.7, 0.05))
+    (tmp_path / "rr.yaml").write_text(text)
+    assert main(["derive", str(tmp_path / "rr.yaml"), "--out", str(tmp_path / "gen")]) == 0
+    py = (tmp_path / "gen" / "rrbot" / "kinematics.py").read_text()
+    h = (tmp_path / "gen" / "rrbot" / "rrbot.h").read_text()
+    for doc in (py, h):
+        flat = " ".join(doc.replace("*", " ").split())
+        assert "sits at (0, 0.1, 1.95) m of the URDF's link world, x along (-1, 0, 0), y along (0, 0, 1)" in flat

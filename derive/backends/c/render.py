@@ -189,6 +189,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "uses_wrap": any(_has_wrap(f) for f in mod.functions),
         "pose_dim": 3,
         "effects": bool(mod.effects.get("carried")),
+        "base_frame": mod.base_frame,
         "inputs": [(identifier(i).upper(), k) for k, i in enumerate(mod.inputs)],
         "effects_text": comment_lines(_effects_text(mod.effects), " *"),
         "params": {k: _format(v) for k, v in mod.params.items() if k not in SECOND_ORDER_KEYS},

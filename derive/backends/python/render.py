@@ -82,6 +82,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "inputs": list(mod.inputs),
         "payload": repr(float(mod.params.get("payload", 0.0))),
         "effects": bool(mod.effects.get("carried")),
+        "base_frame": mod.base_frame,
         "kwsig_inner": "*, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
                        if mod.inputs else "",
         "kwsig": ", *, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
