@@ -1,0 +1,287 @@
+"""`flexarm prove --closed-loop`: what the diagnosis finds, measured where it matters, at the
+end-effector after compensation.
+
+Each case is a recording with physics concealed (flexarm.diagnose.generate for the named effects,
+one or two at once, flexarm.diagnose.generate_open for physics outside the vocabulary; nulls from
+both), run through the whole route a user takes:
+
+    recording (CSV text) -> diagnose -> --improved arm file -> flexarm derive (a temporary folder)
+    -> Controller.from_generated(folder) -> the compensation loop (Fig. 13) on the TRUE plant
+
+over CLOSED_TARGETS targets spread over the workspace (a Latin hypercube over the joint ranges
+of the recordings, each target with a payload of the recordings and, where the arm has recording
+columns such as `temperature`, values of them: the controller gets them as inputs, the plant
+uses them). The same targets are run by three controllers, each derived the same way:
+
+    nominal    the arm file the recording was diagnosed with (what the user had)
+    improved   the --improved arm file the diagnosis wrote
+    true       the arm file with the concealed physics (what the plant is)
+
+and the number that counts is the pose error (eq. 5.1) of the pose the plant reaches, RMS over
+the targets. The share removed is 1 - improved / nominal of that error beyond the loop's tolerance
+(the loop stops there: below it nothing is left to remove). Counted apart:
+- a truth that no controller can use at run time (a drift in the recording order, `sample`):
+  the plant at run time sits anywhere the recording went, derive leaves such a term out;
+- cases whose nominal error is already within CLOSED_NOTHING_LEFT tolerances: nothing to remove;
+  they are checked as nulls are (the improved controller no worse than the nominal one).
+
+Run-time sensing is exact (no encoder quantisation or gauge noise): the loop's tolerance is what
+the controllers are measured against, and noise would hide it. Fixed seeds: the same table every
+run; the recordings are those `flexarm prove` and `flexarm prove --open-world` diagnose for the
+same seed and index.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from flexarm import tolerances as tol
+from flexarm.diagnose import generate as G
+from flexarm.diagnose import generate_open as GO
+
+CLOSED_TARGETS = 24              # targets per case (the issue asks for 20 or more)
+ACCEPT_MEDIAN_SHARE = 0.95       # median share of the nominal error removed, concealed cases
+ACCEPT_SHARE = 0.90              # ... and at least this share removed ...
+ACCEPT_SHARE_CASES = 0.90        # ... in at least this share of the concealed cases
+CLOSED_NOTHING_LEFT = 2.0        # nominal error RMS within this many tolerances: nothing to remove
+RUNTIME_ONLY_RECORDING = ("sample",)   # term variables no controller has at run time
+KINDS = ("named", "pair", "open", "null", "open null")
+COLUMN_RANGES = {"temperature": GO.TEMPERATURES, "humidity": (25.0, 75.0)}
+
+_ARMS = None
+_CACHE = {"root": None, "derived": {}}
+
+
+def _arm_set():
+    global _ARMS
+    if _ARMS is None:
+        _ARMS = {"named": G.arms(), "open": GO.arms()}
+    return _ARMS
+
+
+def plan(per_family: int, n_pairs: int, n_null: int):
+    """(index, kind, what) of every case: `per_family` cases of every named effect and of every
+    open-world family, `n_pairs` with two named effects, `n_null` nulls (half from each generator).
+    Indices are those of `flexarm prove`'s and `--open-world`'s plans (at their default counts)
+    for the same kind: a case diagnoses a recording those proofs diagnose too."""
+    E, F = G.EFFECTS, tuple(GO.FAMILIES)
+    from flexarm.diagnose import prove as P
+    from flexarm.diagnose import prove_open as PO
+    # the other proofs' default counts place their pairs and nulls after their singles
+    singles, nulls, corrupted, open_per_family = 216, 60, 20, 15
+    out = [(i, "named", (E[i % len(E)],)) for i in range(per_family * len(E))]
+    out += [(i, "pair", effects) for i, kind, effects, _ in P.plan(singles, nulls, corrupted, n_pairs)
+            if kind == "pair"]
+    out += [(i, "open", fam) for i, fam, _ in PO.plan(per_family, 0, F)]
+    out += [(singles + k, "null", ()) for k in range((n_null + 1) // 2)]
+    base = max(per_family, open_per_family) * len(F)
+    out += [(base + k, "open null", None) for k in range(n_null // 2)]
+    return out
+
+
+# ----------------------------------------------------------------------------- one case
+
+def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) -> dict:
+    from flexarm.diagnose.diagnosis import diagnose
+    from flexarm.diagnose.improved import write_improved
+    from flexarm.diagnose.recording import parse_recording
+    from flexarm.derive.armfile import load_arm
+    t0 = time.perf_counter()
+    rec = _recording(seed, index, kind, what, size_scale)
+    arm = rec["arm"]
+    res = diagnose(arm, parse_recording(rec["csv"], arm, path=f"closed-{index}.csv"))
+    t_diag = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory(prefix="flexarm-closed-") as tmp:
+        tmp = Path(tmp)
+        write_improved(arm, res, tmp / "improved.yaml")
+        improved = load_arm(tmp / "improved.yaml")
+        true_path = tmp / "true.yaml"
+        true_path.write_text(_with_effects_yaml(arm, rec["truth_entries"]))
+        truth = load_arm(true_path)
+        t1 = time.perf_counter()
+        folders = {"nominal": _derived(_arm_file_bytes(arm)),
+                   "improved": _derived((tmp / "improved.yaml").read_bytes()),
+                   "true": _derived(true_path.read_bytes())}
+        t_derive = time.perf_counter() - t1
+        from flexarm.sim.plant import Plant
+        plant = Plant(truth)
+        targets, payloads, inputs = _targets(np.random.default_rng([seed, index, 20]), arm, rec)
+        loops = {name: _loop(folder, plant, targets, payloads, inputs) for name, folder in folders.items()}
+    unusable = [v for v in rec["variables"] if v in RUNTIME_ONLY_RECORDING]
+    left_out = [_term_label(t) for t in improved.terms if set(t.variables) & set(RUNTIME_ONLY_RECORDING)]
+    out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
+           "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
+           "findings": [_finding(f) for f in res.findings], "explained": bool(res.explained),
+           "runtime_unusable": unusable, "improved_left_out": left_out,
+           "targets": len(targets), **{name: loop for name, loop in loops.items()},
+           "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}
+    out["share_removed"] = share_removed(loops["nominal"]["rms"], loops["improved"]["rms"])
+    out["nothing_left"] = bool(loops["nominal"]["rms"] <= CLOSED_NOTHING_LEFT * tol.POSE_TOLERANCE)
+    return out
+
+
+def _family(kind, what) -> str:
+    if kind == "named":
+        return what[0]
+    if kind == "pair":
+        return "pair"
+    if kind == "open":
+        return what
+    return kind
+
+
+def _recording(seed, index, kind, what, size_scale) -> dict:
+    """The recording of the case and what the plant hides, as arm-file `effects:` entries."""
+    arms = _arm_set()
+    if kind in ("named", "pair", "null"):
+        case = G.make_case(index, seed, what or (), arm_set=arms["named"], size_scale=size_scale)
+        arm = arms["named"][case.arm_name]
+        entries = [{"effect": e.effect, **{k: getattr(e, k) for k in ("joint", "link", "gauge") if getattr(e, k)},
+                    "value": float(e.value)} for e in case.truths]
+        variables = sorted({v for e in case.truths for v in _named_depends(e, len(arm.links))})
+        return {"arm": arm, "arm_name": case.arm_name, "csv": case.csv, "poses": case.n_poses,
+                "columns": (), "truth_entries": entries, "variables": variables,
+                "recorded_payloads": sorted(set(_column(case.csv, "payload")))}
+    case = GO.make_case(index, seed, what, arm_set=arms["open"], size_scale=size_scale)
+    arm = arms["open"][case.arm_name]
+    cols = {c: _column(case.a.csv, c) for c in case.columns}
+    return {"arm": arm, "arm_name": case.arm_name, "csv": case.a.csv, "poses": case.a.n_poses,
+            "columns": case.columns, "truth_entries": [case.term] if case.term else [],
+            "variables": [case.variable] if case.variable else [],
+            "column_ranges": {c: (float(np.min(v)), float(np.max(v))) for c, v in cols.items()},
+            "recorded_payloads": sorted(set(_column(case.a.csv, "payload")))}
+
+
+def _named_depends(e, n):
+    from flexarm.vocabulary import REGISTRY
+    dep = REGISTRY[e.effect].depends_on
+    place = {k: getattr(e, k) for k in ("joint", "link", "gauge") if getattr(e, k)}
+    return dep(place, n) if callable(dep) else list(dep or ())
+
+
+def _column(csv_text: str, name: str) -> np.ndarray:
+    rows = [ln for ln in csv_text.splitlines() if ln and not ln.startswith("#")]
+    head = rows[0].split(",")
+    k = head.index(name)
+    return np.array([float(r.split(",")[k]) for r in rows[1:]])
+
+
+def _finding(f) -> dict:
+    return {k: f[k] for k in ("effect", "joint", "link", "gauge", "value", "unit", "quantity", "expression",
+                              "strength", "tentative") if k in f}
+
+
+def _term_label(t) -> str:
+    where = ", ".join(f"{k} {getattr(t, k)}" for k in ("joint", "link", "gauge") if getattr(t, k))
+    return f"{t.effect} at {where}: {t.quantity} + {t.expression}"
+
+
+def share_removed(nominal: float, improved: float) -> float | None:
+    """Share of the nominal controller's error beyond the loop's tolerance that the improved one
+    removes (1: down to the tolerance; below 0: worse); None when there was nothing to remove."""
+    excess = nominal - tol.POSE_TOLERANCE
+    if not (math.isfinite(nominal) and math.isfinite(improved)) or excess <= 0:
+        return None
+    return 1.0 - max(improved - tol.POSE_TOLERANCE, 0.0) / excess
+
+
+# ----------------------------------------------------------------------------- arm files, derive
+
+def _arm_file_bytes(arm) -> bytes:
+    return arm.source_bytes
+
+
+def _with_effects_yaml(arm, entries) -> str:
+    data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
+    data["effects"] = list(data.get("effects") or []) + [dict(e) for e in entries]
+    return "# the true arm of a closed-loop case (flexarm.diagnose.prove_closed)\n" + yaml.safe_dump(data, sort_keys=False)
+
+
+def _derived(arm_bytes: bytes) -> Path:
+    """The folder `flexarm derive` writes for this arm file, derived once per process (the same
+    file, byte for byte, is the same folder: the nominal arm of every case, an improved file
+    with nothing in it). The folders live until the process ends."""
+    from flexarm.derive import codegen
+    key = hashlib.sha256(arm_bytes).hexdigest()[:16]
+    got = _CACHE["derived"].get(key)
+    if got is not None:
+        return got
+    root = _root()
+    src = root / f"{key}.yaml"
+    src.write_bytes(arm_bytes)
+    out_dir, files = codegen.derive(str(src), root / key, writing=True)
+    codegen.write(out_dir, files)
+    _CACHE["derived"][key] = out_dir
+    return out_dir
+
+
+def _root() -> Path:
+    if _CACHE["root"] is None:
+        from multiprocessing import util
+        root = Path(tempfile.mkdtemp(prefix="flexarm-closed-derived-"))
+        # multiprocessing's finalizers run in the pool's workers too (atexit does not)
+        util.Finalize(None, shutil.rmtree, args=(str(root), True), exitpriority=1)
+        _CACHE["root"] = root
+    return _CACHE["root"]
+
+
+# ----------------------------------------------------------------------------- the loop
+
+def _targets(rng, arm, rec):
+    """Targets spread over the recordings' joint ranges (a Latin hypercube: every joint's range
+    cut into as many strata as targets, one in each), reached by the rigid arm; a payload of the
+    recording per target (taking turns) and values of its columns (uniform over their range)."""
+    from flexarm.runtime.kinematics import load
+    n, m = len(arm.links), CLOSED_TARGETS
+    lo, hi = np.array(G.RANGES[n], dtype=float).T
+    u = (np.argsort(rng.random((n, m)), axis=1).T + rng.random((m, n))) / m
+    q = np.radians(lo + u * (hi - lo))
+    kin = load(_derived(_arm_file_bytes(arm)))
+    z = np.zeros(n)
+    targets = np.array([kin.fk(qk, z, z) for qk in q])
+    pays = np.array(rec["recorded_payloads"], dtype=float)
+    payloads = pays[rng.permutation(m) % len(pays)]
+    inputs = [{} for _ in range(m)]
+    for c, (a, b) in rec.get("column_ranges", {}).items():
+        for d, v in zip(inputs, rng.uniform(a, b, m)):
+            d[c] = float(v)
+    if "sample" in rec["variables"]:        # the arm anywhere the recording went
+        for d, v in zip(inputs, rng.integers(1, rec["poses"] + 1, m)):
+            d["sample"] = float(v)
+    return targets, payloads, inputs
+
+
+def _loop(folder, plant, targets, payloads, inputs) -> dict:
+    """The compensation loop of the controller derived into `folder` on the true plant, from the
+    rigid command, per target: the pose error the plant reaches, commands, status."""
+    from flexarm.runtime.controller import Controller, pose_error, run_loop
+    from flexarm.runtime.kinematics import NonFinite, Unreachable
+    ctrl = Controller.from_generated(str(folder))
+    errs, its, status = [], [], {}
+    for target, P, var in zip(targets, payloads, inputs):
+        def sense(q, P=P, var=var):
+            return np.asarray(q, dtype=float), plant.solve(q, P, var).strains
+        try:
+            res = run_loop(ctrl, target, sense, ctrl.rigid_command(target))
+        except (Unreachable, NonFinite):
+            status["UNREACHABLE"] = status.get("UNREACHABLE", 0) + 1
+            errs.append(math.nan)
+            its.append(0)
+            continue
+        final = plant.solve(res.q, P, var)
+        errs.append(pose_error(final.pose, target, ctrl.kin.orientation))
+        its.append(res.iterations)
+        status[res.status.name] = status.get(res.status.name, 0) + 1
+    e = np.array(errs)
+    ok = e[np.isfinite(e)]
+    return {"rms": float(np.sqrt(np.mean(ok ** 2))) if ok.size else math.nan,
+            "max": float(np.max(ok)) if ok.size else math.nan,
+            "within_tolerance": int(np.sum(ok <= tol.POSE_TOLERANCE * (1 + 1e-9))),
+            "errors": e.tolist(), "iterations": its, "status": status}
