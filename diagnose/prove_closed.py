@@ -260,16 +260,22 @@ def _targets(rng, arm, rec):
 
 def _loop(folder, plant, targets, payloads, inputs) -> dict:
     """The compensation loop of the controller derived into `folder` on the true plant, from the
-    rigid command, per target: the pose error the plant reaches, commands, status."""
-    from flexarm.runtime.controller import Controller, pose_error, run_loop
+    rigid command, per target: the pose error the plant reaches, commands, status. The controller
+    gets the run-time inputs its generated code asks for (`Controller.inputs`): the payload of the
+    target (what the user commanding the arm knows it carries) and the columns' values; never
+    `sample`, which only the plant has."""
+    from flexarm.runtime.controller import Controller, pose_error
     from flexarm.runtime.kinematics import NonFinite, Unreachable
     ctrl = Controller.from_generated(str(folder))
+    wanted = tuple(getattr(ctrl, "inputs", ()))
     errs, its, status = [], [], {}
     for target, P, var in zip(targets, payloads, inputs):
+        given = {k: (float(P) if k == "payload" else var[k]) for k in wanted}
+
         def sense(q, P=P, var=var):
             return np.asarray(q, dtype=float), plant.solve(q, P, var).strains
         try:
-            res = run_loop(ctrl, target, sense, ctrl.rigid_command(target))
+            res = ctrl.run(target, sense, ctrl.rigid_command(target, **given), **given)
         except (Unreachable, NonFinite):
             status["UNREACHABLE"] = status.get("UNREACHABLE", 0) + 1
             errs.append(math.nan)
@@ -285,3 +291,140 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
             "max": float(np.max(ok)) if ok.size else math.nan,
             "within_tolerance": int(np.sum(ok <= tol.POSE_TOLERANCE * (1 + 1e-9))),
             "errors": e.tolist(), "iterations": its, "status": status}
+
+
+# ----------------------------------------------------------------------------- the table
+
+def _median(v):
+    v = [x for x in v if x is not None and math.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
+def _reaches(loop) -> bool:
+    """Every target within the loop's tolerance (and none lost)."""
+    return loop["within_tolerance"] == len(loop["errors"])
+
+
+def _counted(r) -> bool:
+    """A case the shares are taken over: something concealed that a controller can use at run
+    time, and a nominal error beyond what the loop leaves anyway."""
+    return r["kind"] in ("named", "pair", "open") and not r["runtime_unusable"] and not r["nothing_left"]
+
+
+def _no_worse(r) -> bool:
+    return r["improved"]["rms"] <= r["nominal"]["rms"] + tol.POSE_TOLERANCE
+
+
+def _row(rs) -> dict:
+    counted = [r for r in rs if _counted(r)]
+    shares = [r["share_removed"] for r in counted]
+    usable = [r for r in rs if not r["runtime_unusable"]]
+    return {"cases": len(rs),
+            "nominal": _median([r["nominal"]["rms"] for r in rs]),
+            "improved": _median([r["improved"]["rms"] for r in rs]),
+            "true": _median([r["true"]["rms"] for r in rs]),
+            "counted": len(counted), "median_share": _median(shares),
+            "share_ok": sum(s is not None and s >= ACCEPT_SHARE for s in shares),
+            "nothing_left": sum(r["nothing_left"] for r in rs if r["kind"] in ("named", "pair", "open")),
+            "runtime_unusable": sum(bool(r["runtime_unusable"]) for r in rs),
+            "no_worse": sum(_no_worse(r) for r in rs),
+            "true_reaches": sum(_reaches(r["true"]) for r in usable), "usable": len(usable),
+            "left_out": sum(bool(r["improved_left_out"]) for r in rs)}
+
+
+def summarise(results) -> dict:
+    fams = list(dict.fromkeys([*G.EFFECTS, "pair", *GO.FAMILIES, "null", "open null"]))
+    per = {f: _row([r for r in results if r["family"] == f]) for f in fams
+           if any(r["family"] == f for r in results)}
+    concealed = [r for r in results if r["kind"] in ("named", "pair", "open")]
+    nulls = [r for r in results if r["kind"] in ("null", "open null")]
+    counted = [r for r in concealed if _counted(r)]
+    shares = [r["share_removed"] for r in counted]
+    usable = [r for r in results if not r["runtime_unusable"]]
+    quiet = nulls + [r for r in concealed if r["nothing_left"] and not r["runtime_unusable"]]
+    tot = {"cases": len(results), "concealed": len(concealed), "counted": len(counted),
+           "median_share": _median(shares),
+           "share_ok": sum(s >= ACCEPT_SHARE for s in shares),
+           "share_ok_rate": sum(s >= ACCEPT_SHARE for s in shares) / len(shares) if shares else None,
+           "nothing_left": sum(r["nothing_left"] for r in concealed if not r["runtime_unusable"]),
+           "runtime_unusable": sum(bool(r["runtime_unusable"]) for r in results),
+           "nulls": len(nulls), "quiet": len(quiet), "quiet_no_worse": sum(_no_worse(r) for r in quiet),
+           "true_reaches": sum(_reaches(r["true"]) for r in usable), "usable": len(usable),
+           "targets": sorted({r["targets"] for r in results}),
+           "seconds_per_case": _median([r["seconds"] for r in results]),
+           "seconds_derive": _median([r["seconds_derive"] for r in results])}
+    tot["accepted"] = bool(counted and tot["median_share"] >= ACCEPT_MEDIAN_SHARE
+                           and tot["share_ok_rate"] >= ACCEPT_SHARE_CASES
+                           and tot["quiet_no_worse"] == tot["quiet"]
+                           and tot["true_reaches"] == tot["usable"])
+    return {"per_family": per, "total": tot}
+
+
+def table(summary) -> str:
+    per, tot = summary["per_family"], summary["total"]
+    e = (lambda v: "-" if v is None else f"{v:.2e}")
+    pc = (lambda v: "-" if v is None else f"{v:.1%}")
+    head = (f"{'family':<21}{'cases':>6}{'nominal':>10}{'improved':>10}{'true':>10}{'| counted':>9}"
+            f"{'med share':>10}{'>=90%':>6}{'| nothing':>10}{'run-time':>9}{'null ok':>8}{'true ok':>8}")
+    lines = ["closed loop: pose error (eq. 5.1, RMS over the targets, median over the cases) of the pose the "
+             "true plant reaches", head]
+    for name, p in [*per.items(), ("all", None)]:
+        if name == "all":
+            lines.append("-" * len(head))
+            p = {**_row_of_total(tot)}
+        lines.append(f"{name:<21}{p['cases']:>6}{e(p.get('nominal')):>10}{e(p.get('improved')):>10}"
+                     f"{e(p.get('true')):>10}{p['counted']:>9}{pc(p['median_share']):>10}{p['share_ok']:>6}"
+                     f"{p['nothing_left']:>10}{p['runtime_unusable']:>9}{p['no_worse']:>8}"
+                     f"{p['true_reaches']:>5}/{p['usable']:<2}")
+    lines += [
+        "",
+        f"nominal / improved / true: the controller derived from the arm file the recording was diagnosed with / "
+        f"from its --improved file / from the arm file with the concealed physics; {', '.join(map(str, tot['targets']))} "
+        f"targets per case over the workspace, with the recordings' payloads and columns",
+        f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE:g}), over the "
+        f"counted cases; nothing: nominal already within {CLOSED_NOTHING_LEFT:g} tolerances; run-time: the truth depends "
+        f"on {', '.join(RUNTIME_ONLY_RECORDING)} (no controller has it at run time: counted apart); null ok: improved no "
+        f"worse than nominal + tolerance; true ok: every target within the tolerance",
+        f"median share removed, concealed cases: {pc(tot['median_share'])} of {tot['counted']}"
+        f"   (acceptance >= {ACCEPT_MEDIAN_SHARE:.0%})",
+        f">= {ACCEPT_SHARE:.0%} removed: {tot['share_ok']}/{tot['counted']} = {pc(tot['share_ok_rate'])}"
+        f"   (acceptance >= {ACCEPT_SHARE_CASES:.0%})",
+        f"nulls and nothing-to-remove cases: improved no worse than nominal in {tot['quiet_no_worse']}/{tot['quiet']}"
+        f"   (acceptance: all)",
+        f"true-arm controller within the tolerance on every target: {tot['true_reaches']}/{tot['usable']}"
+        f"   (acceptance: all; {tot['runtime_unusable']} case(s) with a run-time-unusable truth apart)",
+        f"median time per case (diagnose, 3 derives, 3 x {', '.join(map(str, tot['targets']))} loops): "
+        f"{tot['seconds_per_case']:.3g} s, of it derive {tot['seconds_derive']:.3g} s",
+        "ACCEPTED" if tot["accepted"] else "NOT ACCEPTED"]
+    return "\n".join(lines)
+
+
+def _row_of_total(tot) -> dict:
+    return {"cases": tot["cases"], "counted": tot["counted"], "median_share": tot["median_share"],
+            "share_ok": tot["share_ok"], "nothing_left": tot["nothing_left"],
+            "runtime_unusable": tot["runtime_unusable"], "no_worse": tot["quiet_no_worse"],
+            "true_reaches": tot["true_reaches"], "usable": tot["usable"]}
+
+
+def listing(results) -> str:
+    """`--verbose`: every concealed case the improved controller leaves more than 10 % of the
+    nominal error in, with what was concealed and what was found."""
+    lines = []
+    for r in results:
+        s = r["share_removed"]
+        if s is None or s >= ACCEPT_SHARE or r["kind"] not in ("named", "pair", "open"):
+            continue
+        truth = "; ".join(_entry_text(t) for t in r["truths"]) or "nothing"
+        found = "; ".join(_entry_text(f) for f in r["findings"]) or "nothing"
+        lines.append(f"case {r['index']} ({r['family']}, {r['arm']}): share removed {s:.1%} (nominal "
+                     f"{r['nominal']['rms']:.2e}, improved {r['improved']['rms']:.2e}, true {r['true']['rms']:.2e})")
+        lines.append(f"    concealed {truth}")
+        lines.append(f"    found {found}")
+    return "\n".join(lines) if lines else "every concealed case: at least 90 % of the nominal error removed"
+
+
+def _entry_text(d) -> str:
+    where = ", ".join(f"{k} {d[k]}" for k in ("joint", "link", "gauge") if d.get(k))
+    what = (f"{d['quantity']} + {d['expression']}" if d.get("expression")
+            else f"{d['value']:.4g}" if d.get("value") is not None else "")
+    return f"{d['effect']}{' at ' + where if where else ''} {what}".strip()

@@ -1,5 +1,7 @@
 """`flexarm prove`: run the concealed-effect demonstration (flexarm.diagnose.prove) and print its table;
-with `--open-world`, the demonstration on physics outside the vocabulary (flexarm.diagnose.prove_open)."""
+with `--open-world`, the demonstration on physics outside the vocabulary (flexarm.diagnose.prove_open);
+with `--closed-loop`, what the diagnosis' improved arm file does to the compensated pose
+(flexarm.diagnose.prove_closed)."""
 from __future__ import annotations
 
 import json
@@ -13,9 +15,11 @@ from flexarm.errors import InputError
 def add_arguments(p):
     p.add_argument("--cases", type=int, default=216, help="recordings with one effect concealed (default 216)")
     p.add_argument("--nulls", type=int, default=None,
-                   help="recordings with nothing concealed (default 60; with --open-world 40, half with a noise line)")
+                   help="recordings with nothing concealed (default 60; with --open-world 40, half with a noise "
+                        "line; with --closed-loop 8, half of each generator)")
     p.add_argument("--corrupted", type=int, default=20, help="recordings with 3 corrupted rows (default 20)")
-    p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
+    p.add_argument("--pairs", type=int, default=None,
+                   help="recordings with two effects concealed (default 16; with --closed-loop 6)")
     p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
     p.add_argument("--sparse", type=int, default=24,
                    help="recordings with one effect in 20-35 poses at twice the noise (default 24)")
@@ -30,13 +34,22 @@ def add_arguments(p):
     p.add_argument("--open-world", action="store_true",
                    help="physics outside the vocabulary instead (flexarm.diagnose.generate_open), each case "
                         "with a held-out second recording, and the PySINDy anchor")
-    p.add_argument("--per-family", type=int, default=15,
-                   help="with --open-world: cases per family of physics (default 15)")
+    p.add_argument("--per-family", type=int, default=None,
+                   help="with --open-world: cases per family of physics (default 15); with --closed-loop: "
+                        "per named effect and per open-world family (default 2)")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="each case through diagnose, --improved, derive and the compensation loop on the true "
+                        "plant: the pose error of the nominal, improved and true controllers "
+                        "(flexarm.diagnose.prove_closed)")
 
 
 def run(args) -> int:
-    if args.nulls is None:
-        args.nulls = 40 if args.open_world else 60
+    if args.open_world and args.closed_loop:
+        raise InputError("--closed-loop: runs the open-world families itself; give --open-world or --closed-loop")
+    defaults = {"nulls": (40, 8, 60), "pairs": (16, 6, 16), "per_family": (15, 2, 15)}
+    for name, (ow, cl, named) in defaults.items():
+        if getattr(args, name) is None:
+            setattr(args, name, ow if args.open_world else cl if args.closed_loop else named)
     for name in ("cases", "nulls", "corrupted", "pairs", "aliased", "sparse", "per_family"):
         if getattr(args, name) < 0:
             raise InputError(f"--{name.replace('_', '-')}: must not be negative")
@@ -51,7 +64,15 @@ def run(args) -> int:
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
     t0 = time.perf_counter()
-    if args.open_world:
+    if args.closed_loop:
+        from flexarm.diagnose import prove_closed as O
+        cases = O.plan(args.per_family, args.pairs, args.nulls)
+        results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
+        summary = O.summarise(results)
+        print(O.table(summary))
+        if args.verbose:
+            print(O.listing(results))
+    elif args.open_world:
         from flexarm.diagnose import prove_open as O
         cases = O.plan(args.per_family, args.nulls)
         results = _run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
