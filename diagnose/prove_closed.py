@@ -32,9 +32,7 @@ same seed and index.
 """
 from __future__ import annotations
 
-import hashlib
 import math
-import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -45,6 +43,7 @@ import yaml
 from flexarm import tolerances as tol
 from flexarm.diagnose import generate as G
 from flexarm.diagnose import generate_open as GO
+from flexarm.sim.derived import folder_of
 
 CLOSED_TARGETS = 24              # targets per case (the issue asks for 20 or more)
 ACCEPT_MEDIAN_SHARE = 0.95       # median share of the nominal error removed, concealed cases
@@ -56,7 +55,6 @@ KINDS = ("named", "pair", "open", "null", "open null")
 COLUMN_RANGES = {"temperature": GO.TEMPERATURES, "humidity": (25.0, 75.0)}
 
 _ARMS = None
-_CACHE = {"root": None, "derived": {}}
 
 
 def _arm_set():
@@ -106,9 +104,9 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
         true_path.write_text(_with_effects_yaml(arm, rec["truth_entries"]))
         truth = load_arm(true_path)
         t1 = time.perf_counter()
-        folders = {"nominal": _derived(_arm_file_bytes(arm)),
-                   "improved": _derived((tmp / "improved.yaml").read_bytes()),
-                   "true": _derived(true_path.read_bytes())}
+        folders = {"nominal": folder_of(arm.source_bytes),
+                   "improved": folder_of((tmp / "improved.yaml").read_bytes()),
+                   "true": folder_of(true_path.read_bytes())}
         t_derive = time.perf_counter() - t1
         from flexarm.sim.plant import Plant
         plant = Plant(truth)
@@ -194,42 +192,10 @@ def share_removed(nominal: float, improved: float) -> float | None:
 
 # ----------------------------------------------------------------------------- arm files, derive
 
-def _arm_file_bytes(arm) -> bytes:
-    return arm.source_bytes
-
-
 def _with_effects_yaml(arm, entries) -> str:
     data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
     data["effects"] = list(data.get("effects") or []) + [dict(e) for e in entries]
     return "# the true arm of a closed-loop case (flexarm.diagnose.prove_closed)\n" + yaml.safe_dump(data, sort_keys=False)
-
-
-def _derived(arm_bytes: bytes) -> Path:
-    """The folder `flexarm derive` writes for this arm file, derived once per process (the same
-    file, byte for byte, is the same folder: the nominal arm of every case, an improved file
-    with nothing in it). The folders live until the process ends."""
-    from flexarm.derive import codegen
-    key = hashlib.sha256(arm_bytes).hexdigest()[:16]
-    got = _CACHE["derived"].get(key)
-    if got is not None:
-        return got
-    root = _root()
-    src = root / f"{key}.yaml"
-    src.write_bytes(arm_bytes)
-    out_dir, files = codegen.derive(str(src), root / key, writing=True)
-    codegen.write(out_dir, files)
-    _CACHE["derived"][key] = out_dir
-    return out_dir
-
-
-def _root() -> Path:
-    if _CACHE["root"] is None:
-        from multiprocessing import util
-        root = Path(tempfile.mkdtemp(prefix="flexarm-closed-derived-"))
-        # multiprocessing's finalizers run in the pool's workers too (atexit does not)
-        util.Finalize(None, shutil.rmtree, args=(str(root), True), exitpriority=1)
-        _CACHE["root"] = root
-    return _CACHE["root"]
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -243,7 +209,7 @@ def _targets(rng, arm, rec):
     lo, hi = np.array(G.RANGES[n], dtype=float).T
     u = (np.argsort(rng.random((n, m)), axis=1).T + rng.random((m, n))) / m
     q = np.radians(lo + u * (hi - lo))
-    kin = load(_derived(_arm_file_bytes(arm)))
+    kin = load(folder_of(arm.source_bytes))
     z = np.zeros(n)
     targets = np.array([kin.fk(qk, z, z) for qk in q])
     pays = np.array(rec["recorded_payloads"], dtype=float)

@@ -59,25 +59,81 @@ class Setup:
     kin: rk.Kinematics
     params: rp.Params                # what the controller knows of the arm (Z, nominal statics)
     branch: int = -1
+    # An arm file with effects or terms: the folder of its own derivation, where the controller's
+    # kinematics and numbers come from (flexarm.sim.derived); None: as the arm's lengths find them.
+    folder: object = None
+    inputs: dict = field(default_factory=dict)   # run-time values of the recording columns (temperature)
 
     @classmethod
-    def of(cls, arm, plant=None, branch=-1):
+    def of(cls, arm, plant=None, branch=-1, inputs=None):
         plant = plant or Plant(arm)
-        return cls(arm, plant, kinematics_for(arm), params_for(arm), int(branch))
+        if arm.effects or arm.terms:
+            from flexarm.sim.derived import for_arm
+            folder = for_arm(arm)
+            return cls(arm, plant, rk.load(folder), rp.load(folder), int(branch), folder, dict(inputs or {}))
+        return cls(arm, plant, kinematics_for(arm), params_for(arm), int(branch), None, dict(inputs or {}))
 
     @property
     def Z(self) -> np.ndarray:
         return self.params.require_Z()
 
     def controller(self, predictive=False, **kw) -> rc.Controller:
-        """As `Controller.from_generated(arm.name)` builds it (params_for: the same numbers)."""
+        """As `Controller.from_generated` builds it: from the arm's own derived folder when it has
+        effects, else from params_for's numbers (the same as generated/<name>/params.py)."""
+        if self.folder is not None:
+            return rc.Controller.from_generated(self.folder, predictive, branch=self.branch, **kw)
         return rc.Controller.from_params(self.kin, self.params, predictive, branch=self.branch, **kw)
 
+    def not_modelled(self) -> list[str]:
+        """The arm file's effects and terms the controller does not carry, with the reason (the
+        compensated error shows them): what derive recorded as left out."""
+        if not (self.arm.effects or self.arm.terms):
+            return []
+        effects = getattr(self.params, "effects", None)
+        if effects is None:
+            return ["every effect and term of the arm file (this derivation carries none into the controller)"]
+        return [_left_out_text(e) for e in effects.get("left_out", ())]
+
+    def variables(self):
+        """What the plant's terms read besides q, tau and payload (None: nothing given). A term on
+        the recording order sees `sample` 1 (as the plant's single pose does), batch or not."""
+        out = dict(self.inputs)
+        if any("sample" in t.variables for t in self.arm.terms):
+            out.setdefault("sample", 1.0)
+        return out or None
+
+    def controller_inputs(self, ctrl, payload) -> dict:
+        """The run-time inputs `ctrl` asks for (Controller.inputs): the payload it carries and the
+        values of the recording columns."""
+        out = {}
+        for k in getattr(ctrl, "inputs", ()):
+            if k == "payload":
+                out[k] = float(payload)
+            elif k in self.inputs:
+                out[k] = float(self.inputs[k])
+            else:
+                from flexarm.errors import InputError
+                raise InputError(f"{self.arm.path or self.arm.name}: the controller needs a value of {k!r} "
+                                 f"(--input {k}=VALUE)")
+        return out
+
     def sense(self, payload):
+        variables = self.variables()
+
         def read(q):
-            st = self.plant.solve(q, payload)
+            st = self.plant.solve(q, payload, variables)
             return np.asarray(q, dtype=float), st.strains
         return read
+
+
+def _left_out_text(e) -> str:
+    if isinstance(e, str):
+        return e
+    where = ", ".join(f"{k} {e[k]}" for k in ("joint", "link", "gauge") if e.get(k))
+    what = e.get("expression") or e.get("value")
+    return (f"{e.get('effect', '?')}{' at ' + where if where else ''}"
+            + (f" ({e['quantity']} + {what})" if e.get("quantity") else f" = {what}" if what is not None else "")
+            + (f": {e['reason']}" if e.get("reason") else ""))
 
 
 @dataclass
@@ -113,10 +169,11 @@ def point_to_point(setup: Setup, target, payload=None, predictive=False, control
     if target.shape == (2,):
         target = np.append(target, 0.0)
     ctrl = controller or setup.controller(predictive, **kw)
-    q_rigid = ctrl.rigid_command(target)
-    rigid = setup.plant.solve(q_rigid, payload)
-    res = ctrl.run(target, setup.sense(payload), q_rigid)
-    final = setup.plant.solve(res.q, payload)
+    given = setup.controller_inputs(ctrl, payload)
+    q_rigid = ctrl.rigid_command(target, **given)
+    rigid = setup.plant.solve(q_rigid, payload, setup.variables())
+    res = ctrl.run(target, setup.sense(payload), q_rigid, **given)
+    final = setup.plant.solve(res.q, payload, setup.variables())
     err = rc.pose_error(final.pose, target, setup.kin.orientation)
     return PointResult(target, q_rigid, rigid.pose, res.status, res.q, final.pose,
                        res.iterations, err, res.history)
@@ -141,16 +198,18 @@ def path(setup: Setup, start, end, duration, steps, payload=None, predictive=Fal
     payload = setup.arm.payload if payload is None else payload
     t, targets = trajectory.straight_line(start, end, duration, steps)
     ctrl = controller or setup.controller(predictive)
-    q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
-    rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid))
-    flexible = setup.plant.solve(q_rigid, payload).pose
+    given = setup.controller_inputs(ctrl, payload)
+    q_rigid = np.array([ctrl.rigid_command(p, **given) for p in targets])
+    rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid), **given)
+    variables = setup.variables()
+    flexible = setup.plant.solve(q_rigid, payload, variables).pose
     sense = setup.sense(payload)
     comp, its, status = [], [], []
     q = q_rigid[0]
     for p in targets:
-        res = ctrl.run(p, sense, q)
+        res = ctrl.run(p, sense, q, **given)
         q = res.q
-        comp.append(setup.plant.solve(q, payload).pose)
+        comp.append(setup.plant.solve(q, payload, variables).pose)
         its.append(res.iterations)
         status.append(res.status)
     return PathResult(t, targets, rigid_arm, flexible, np.array(comp), np.array(its), status)

@@ -12,6 +12,7 @@ the same link lengths.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from flexarm import jsonout, outpaths
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError
-from flexarm.numbers import option_float
+from flexarm.numbers import option_float, parse_decimal
 from flexarm.runtime.kinematics import Unreachable
 
 
@@ -35,6 +36,9 @@ def add_arguments(p):
     p.add_argument("--statics", choices=PLANT_STATICS, default=None,
                    help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
     p.add_argument("--predictive", action="store_true", help="predict the deflections at the commanded configuration")
+    p.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
+                   help="value of a recording column the arm file's terms use (e.g. temperature=31.5), for the "
+                        "plant and the controller; sample=N sets the recording order a drift term sees (default 1)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw the result")
 
@@ -60,7 +64,8 @@ def run(args) -> int:
 
     arm = load_arm(args.arm).with_statics(args.statics)
     from flexarm.sim.plant import check_term_columns
-    check_term_columns(arm.terms, set(), "a simulation (it has no recording columns)", args.arm)
+    inputs = _inputs(args.input)
+    check_term_columns(arm.terms, set(inputs), "the simulation (give it with --input NAME=VALUE)", args.arm)
     if args.payload is not None and not (math.isfinite(args.payload) and args.payload >= 0):
         raise InputError(f"--payload: must be a finite number >= 0, got {args.payload}")
     if not 1 <= args.steps <= tol.MAX_PATH_STEPS:
@@ -77,16 +82,39 @@ def run(args) -> int:
     # Out-of-range input (a payload of 1e300) overflows inside the plant: the results are then
     # not finite and refused (jsonout), which says more than numpy's warnings would.
     with np.errstate(all="ignore"):
-        return _run(args, arm, targets)
+        return _run(args, arm, targets, inputs)
 
 
-def _run(args, arm, targets) -> int:
+def _inputs(items) -> dict:
+    out = {}
+    for k, item in enumerate(items, start=1):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise InputError(f"--input #{k}: expected NAME=VALUE, got {item!r}")
+        try:
+            v = parse_decimal(value.strip())
+        except ValueError:
+            raise InputError(f"--input {name}: expected a plain decimal number, got {value!r}") from None
+        if not math.isfinite(v):
+            raise InputError(f"--input {name}: must be finite, got {value!r}")
+        if name in out:
+            raise InputError(f"--input {name}: given twice")
+        out[name] = v
+    return out
+
+
+def _run(args, arm, targets, inputs) -> int:
     from flexarm.sim import experiment as ex
     try:
-        setup = ex.Setup.of(arm, branch=args.branch)
+        setup = ex.Setup.of(arm, branch=args.branch, inputs=inputs)
     except ModuleNotFoundError as exc:
         raise InputError(f"{args.arm}: {exc}") from None
     payload = arm.payload if args.payload is None else args.payload
+    # Said before the numbers: what of the arm file the controller cannot compensate (the
+    # compensated error shows it); on stderr, so that --json stays one document.
+    for what in setup.not_modelled():
+        print(f"note: the controller does not model {what}; the compensated error shows it", file=sys.stderr)
     if args.mode == "path":
         return _path(args, setup, targets, payload)
     results = []
