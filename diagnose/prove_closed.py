@@ -115,6 +115,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     unusable = [v for v in rec["variables"] if v in RUNTIME_ONLY_RECORDING]
     left_out = [_term_label(t) for t in improved.terms if set(t.variables) & set(RUNTIME_ONLY_RECORDING)]
     out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
+           "target_poses": targets.tolist(), "payloads": payloads.tolist(), "inputs": inputs,
            "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
            "findings": [_finding(f) for f in res.findings], "explained": bool(res.explained),
            "runtime_unusable": unusable, "improved_left_out": left_out,
@@ -234,7 +235,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
     from flexarm.runtime.kinematics import NonFinite, Unreachable
     ctrl = Controller.from_generated(str(folder))
     wanted = tuple(getattr(ctrl, "inputs", ()))
-    errs, its, status = [], [], {}
+    errs, its, status, qs = [], [], {}, []
     for target, P, var in zip(targets, payloads, inputs):
         given = {k: (float(P) if k == "payload" else var[k]) for k in wanted}
 
@@ -246,17 +247,19 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
             status["UNREACHABLE"] = status.get("UNREACHABLE", 0) + 1
             errs.append(math.nan)
             its.append(0)
+            qs.append(None)
             continue
         final = plant.solve(res.q, P, var)
         errs.append(pose_error(final.pose, target, ctrl.kin.orientation))
         its.append(res.iterations)
+        qs.append([float(v) for v in res.q])
         status[res.status.name] = status.get(res.status.name, 0) + 1
     e = np.array(errs)
     ok = e[np.isfinite(e)]
     return {"rms": float(np.sqrt(np.mean(ok ** 2))) if ok.size else math.nan,
             "max": float(np.max(ok)) if ok.size else math.nan,
             "within_tolerance": int(np.sum(ok <= tol.POSE_TOLERANCE * (1 + 1e-9))),
-            "errors": e.tolist(), "iterations": its, "status": status}
+            "errors": e.tolist(), "iterations": its, "status": status, "q": qs}
 
 
 # ----------------------------------------------------------------------------- the table
