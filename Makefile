@@ -42,9 +42,10 @@ check-drift: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py --out build/bench.json
 
-## Both proofs: concealed named effects, then physics outside the vocabulary (both tables, even if the first fails).
+## The three proofs: concealed named effects, physics outside the vocabulary, and the closed loop
+## (diagnose -> --improved -> derive -> the controller on the true plant); every table, even if one fails.
 prove: $(STAMP)
-	$(FLEXARM) prove; status=$$?; $(FLEXARM) prove --open-world || exit 1; exit $$status
+	$(FLEXARM) prove; status=$$?; $(FLEXARM) prove --open-world || status=1; $(FLEXARM) prove --closed-loop || exit 1; exit $$status
 
 ## Cortex-M4F and ARM Linux cross builds (qemu vs host), sanitizers, a bounded fuzz run.
 EMBEDDED_FLAGS ?=
