@@ -93,6 +93,38 @@ def linear_z_cost(setup, rows):
     return out
 
 
+EFFECTS_ARM = "feng3_effects.yaml"       # feng3 with every effect the kinematics carry, and terms
+EFFECTS_INPUTS = {"temperature": 30.0}   # the value of its column term's recording column
+
+
+def effects_arm(rows, statics="linear"):
+    """An arm file with effects (arms/feng3_effects.yaml) on its own plant, compensated by the
+    nominal feng3 controller and by the controller derived from the file itself (what simulate
+    uses): the effects the controller models go, what it cannot model it says, and it stays."""
+    import dataclasses
+    from flexarm.derive.armfile import load_arm
+    from flexarm.sim.experiment import Setup, point_to_point
+    arm = load_arm(ARMS / EFFECTS_ARM).with_statics(statics)
+    own = Setup.of(arm, inputs=EFFECTS_INPUTS)
+    nominal = dataclasses.replace(Setup.of(load_arm(ARMS / "feng3.yaml").with_statics(statics)), plant=own.plant,
+                                  inputs=EFFECTS_INPUTS)
+    given = ", ".join(f"{k} {v:g}" for k, v in EFFECTS_INPUTS.items())
+    lines = [f"Arm file with effects ({EFFECTS_ARM}: {len(arm.effects)} named effects, {len(arm.terms)} terms; "
+             f"{given}): final pose error (eq. 5.1) on its plant, controller of feng3 / of its own derivation"]
+    for what in own.not_modelled():
+        lines.append(f"  the controller does not model {what}")
+    data = []
+    for r in rows:
+        P = float(r["payload_lbf"])
+        target = (float(r["desired_x"]), float(r["desired_y"]), math.radians(float(r["desired_phi_deg"])))
+        a, b = point_to_point(nominal, target, P), point_to_point(own, target, P)
+        lines.append(f"  P {P:3.0f} pt {r['point']:>2}: {a.error:.1e} / {b.error:.1e}  ({b.iterations} iterations, "
+                     f"{b.status.name.lower()})")
+        data.append({"payload": P, "point": int(r["point"]), "nominal_error": a.error, "own_error": b.error,
+                     "own_status": b.status.name.lower()})
+    return lines, data
+
+
 def figure_16(setup, out):
     from flexarm.sim.experiment import path
     from flexarm.sim.figures import path_figure
@@ -209,9 +241,10 @@ def run(args) -> int:
     l1, d1, setup = tables_x_xi(out, args.statics)
     l2, png = figure_16(setup, out)
     l3, d3 = two_link(out, args.statics)
-    text = "\n".join(l1 + [""] + l2 + [""] + l3) + "\n"
+    l4, d4 = effects_arm(_rows("table10_11_simulation_point_to_point.csv"), args.statics)
+    text = "\n".join(l1 + [""] + l2 + [""] + l3 + [""] + l4) + "\n"
     sys.stdout.write(text)
-    js = json.dumps({"tables_x_xi": d1, "two_link": d3}, indent=1, default=str)
+    js = json.dumps({"tables_x_xi": d1, "two_link": d3, "effects_arm": d4}, indent=1, default=str)
     for name, content in (("tables.txt", text), ("tables.json", js)):
         outpaths.write_file("--out", out / name, lambda p, c=content: pathlib.Path(p).write_text(c))
     return 0
