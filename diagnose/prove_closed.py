@@ -242,7 +242,9 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
         def sense(q, P=P, var=var):
             return np.asarray(q, dtype=float), plant.solve(q, P, var).strains
         try:
-            res = ctrl.run(target, sense, ctrl.rigid_command(target, **given), **given)
+            if given:
+                ctrl.set_inputs(**given)
+            res = ctrl.run(target, sense, ctrl.rigid_command(target), **given)
         except (Unreachable, NonFinite):
             status["UNREACHABLE"] = status.get("UNREACHABLE", 0) + 1
             errs.append(math.nan)

@@ -116,9 +116,11 @@ class Controller:
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
     def rigid_command(self, target) -> np.ndarray:
-        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command."""
+        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command; an arm
+        with run-time inputs at the values set last (set_inputs), as the C controller's."""
         z = np.zeros(self.kin.n)
-        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch)
+        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch,
+                           **(self._inputs() if self.inputs else {}))
 
     def reset(self, target):
         self.target = np.array(target, dtype=float)

@@ -170,7 +170,9 @@ def point_to_point(setup: Setup, target, payload=None, predictive=False, control
         target = np.append(target, 0.0)
     ctrl = controller or setup.controller(predictive, **kw)
     given = setup.controller_inputs(ctrl, payload)
-    q_rigid = ctrl.rigid_command(target, **given)
+    if given:
+        ctrl.set_inputs(**given)
+    q_rigid = ctrl.rigid_command(target)
     rigid = setup.plant.solve(q_rigid, payload, setup.variables())
     res = ctrl.run(target, setup.sense(payload), q_rigid, **given)
     final = setup.plant.solve(res.q, payload, setup.variables())
@@ -199,7 +201,9 @@ def path(setup: Setup, start, end, duration, steps, payload=None, predictive=Fal
     t, targets = trajectory.straight_line(start, end, duration, steps)
     ctrl = controller or setup.controller(predictive)
     given = setup.controller_inputs(ctrl, payload)
-    q_rigid = np.array([ctrl.rigid_command(p, **given) for p in targets])
+    if given:
+        ctrl.set_inputs(**given)
+    q_rigid = np.array([ctrl.rigid_command(p) for p in targets])
     rigid_arm = setup.kin.fk(q_rigid, np.zeros_like(q_rigid), np.zeros_like(q_rigid), **given)
     variables = setup.variables()
     flexible = setup.plant.solve(q_rigid, payload, variables).pose
