@@ -99,7 +99,6 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     with tempfile.TemporaryDirectory(prefix="flexarm-closed-") as tmp:
         tmp = Path(tmp)
         write_improved(arm, res, tmp / "improved.yaml")
-        improved = load_arm(tmp / "improved.yaml")
         true_path = tmp / "true.yaml"
         true_path.write_text(_with_effects_yaml(arm, rec["truth_entries"]))
         truth = load_arm(true_path)
@@ -113,7 +112,8 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
         targets, payloads, inputs = _targets(np.random.default_rng([seed, index, 20]), arm, rec)
         loops = {name: _loop(folder, plant, targets, payloads, inputs) for name, folder in folders.items()}
     unusable = [v for v in rec["variables"] if v in RUNTIME_ONLY_RECORDING]
-    left_out = [_term_label(t) for t in improved.terms if set(t.variables) & set(RUNTIME_ONLY_RECORDING)]
+    from flexarm.runtime.params import load as load_params
+    left_out = list((load_params(folders["improved"]).effects or {}).get("left_out", ()))
     out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
            "target_poses": targets.tolist(), "payloads": payloads.tolist(), "inputs": inputs,
            "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
@@ -175,11 +175,6 @@ def _column(csv_text: str, name: str) -> np.ndarray:
 def _finding(f) -> dict:
     return {k: f[k] for k in ("effect", "joint", "link", "gauge", "value", "unit", "quantity", "expression",
                               "strength", "tentative") if k in f}
-
-
-def _term_label(t) -> str:
-    where = ", ".join(f"{k} {getattr(t, k)}" for k in ("joint", "link", "gauge") if getattr(t, k))
-    return f"{t.effect} at {where}: {t.quantity} + {t.expression}"
 
 
 def share_removed(nominal: float, improved: float) -> float | None:

@@ -78,7 +78,9 @@ def test_improved_controller_removes_a_concealed_joint_offset(offset_case):
 def test_a_drift_in_the_recording_order_is_counted_apart():
     r = C.run_case(SEED, 5, "open", "drift")
     assert r["runtime_unusable"] == ["sample"]
-    assert any("sample" in t for t in r["improved_left_out"]), r["improved_left_out"]
+    # derive left the fitted drift out of the improved controller, and said why
+    assert any("sample" in (t.get("expression") or "") and "sample" in t["reason"] for t in r["improved_left_out"]), \
+        r["improved_left_out"]
     # the plant at run time sits anywhere the recording went: no controller knows where
     assert r["true"]["rms"] > 10 * tol.POSE_TOLERANCE
     s = C.summarise([r])
