@@ -227,7 +227,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
     target (what the user commanding the arm knows it carries) and the columns' values; never
     `sample`, which only the plant has."""
     from flexarm.runtime.controller import Controller, pose_error
-    from flexarm.runtime.kinematics import NonFinite, Unreachable
+    from flexarm.runtime.kinematics import NoConvergence, NonFinite, Unreachable
     ctrl = Controller.from_generated(str(folder))
     wanted = tuple(getattr(ctrl, "inputs", ()))
     errs, its, status, qs = [], [], {}, []
@@ -240,8 +240,9 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
             if given:
                 ctrl.set_inputs(**given)
             res = ctrl.run(target, sense, ctrl.rigid_command(target), **given)
-        except (Unreachable, NonFinite):
-            status["UNREACHABLE"] = status.get("UNREACHABLE", 0) + 1
+        except (Unreachable, NonFinite, NoConvergence) as exc:     # no rigid command
+            name = {Unreachable: "UNREACHABLE", NonFinite: "NONFINITE"}.get(type(exc), "NO_CONVERGENCE")
+            status[name] = status.get(name, 0) + 1
             errs.append(math.nan)
             its.append(0)
             qs.append(None)
