@@ -46,11 +46,11 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
-# An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0011)
+# An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0014)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding
 IK_EFFECT_ITERATIONS = 5       # IK: nominal closed form repeated while lengths or shear depend on the pose
-IK_EFFECT_NEWTON_STEPS = 4     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
-IK_EFFECT_TOL = 1e-11          # last pass's change above this (rad; lengths relative to the span) is NO_CONVERGENCE
+IK_EFFECT_NEWTON_STEPS = 5     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
+IK_EFFECT_TOL = 1e-13          # last pass's change or Newton step above this (rad; lengths relative to the span) is NO_CONVERGENCE: |FK(IK(x)) - x| <= 1e-12 relative
 IK_EFFECT_TOL_FLOAT = 1e-4     # the same in the C float variant
 CONTROL_EFFECT_PASSES = 3      # controller with effects: deflections <-> true joint angles (their root angles) passes; each changes D by ~1e-6 of the last
 
@@ -62,6 +62,13 @@ EMBEDDED_FLOAT_REL = 1e-5      # float results, relative to max(1, |host value|)
 PLANT_TOLERANCE = 1e-13        # fixed point on the deflected geometry: largest step in D/sum(L), dth, q (rad)
 PLANT_MAX_ITERATIONS = 200
 SECOND_ORDER_NODES = 24        # Chebyshev-Lobatto nodes per smooth piece of a link (statics: second-order); spectral, exact for degree < 24
+# Second-order controller (flexarm.runtime.second_order, runtime/c/second_order.c: the same numbers)
+CONTROLLER_SECOND_ORDER_NODES = 10   # nodes per smooth piece of a link in the controller's link statics: feng3's tip values to rounding (8: 1e-12, 6: 3e-9 in)
+SECOND_ORDER_MAX_NODES = 60    # nodes per link the C controller holds (FA_SO_MAX_NODES): 6 pieces of 10
+SECOND_ORDER_LINK_TOLERANCE = 1e-13        # fixed point of the link statics: largest step of a tip value (D, L dth, shortening) / max(1, sum L)
+SECOND_ORDER_LINK_TOLERANCE_FLOAT = 1e-6   # the same in the C float variant (float rounding is ~6e-8 per operation)
+SECOND_ORDER_LINK_MAX_PASSES = 40          # passes of that fixed point before NO_CONVERGENCE (feng3: 5-8)
+SECOND_ORDER_PAYLOAD_MIN_C2 = 1e-2          # the payload behind the axial forces is read from the links' transverse tip forces when sum c_i^2 reaches this (some link 6 deg off vertical); else it keeps its estimate
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops
 PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's payload estimate

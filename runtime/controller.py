@@ -95,7 +95,7 @@ class Controller:
         self.target = None
         self.iterations = 0
         # Run-time inputs of an arm derived with effects (payload, recording columns): given to
-        # step/run as keywords; payload defaults to the arm file's (docs/adr/0011).
+        # step/run as keywords; payload defaults to the arm file's (docs/adr/0014).
         self.inputs = kinematics.inputs
         self.input_values = {"payload": kinematics.default_payload} if "payload" in self.inputs else {}
 
@@ -103,24 +103,30 @@ class Controller:
     def from_generated(cls, name, predictive: bool = False, **kw) -> "Controller":
         """The controller of arm `name` from generated/<name>/ alone (kinematics.py, params.py):
         numpy and the generated code, nothing symbolic. `name` may be the folder `flexarm derive`
-        wrote, anywhere (flexarm.runtime.locate). `kw`: branch, tolerance, ..."""
+        wrote, anywhere (flexarm.runtime.locate). `kw`: branch, tolerance, statics, ..."""
         from flexarm.runtime import kinematics as rk
         from flexarm.runtime import params as rp
         return cls.from_params(rk.load(name), rp.load(name), predictive, **kw)
 
     @classmethod
-    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, **kw) -> "Controller":
+    def from_params(cls, kinematics: Kinematics, params, predictive: bool = False, statics=None,
+                    **kw) -> "Controller":
         """From an arm's `flexarm.runtime.params.Params`; `predictive` adds the Predictor on the
-        nominal statics of the same params."""
+        nominal statics of the same params. `statics` (default the arm file's, params.statics):
+        `second-order` gives flexarm.runtime.second_order.SecondOrderController."""
+        if (params.statics if statics is None else statics) == "second-order":
+            from flexarm.runtime.second_order import SecondOrderController
+            return SecondOrderController.from_params(kinematics, params, predictive, **kw)
         pred = Predictor(params.static_model(), params.sensitivity) if predictive else None
         return cls(kinematics, params.require_Z(), params.gravity, predictor=pred, **kw)
 
-    def rigid_command(self, target) -> np.ndarray:
-        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command; an arm
-        with run-time inputs at the values set last (set_inputs), as the C controller's."""
+    def rigid_command(self, target, **inputs) -> np.ndarray:
+        """Rigid-body IK (zero deflections): the thesis' 'without compensation' command (with an
+        arm's effects: its joint map and lengths at the run-time inputs)."""
+        if inputs:
+            self.set_inputs(**inputs)
         z = np.zeros(self.kin.n)
-        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch,
-                           **(self._inputs() if self.inputs else {}))
+        return self.kin.ik(np.asarray(target, dtype=float), z, z, self.branch, **self._inputs())
 
     def reset(self, target):
         self.target = np.array(target, dtype=float)

@@ -79,7 +79,10 @@ class Setup:
 
     def controller(self, predictive=False, **kw) -> rc.Controller:
         """As `Controller.from_generated` builds it: from the arm's own derived folder when it has
-        effects, else from params_for's numbers (the same as generated/<name>/params.py)."""
+        effects, else from params_for's numbers (the same as generated/<name>/params.py); for the
+        arm's statics (a `--statics` of the command included): `second-order` gives the
+        second-order controller (flexarm.runtime.second_order)."""
+        kw.setdefault("statics", self.arm.statics)
         if self.folder is not None:
             return rc.Controller.from_generated(self.folder, predictive, branch=self.branch, **kw)
         return rc.Controller.from_params(self.kin, self.params, predictive, branch=self.branch, **kw)

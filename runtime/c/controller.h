@@ -48,7 +48,7 @@ enum fa_status {
 typedef int (*FA_NAME(fa_fk_fn))(const fa_real q[], const fa_real D[], const fa_real T[], fa_real pose[3]);
 typedef int (*FA_NAME(fa_ik_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], int branch, fa_real q[]);
 
-/* An arm derived with effects (flexarm.derive.effects, docs/adr/0011): its generated
+/* An arm derived with effects (flexarm.derive.effects, docs/adr/0014): its generated
  * <name>_fk, _ik, _readings and _joints take the run-time inputs in[] (<NAME>_IN_* indices). */
 typedef int (*FA_NAME(fa_fkx_fn))(const fa_real q[], const fa_real D[], const fa_real T[], const fa_real in[], fa_real pose[3]);
 typedef int (*FA_NAME(fa_ikx_fn))(const fa_real pose[3], const fa_real D[], const fa_real T[], const fa_real in[], int branch, fa_real q[]);
@@ -110,6 +110,14 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
  * holds the new command; on any other status q_cmd = q_meas. */
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[]);
+
+/* The rest of a step once c->D and c->T hold the deflections at q_meas: pose (less `shift`,
+ * x and y, when the chords are shorter than the kinematics' lengths; 0: none), error, and on
+ * FA_MOVE the IK's command for the target (plus `shift`) in q_cmd. fa_control_step is
+ * fa_deflections followed by this; the second-order controller (second_order.h) calls it
+ * with its own deflections and chords. */
+int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real shift[2],
+                                fa_real q_cmd[]);
 
 #ifdef __cplusplus
 }
