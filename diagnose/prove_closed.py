@@ -122,7 +122,10 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
            "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}
     out["share_removed"] = share_removed(loops["nominal"]["rms"], loops["improved"]["rms"])
-    out["nothing_left"] = bool(loops["nominal"]["rms"] <= CLOSED_NOTHING_LEFT * tol.POSE_TOLERANCE)
+    if out["share_removed"] is not None and loops["improved"]["lost"] > loops["nominal"]["lost"]:
+        out["share_removed"] = 0.0      # targets the improved controller loses: it failed there
+    # nothing to remove: within a few tolerances (or, not finite, nothing the nominal controller reached)
+    out["nothing_left"] = not bool(loops["nominal"]["rms"] > CLOSED_NOTHING_LEFT * tol.POSE_TOLERANCE)
     return out
 
 
@@ -181,8 +184,10 @@ def share_removed(nominal: float, improved: float) -> float | None:
     """Share of the nominal controller's error beyond the loop's tolerance that the improved one
     removes (1: down to the tolerance; below 0: worse); None when there was nothing to remove."""
     excess = nominal - tol.POSE_TOLERANCE
-    if not (math.isfinite(nominal) and math.isfinite(improved)) or excess <= 0:
+    if not math.isfinite(nominal) or excess <= 0:
         return None
+    if not math.isfinite(improved):
+        return 0.0
     return 1.0 - max(improved - tol.POSE_TOLERANCE, 0.0) / excess
 
 
@@ -257,6 +262,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
     return {"rms": float(np.sqrt(np.mean(ok ** 2))) if ok.size else math.nan,
             "max": float(np.max(ok)) if ok.size else math.nan,
             "within_tolerance": int(np.sum(ok <= tol.POSE_TOLERANCE * (1 + 1e-9))),
+            "lost": int(np.sum(~np.isfinite(e))),        # no rigid command (its IK failed)
             "errors": e.tolist(), "iterations": its, "status": status, "q": qs}
 
 
@@ -275,7 +281,8 @@ def _reaches(loop) -> bool:
 def _counted(r) -> bool:
     """A case the shares are taken over: something concealed that a controller can use at run
     time, and a nominal error beyond what the loop leaves anyway."""
-    return r["kind"] in ("named", "pair", "open") and not r["runtime_unusable"] and not r["nothing_left"]
+    return (r["kind"] in ("named", "pair", "open") and not r["runtime_unusable"] and not r["nothing_left"]
+            and r["share_removed"] is not None)
 
 
 def _no_worse(r) -> bool:
@@ -313,6 +320,7 @@ def summarise(results) -> dict:
            "median_share": _median(shares),
            "share_ok": sum(s >= ACCEPT_SHARE for s in shares),
            "share_ok_rate": sum(s >= ACCEPT_SHARE for s in shares) / len(shares) if shares else None,
+           "lost_targets": {k: sum(r[k].get("lost", 0) for r in results) for k in ("nominal", "improved", "true")},
            "nothing_left": sum(r["nothing_left"] for r in concealed if not r["runtime_unusable"]),
            "runtime_unusable": sum(bool(r["runtime_unusable"]) for r in results),
            "nulls": len(nulls), "quiet": len(quiet), "quiet_no_worse": sum(_no_worse(r) for r in quiet),
@@ -360,6 +368,8 @@ def table(summary) -> str:
         f"   (acceptance: all)",
         f"true-arm controller within the tolerance on every target: {tot['true_reaches']}/{tot['usable']}"
         f"   (acceptance: all; {tot['runtime_unusable']} case(s) with a run-time-unusable truth apart)",
+        f"targets without a rigid command (IK failed), nominal / improved / true: "
+        f"{' / '.join(str(v) for v in tot['lost_targets'].values())}",
         f"median time per case (diagnose, 3 derives, 3 x {', '.join(map(str, tot['targets']))} loops): "
         f"{tot['seconds_per_case']:.3g} s, of it derive {tot['seconds_derive']:.3g} s",
         "ACCEPTED" if tot["accepted"] else "NOT ACCEPTED"]
