@@ -22,14 +22,17 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 ## The main job on the thesis arms: Tables X/XI, Fig. 16, the two-link experiment
-## (STATICS=second-order: the plant's links as elastica, the controller still linear).
+## (STATICS=second-order: the plant's links as elastica and the second-order controller).
 STATICS ?= linear
 demo: $(STAMP)
 	$(FLEXARM) demo --out build/demo --statics $(STATICS)
 
-## The whole test suite (CI runs this through .ci/run).
+## The whole test suite (CI runs this through .ci/run), one worker per core (pytest-xdist);
+## a file's tests stay on one worker, so a module's fixtures (a compiled library, the wheel) are
+## built once. TEST_JOBS=0 runs it in this one process.
+TEST_JOBS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 ## Derive one arm (ARM=arms/<name>.yaml) into generated/<name>/.
 derive: $(STAMP)

@@ -17,9 +17,9 @@ uses them). The same targets are run by three controllers, each derived the same
     improved   the --improved arm file the diagnosis wrote
     true       the arm file with the concealed physics (what the plant is)
 
-and the number that counts is the pose error (eq. 5.1) of the pose the plant reaches, RMS over
-the targets. The share removed is 1 - improved / nominal of that error beyond the loop's tolerance
-(the loop stops there: below it nothing is left to remove). Counted apart:
+and the number that counts is the pose error (eq. 5.1, the orientation as the arc it sweeps at the
+reach) of the pose the plant reaches, RMS over the targets, in the arm's length unit. The share removed is 1 - improved / nominal of that error beyond the loop's tolerance
+(POSE_TOLERANCE_REL of the reach; the loop stops there: below it nothing is left to remove). Counted apart:
 - a truth that no controller can use at run time (a drift in the recording order, `sample`):
   the plant at run time sits anywhere the recording went, derive leaves such a term out;
 - cases whose nominal error is already within CLOSED_NOTHING_LEFT tolerances: nothing to remove;
@@ -110,7 +110,10 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
         from flexarm.sim.plant import Plant
         plant = Plant(truth)
         targets, payloads, inputs = _targets(np.random.default_rng([seed, index, 20]), arm, rec)
-        loops = {name: _loop(folder, plant, targets, payloads, inputs) for name, folder in folders.items()}
+        reach = float(sum(arm.lengths))
+        tolerance = tol.POSE_TOLERANCE_REL * reach        # the loop's, as the nominal controller's
+        loops = {name: _loop(folder, plant, targets, payloads, inputs, tolerance, reach)
+                 for name, folder in folders.items()}
     unusable = [v for v in rec["variables"] if v in RUNTIME_ONLY_RECORDING]
     from flexarm.runtime.params import load as load_params
     left_out = list((load_params(folders["improved"]).effects or {}).get("left_out", ()))
@@ -121,11 +124,12 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
            "runtime_unusable": unusable, "improved_left_out": left_out,
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
            "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}
-    out["share_removed"] = share_removed(loops["nominal"]["rms"], loops["improved"]["rms"])
+    out["tolerance"] = tolerance
+    out["share_removed"] = share_removed(loops["nominal"]["rms"], loops["improved"]["rms"], tolerance)
     if out["share_removed"] is not None and loops["improved"]["lost"] > loops["nominal"]["lost"]:
         out["share_removed"] = 0.0      # targets the improved controller loses: it failed there
     # nothing to remove: within a few tolerances (or, not finite, nothing the nominal controller reached)
-    out["nothing_left"] = not bool(loops["nominal"]["rms"] > CLOSED_NOTHING_LEFT * tol.POSE_TOLERANCE)
+    out["nothing_left"] = not bool(loops["nominal"]["rms"] > CLOSED_NOTHING_LEFT * tolerance)
     return out
 
 
@@ -180,15 +184,15 @@ def _finding(f) -> dict:
                               "strength", "tentative") if k in f}
 
 
-def share_removed(nominal: float, improved: float) -> float | None:
+def share_removed(nominal: float, improved: float, tolerance: float) -> float | None:
     """Share of the nominal controller's error beyond the loop's tolerance that the improved one
     removes (1: down to the tolerance; below 0: worse); None when there was nothing to remove."""
-    excess = nominal - tol.POSE_TOLERANCE
+    excess = nominal - tolerance
     if not math.isfinite(nominal) or excess <= 0:
         return None
     if not math.isfinite(improved):
         return 0.0
-    return 1.0 - max(improved - tol.POSE_TOLERANCE, 0.0) / excess
+    return 1.0 - max(improved - tolerance, 0.0) / excess
 
 
 # ----------------------------------------------------------------------------- arm files, derive
@@ -225,7 +229,7 @@ def _targets(rng, arm, rec):
     return targets, payloads, inputs
 
 
-def _loop(folder, plant, targets, payloads, inputs) -> dict:
+def _loop(folder, plant, targets, payloads, inputs, tolerance, reach) -> dict:
     """The compensation loop of the controller derived into `folder` on the true plant, from the
     rigid command, per target: the pose error the plant reaches, commands, status. The controller
     gets the run-time inputs its generated code asks for (`Controller.inputs`): the payload of the
@@ -233,7 +237,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
     `sample`, which only the plant has."""
     from flexarm.runtime.controller import Controller, pose_error
     from flexarm.runtime.kinematics import NoConvergence, NonFinite, Unreachable
-    ctrl = Controller.from_generated(str(folder))
+    ctrl = Controller.from_generated(str(folder), tolerance=tolerance)
     wanted = tuple(getattr(ctrl, "inputs", ()))
     errs, its, status, qs = [], [], {}, []
     for target, P, var in zip(targets, payloads, inputs):
@@ -253,7 +257,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
             qs.append(None)
             continue
         final = plant.solve(res.q, P, var)
-        errs.append(pose_error(final.pose, target, ctrl.kin.orientation))
+        errs.append(pose_error(final.pose, target, ctrl.kin.orientation, reach))
         its.append(res.iterations)
         qs.append([float(v) for v in res.q])
         status[res.status.name] = status.get(res.status.name, 0) + 1
@@ -261,7 +265,7 @@ def _loop(folder, plant, targets, payloads, inputs) -> dict:
     ok = e[np.isfinite(e)]
     return {"rms": float(np.sqrt(np.mean(ok ** 2))) if ok.size else math.nan,
             "max": float(np.max(ok)) if ok.size else math.nan,
-            "within_tolerance": int(np.sum(ok <= tol.POSE_TOLERANCE * (1 + 1e-9))),
+            "within_tolerance": int(np.sum(ok <= tolerance * (1 + 1e-9))),
             "lost": int(np.sum(~np.isfinite(e))),        # no rigid command (its IK failed)
             "errors": e.tolist(), "iterations": its, "status": status, "q": qs}
 
@@ -286,7 +290,7 @@ def _counted(r) -> bool:
 
 
 def _no_worse(r) -> bool:
-    return r["improved"]["rms"] <= r["nominal"]["rms"] + tol.POSE_TOLERANCE
+    return r["improved"]["rms"] <= r["nominal"]["rms"] + r["tolerance"]
 
 
 def _row(rs) -> dict:
@@ -326,6 +330,7 @@ def summarise(results) -> dict:
            "nulls": len(nulls), "quiet": len(quiet), "quiet_no_worse": sum(_no_worse(r) for r in quiet),
            "true_reaches": sum(_reaches(r["true"]) for r in usable), "usable": len(usable),
            "targets": sorted({r["targets"] for r in results}),
+           "tolerances": sorted({r["tolerance"] for r in results}),
            "seconds_per_case": _median([r["seconds"] for r in results]),
            "seconds_derive": _median([r["seconds_derive"] for r in results])}
     tot["accepted"] = bool(counted and tot["median_share"] >= ACCEPT_MEDIAN_SHARE
@@ -356,7 +361,8 @@ def table(summary) -> str:
         f"nominal / improved / true: the controller derived from the arm file the recording was diagnosed with / "
         f"from its --improved file / from the arm file with the concealed physics; {', '.join(map(str, tot['targets']))} "
         f"targets per case over the workspace, with the recordings' payloads and columns",
-        f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE:g}), over the "
+        f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE_REL:g} of the "
+        f"reach: {', '.join(f'{t:.3g}' for t in tot['tolerances'])}), over the "
         f"counted cases; nothing: nominal already within {CLOSED_NOTHING_LEFT:g} tolerances; run-time: the truth depends "
         f"on {', '.join(RUNTIME_ONLY_RECORDING)} (no controller has it at run time: counted apart); null ok: improved no "
         f"worse than nominal + tolerance; true ok: every target within the tolerance",

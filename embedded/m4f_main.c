@@ -35,14 +35,14 @@ int main(void)
             inputs[k] = m4f_in[3 + 3 * ARM_N + k];
         }
         m4f_status = fa_control_init_effects_f(&c, ARM_N, &params.Z[0][0], params.gravity, &fx,
-                                               ARM_N_INPUTS, inputs, 1, 1e-4f, 50);
+                                               ARM_N_INPUTS, inputs, 1, params.reach, params.tolerance, 50);
         fa_control_reset_f(&c, target);
         m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
         m4f_status += ARM_FK_F(q_cmd, D, T, inputs, pose);
     }
 #else
     m4f_status = fa_control_init_f(&c, ARM_N, &params.Z[0][0], params.gravity, ARM_FK_F, ARM_IK_F, 1,
-                                   1e-4f, 50);
+                                   params.reach, params.tolerance, 50);
     fa_control_reset_f(&c, target);
     m4f_status += fa_control_step_f(&c, q, strains, q_cmd);
     m4f_status += ARM_FK_F(q_cmd, D, T, pose);

@@ -48,7 +48,7 @@ size_t fa_sizeof_so_controller(void) { return sizeof(fa_so_controller); }
 
 class _Ctl(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("Z", (_REAL * 6) * MAX_LINKS), ("gravity", _REAL * 2),
-                ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("tolerance", _REAL),
+                ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("reach", _REAL), ("tolerance", _REAL),
                 ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("fx", _Fx),
                 ("n_inputs", ctypes.c_int), ("inputs", _REAL * MAX_INPUTS), ("target", _REAL * 3),
                 ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
@@ -99,11 +99,12 @@ def _arr(v, n):
 
 
 class CController:
-    """`inputs`: an arm derived with effects: its run-time input names in order (the generated
+    """reach, tolerance: as Controller's (the generated params' `reach` and `tolerance`).
+    `inputs`: an arm derived with effects: its run-time input names in order (the generated
     kinematics' INPUTS) and `input_values` their starting values (payload: the arm file's);
     step/run take new values as keywords, as Controller does."""
 
-    def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, tolerance=1e-4,
+    def __init__(self, lib_path, name: str, n: int, Z, gravity, branch=-1, *, reach, tolerance,
                  max_iterations=50, inputs=(), input_values=None):
         self.lib = ctypes.CDLL(str(lib_path))
         self.lib.fa_sizeof_controller.restype = ctypes.c_size_t
@@ -124,12 +125,12 @@ class CController:
             start = [float((input_values or {}).get(k, 0.0)) for k in self.inputs]
             iv, ip = _arr(start + [0.0], len(start) + 1)
             st = self.lib.fa_control_init_effects(ctypes.byref(self.ctl), n, zp, gp, ctypes.byref(self._fx),
-                                                  len(self.inputs), ip, int(branch), _REAL(tolerance),
-                                                  int(max_iterations))
+                                                  len(self.inputs), ip, int(branch), _REAL(reach),
+                                                  _REAL(tolerance), int(max_iterations))
         else:
             self._fk, self._ik = fn(FK, "fk"), fn(IK, "ik")
             st = self.lib.fa_control_init(ctypes.byref(self.ctl), n, zp, gp, self._fk, self._ik,
-                                          int(branch), _REAL(tolerance), int(max_iterations))
+                                          int(branch), _REAL(reach), _REAL(tolerance), int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_control_init: status {st}")
 
@@ -177,7 +178,8 @@ class CSecondOrderController(CController):
     """runtime/c/second_order.c behind the interface of flexarm.runtime.second_order's
     SecondOrderController, its numbers from the arm's params (SECOND_ORDER)."""
 
-    def __init__(self, lib_path, name: str, params, branch=-1, tolerance=1e-4, max_iterations=50):
+    def __init__(self, lib_path, name: str, params, branch=-1, tolerance=None, max_iterations=50):
+        """tolerance: the params' (relative to the reach, or the arm file's) unless given."""
         from flexarm.runtime.second_order import LinkStatics
         self.lib = ctypes.CDLL(str(lib_path))
         self.lib.fa_sizeof_so_controller.restype = ctypes.c_size_t
@@ -202,7 +204,9 @@ class CSecondOrderController(CController):
         self._keep = (w, t, g)
         st = self.lib.fa_so_control_init(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
                                          _REAL(params.payload), gp, self._fk, self._ik, int(branch),
-                                         _REAL(tolerance), int(max_iterations))
+                                         _REAL(params.reach),
+                                         _REAL(params.tolerance if tolerance is None else tolerance),
+                                         int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_so_control_init: status {st}")
 

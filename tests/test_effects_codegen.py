@@ -230,7 +230,8 @@ def test_controller_with_effects_reaches_the_target_on_the_plant(plant):
         from flexarm.runtime.cbinding import CController, build
         p = rp.load(GEN)
         c_ctrl = CController(build(str(GEN), REPO / "build" / "test_effects_ctl"), NAME, 3, p.require_Z(),
-                             p.gravity, -1, inputs=ctrl.inputs, input_values={"payload": p.payload})
+                             p.gravity, -1, reach=p.reach, tolerance=p.tolerance, inputs=ctrl.inputs,
+                             input_values={"payload": p.payload})
     for _ in range(6):
         q0 = np.array([rng.uniform(0, 1.2), rng.uniform(-1.5, -0.3), rng.uniform(-1, 1)])
         P, temp = rng.uniform(0, 20), rng.uniform(10, 40)

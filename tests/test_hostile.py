@@ -156,7 +156,8 @@ def test_4_three_hundred_digit_integer(tmp_path, field):
 @pytest.mark.parametrize("json_flag", [[], ["--json"]])
 def test_5_length_1e308_refused_not_printed(tmp_path, json_flag):
     arm = write(tmp_path, "a.yaml", one_link(length="1e308", gauges=""))
-    refused(cli(["zconstants", arm, *json_flag], tmp_path), "a.yaml:3: links[0]", "not finite")
+    # beyond what the IK carries, so refused by the reader (issue 24 item 6)
+    refused(cli(["zconstants", arm, *json_flag], tmp_path), "a.yaml:3: links[0].length", "outside")
 
 
 # --------------------------------------------------------------------------- 6-9: simulate, plots
@@ -428,12 +429,12 @@ int main(void) {
     int i, k, st[7];
     for (i = 0; i < 3; ++i) for (k = 0; k < 6; ++k) Z[6 * i + k] = p.Z[i][k];
     Z[4] = NAN;
-    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);  /* NaN Z */
+    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);  /* NaN Z */
     Z[4] = p.Z[0][4];
     g[1] = INFINITY;
-    st[1] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);  /* inf gravity */
+    st[1] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);  /* inf gravity */
     g[1] = -1;
-    st[2] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);
+    st[2] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);
     fa_control_reset(&c, t);
     c.branch = 0;                                            /* edited between steps */
     st[3] = fa_rigid_command(&c, q);

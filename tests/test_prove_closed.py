@@ -19,6 +19,7 @@ from flexarm.runtime.kinematics import load
 from flexarm.sim.derived import folder_of
 
 SEED = 1993
+T = 5e-5         # a loop tolerance, for made-up results
 
 
 @pytest.fixture(scope="module")
@@ -64,12 +65,13 @@ def test_improved_controller_removes_a_concealed_joint_offset(offset_case):
         z = np.zeros_like(q)
         dq = np.zeros_like(q)
         dq[j] = math.radians(truth["value"])
-        moved.append(pose_error(kin.fk(q + dq, z, z), kin.fk(q, z, z)))
+        moved.append(pose_error(kin.fk(q + dq, z, z), kin.fk(q, z, z), True, sum(kin.lengths)))
     ratio = np.array(r["nominal"]["errors"]) / np.array(moved)
     assert np.all(np.abs(ratio - 1) < 0.1), ratio
     # the improved controller leaves about the part of the offset the fit missed
     missed = abs(found["value"] - truth["value"]) / abs(truth["value"])
-    assert r["improved"]["rms"] <= (missed + 0.02) * r["nominal"]["rms"] + tol.POSE_TOLERANCE
+    assert r["tolerance"] == pytest.approx(tol.POSE_TOLERANCE_REL * sum(kin.lengths))
+    assert r["improved"]["rms"] <= (missed + 0.02) * r["nominal"]["rms"] + r["tolerance"]
     assert r["share_removed"] >= C.ACCEPT_SHARE
     assert r["true"]["within_tolerance"] == r["targets"]
     assert r["true"]["status"] == {"CONVERGED": r["targets"]}
@@ -82,7 +84,7 @@ def test_a_drift_in_the_recording_order_is_counted_apart():
     assert any("sample" in (t.get("expression") or "") and "sample" in t["reason"] for t in r["improved_left_out"]), \
         r["improved_left_out"]
     # the plant at run time sits anywhere the recording went: no controller knows where
-    assert r["true"]["rms"] > 10 * tol.POSE_TOLERANCE
+    assert r["true"]["rms"] > 10 * r["tolerance"]
     s = C.summarise([r])
     assert s["total"]["counted"] == 0 and s["total"]["runtime_unusable"] == 1 and s["total"]["usable"] == 0
 
@@ -92,22 +94,21 @@ def test_a_null_without_findings_runs_the_nominal_controller():
     assert not r["truths"]
     if not r["findings"]:       # the improved file then is the arm file: the same derivation
         assert r["improved"]["errors"] == r["nominal"]["errors"] == r["true"]["errors"]
-    assert r["improved"]["rms"] <= r["nominal"]["rms"] + tol.POSE_TOLERANCE
+    assert r["improved"]["rms"] <= r["nominal"]["rms"] + r["tolerance"]
     assert r["true"]["within_tolerance"] == r["targets"]
 
 
 def _made_up(kind, nominal, improved, true_ok=True, unusable=()):
     loop = (lambda rms, ok: {"rms": rms, "errors": [rms] * 3, "within_tolerance": 3 if ok else 0})
     fam = {"named": "joint_offset", "open": "drift" if unusable else "thermal_expansion"}.get(kind, kind)
-    return {"kind": kind, "family": fam, "nominal": loop(nominal, nominal <= tol.POSE_TOLERANCE),
-            "improved": loop(improved, improved <= tol.POSE_TOLERANCE), "true": loop(1e-5, true_ok),
-            "share_removed": C.share_removed(nominal, improved), "runtime_unusable": list(unusable),
-            "nothing_left": nominal <= C.CLOSED_NOTHING_LEFT * tol.POSE_TOLERANCE, "improved_left_out": [],
+    return {"kind": kind, "family": fam, "nominal": loop(nominal, nominal <= T), "tolerance": T,
+            "improved": loop(improved, improved <= T), "true": loop(T / 10, true_ok),
+            "share_removed": C.share_removed(nominal, improved, T), "runtime_unusable": list(unusable),
+            "nothing_left": nominal <= C.CLOSED_NOTHING_LEFT * T, "improved_left_out": [],
             "targets": 3, "seconds": 1.0, "seconds_derive": 0.5}
 
 
 def test_the_table_counts_shares_nulls_and_run_time_truths_apart():
-    T = tol.POSE_TOLERANCE
     good = [_made_up("named", 100 * T, 2 * T) for _ in range(9)]           # 99 % of the excess removed
     bad = _made_up("open", 100 * T, 60 * T)                                 # 40 %
     drift = _made_up("open", 100 * T, 100 * T, true_ok=False, unusable=("sample",))
@@ -125,7 +126,8 @@ def test_the_table_counts_shares_nulls_and_run_time_truths_apart():
     # a null the improved controller makes worse by more than the tolerance fails the proof
     worse = C.summarise(good + [_made_up("null", 0.5 * T, 2.0 * T)])
     assert not worse["total"]["accepted"] and C.table(worse).splitlines()[-1] == "NOT ACCEPTED"
-    assert C.share_removed(0.5 * T, 0.1 * T) is None and C.share_removed(10 * T, 0.5 * T) == 1.0
+    assert C.share_removed(0.5 * T, 0.1 * T, T) is None and C.share_removed(10 * T, 0.5 * T, T) == 1.0
+    assert C.share_removed(10 * T, math.nan, T) == 0.0
 
 
 def test_small_closed_prove_from_the_command_line(tmp_path):

@@ -17,6 +17,8 @@ from flexarm.sim import experiment as ex
 from flexarm.sim.plant import Plant
 
 TARGET = (40.0, 20.0, 0.0)
+REACH = 55.0                                 # feng3's
+TOLERANCE = TOLERANCE_REL * REACH   # the loop's default
 
 
 def _arm_file(tmp_path, effects, name="arm.yaml"):
@@ -39,14 +41,15 @@ def test_a_joint_offset_in_the_arm_file_is_compensated(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "does not model" not in out.stderr
     got = json.loads(out.stdout)["compensated"]
-    assert got["status"] == "converged" and got["error"] <= tol.POSE_TOLERANCE
+    assert got["status"] == "converged" and got["error"] <= TOLERANCE
     # the nominal controller on the same plant misses by what 0.2 deg at joint 2 moves the tool
     arm = load_arm(path)
     nominal = ex.Setup.of(load_arm("feng3"), plant=Plant(arm))
     res = ex.point_to_point(nominal, TARGET, 10.0)
     z = np.zeros(3)
-    moved = pose_error(nominal.kin.fk(res.q + [0, math.radians(0.2), 0], z, z), nominal.kin.fk(res.q, z, z))
-    assert res.error == pytest.approx(moved, rel=0.05) and res.error > 100 * tol.POSE_TOLERANCE
+    moved = pose_error(nominal.kin.fk(res.q + [0, math.radians(0.2), 0], z, z), nominal.kin.fk(res.q, z, z),
+                       True, REACH)
+    assert res.error == pytest.approx(moved, rel=0.05) and res.error > 100 * TOLERANCE
 
 
 def test_a_column_term_needs_its_input_and_is_compensated_with_it(tmp_path):
@@ -57,7 +60,7 @@ def test_a_column_term_needs_its_input_and_is_compensated_with_it(tmp_path):
     assert "Traceback" not in out.stderr
     out = _simulate(path, "--input", "temperature=45", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["compensated"]["error"] <= tol.POSE_TOLERANCE
+    assert json.loads(out.stdout)["compensated"]["error"] <= TOLERANCE
 
 
 def test_what_the_controller_cannot_model_is_said_and_shows(tmp_path):
@@ -67,7 +70,7 @@ def test_what_the_controller_cannot_model_is_said_and_shows(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "does not model drift" in out.stderr and "sample" in out.stderr
     # 0.15 deg at joint 1 that no controller knows of: the compensated pose misses by it
-    assert json.loads(out.stdout)["compensated"]["error"] > 100 * tol.POSE_TOLERANCE
+    assert json.loads(out.stdout)["compensated"]["error"] > 100 * TOLERANCE
 
 
 @pytest.mark.parametrize("bad", ["temperature", "=3", "temperature=abc", "temperature=nan"])

@@ -69,7 +69,8 @@ typedef struct {
     fa_real gravity[2];
     int branch;                 /* +1 or -1, as in the generated IK */
     int orientation;            /* 1: phi is controlled (3+ links); 0: x, y only */
-    fa_real tolerance;          /* eq. 5.1 */
+    fa_real reach;              /* sum of the link lengths: the orientation error counts as reach * dphi */
+    fa_real tolerance;          /* on sqrt(dx^2 + dy^2 + (reach dphi)^2), eq. 5.1 unit-free; length unit */
     int max_iterations;
     FA_NAME(fa_fk_fn) fk;
     FA_NAME(fa_ik_fn) ik;
@@ -87,15 +88,18 @@ typedef struct {
     fa_real pose[3];            /* pose computed at the last step */
 } FA_NAME(fa_controller);
 
-/* Z: n rows of Z1..Z6 (e.g. &params.Z[0][0] of the generated constants struct). */
+/* Z: n rows of Z1..Z6 (e.g. &params.Z[0][0] of the generated constants struct); reach and
+ * tolerance: params.reach and params.tolerance of the same struct (the tolerance is relative to
+ * the reach unless the arm file sets it), so that an arm in m, mm or in gets the same relative
+ * accuracy. reach > 0 and tolerance >= 0, else FA_BAD_ARGUMENT. */
 int FA_NAME(fa_control_init)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                              FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik, int branch,
-                             fa_real tolerance, int max_iterations);
+                             fa_real reach, fa_real tolerance, int max_iterations);
 /* The same for an arm derived with effects: fx holds its generated functions, n_inputs its
  * <NAME>_N_INPUTS; inputs[] start as `inputs` (e.g. the payload default), edit them between steps. */
 int FA_NAME(fa_control_init_effects)(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const fa_real gravity[2],
                                      const FA_NAME(fa_effects_fns) *fx, int n_inputs, const fa_real inputs[],
-                                     int branch, fa_real tolerance, int max_iterations);
+                                     int branch, fa_real reach, fa_real tolerance, int max_iterations);
 void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3]);
 
 /* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */
@@ -110,6 +114,9 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
  * holds the new command; on any other status q_cmd = q_meas. */
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[]);
+
+/* 1 when all m values are finite (the controllers' check of their inputs). */
+int FA_NAME(fa_all_finite)(const fa_real *v, int m);
 
 /* The rest of a step once c->D and c->T hold the deflections at q_meas: pose (less `shift`,
  * x and y, when the chords are shorter than the kinematics' lengths; 0: none), error, and on
