@@ -18,7 +18,7 @@ from flexarm.sim.plant import Plant
 
 TARGET = (40.0, 20.0, 0.0)
 REACH = 55.0                                 # feng3's
-TOLERANCE = TOLERANCE_REL * REACH   # the loop's default
+TOLERANCE = tol.POSE_TOLERANCE_REL * REACH   # the loop's default
 
 
 def _arm_file(tmp_path, effects, name="arm.yaml"):
