@@ -126,7 +126,7 @@ def effects_arm(rows, statics="linear"):
     lines = [f"Arm file with effects ({EFFECTS_ARM}: {len(arm.effects)} named effects, {len(arm.terms)} terms; "
              f"{given}): final pose error (eq. 5.1) on its plant, controller of feng3 / of its own derivation"]
     for what in own.not_modelled():
-        lines.append(f"  the controller does not model {what}")
+        lines.append(f"  the controller does not model {what}; its own column shows it (sample 1 here)")
     data = []
     for r in rows:
         P = float(r["payload_lbf"])

@@ -102,4 +102,8 @@ def test_arm_file_effects_reach_the_simulation(tmp_path, capsys):
     a = json.loads(capsys.readouterr().out)
     assert main(["simulate", FENG3, "--target", "40", "20", "0", "--json"]) == 0
     b = json.loads(capsys.readouterr().out)
-    assert a["rigid"]["phi_deg"] - b["rigid"]["phi_deg"] == pytest.approx(0.5, abs=0.01)
+    # in the plant and in the controller derived from the file: the encoder is commanded 0.5 deg
+    # short (true angle = encoder + offset), and the arm lands where the nominal one does
+    assert a["rigid"]["q_deg"][0] - b["rigid"]["q_deg"][0] == pytest.approx(-0.5, abs=1e-9)
+    assert a["rigid"]["phi_deg"] == pytest.approx(b["rigid"]["phi_deg"], abs=1e-6)
+    assert a["compensated"]["status"] == "converged" and a["compensated"]["error"] <= 1e-6 * 55.0   # the loop's tolerance
