@@ -176,6 +176,12 @@ def effects_of(arm) -> Effects:
             raise InputError(f"{arm.path}:{t.line}: {t.where}.expression: a recording column named "
                              f"{bad[0]!r} would shadow an argument of the generated functions; "
                              "rename the column")
+        clash = [c for c in t.columns for o in columns | set(t.columns)
+                 if c != o and c.upper() == o.upper()]
+        if clash:
+            raise InputError(f"{arm.path}:{t.line}: {t.where}.expression: recording columns "
+                             f"{clash[0]!r} and another differ only in case: the C header names "
+                             "each input in upper case; rename one")
         columns |= set(t.columns)
         payload = payload or "payload" in t.variables or any(v.startswith("tau") for v in t.variables)
         idx = ((t.joint - 1,) if t.quantity == "joint_angle" else (t.link - 1,)

@@ -338,3 +338,12 @@ def test_a_column_named_like_an_argument_is_refused(tmp_path):
     expression: "0.001*(branch - 20)"
 """)
     assert res.returncode == 2 and "branch" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_columns_differing_in_case_only_are_refused(tmp_path):
+    res, _ = _derive(tmp_path, "casecol", """  - effect: thermal
+    link: 1
+    quantity: link_length
+    expression: "0.001*(temp - 20) + 0.001*(Temp - 20)"
+""")
+    assert res.returncode == 2 and "case" in res.stderr and "Traceback" not in res.stderr
