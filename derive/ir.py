@@ -31,12 +31,13 @@ class Wrap(sp.Function):
 
 
 class WrapInput(Wrap):
-    """An input angle wrapped as Wrap does, but in double precision in every variant.
+    """An input angle wrapped as Wrap does, with 2*pi carried beyond the variant's precision.
 
     The float variant's own TWO_PI is 2*pi to 1.7e-7: reducing a float input of 1000 rad by it
-    would miss the angle the caller meant by 3e-5 rad, more than float rounding. Reduced in
-    double and rounded once, the input keeps float accuracy. The numpy and CasADi targets (in
-    double) print it as Wrap."""
+    would miss the angle the caller meant by 3e-5 rad, more than float rounding. The float C
+    variant reduces by 2*pi in three float parts (Cody-Waite, in float arithmetic alone, as a
+    float-only FPU such as the Cortex-M4F's needs), which keeps float accuracy; the double
+    variants, numpy and CasADi print it as Wrap."""
     nargs = 1
 
 

@@ -343,7 +343,8 @@ def _angle_inputs_reduced(fn: Function) -> Function:
 
     Every result depends on them modulo 2*pi, but a sum like phi + dth_n at phi = 1e15 loses
     dth_n whole, and a float variant's sin(phi) at 1e3 rad is off by 1e-4: answers marked OK
-    that miss. Reduced first (ir.WrapInput: in double, exact to |a| * 4e-17), the rest of the
+    that miss. Reduced first (ir.WrapInput: in double to |a| * 4e-17, in float to an ulp by a
+    three-part 2*pi), the rest of the
     arithmetic sees angles below pi; beyond IK_MAX_ANGLE even that reduction would miss, and
     the IK says BAD_ARGUMENT instead."""
     s = arm_symbols(len(dict(fn.inputs)["T"]))

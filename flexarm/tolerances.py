@@ -51,7 +51,7 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
-IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi, whose rounding then costs at most 4e-13 rad
+IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi (rounding at most 4e-13 rad), in float by 2*pi in three parts (|k| < 2^11 turns keeps k*C1 exact)
 LINK_LENGTH_RANGE = (1e-9, 1e9)  # a link's length the generated IK carries in every variant: its fourth power (a squared discriminant) stays a normal float
 # An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0014)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding

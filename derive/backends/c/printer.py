@@ -64,8 +64,8 @@ class KinematicsCPrinter(C99CodePrinter):
 
     def _print_Function(self, expr):
         if isinstance(expr, ir.WrapInput) and self.ctype == "float":
-            # the double variant's wrap (defined before the float functions), rounded once
-            return f"(float){self._wrap[:-2]}((double){self._print(expr.args[0])})"
+            # reduced in float alone (Cody-Waite): no double arithmetic on a float-only FPU
+            return f"{self._wrap[:-2]}_input_f({self._print(expr.args[0])})"
         if isinstance(expr, ir.Wrap):
             return f"{self._wrap}({self._print(expr.args[0])})"
         if isinstance(expr, ir.Select):

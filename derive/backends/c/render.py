@@ -115,11 +115,21 @@ def _balanced_sum(terms: list[str]) -> str:
     return f"({_balanced_sum(terms[:h])} + {_balanced_sum(terms[h:])})"
 
 
-def _has_wrap(fn: ir.Function) -> bool:
-    """Whether the function needs the wrap helper (an unused static one fails -Werror)."""
+def _has_wrap(fn: ir.Function, kind=ir.Wrap) -> bool:
+    """Whether the function needs the wrap helper of `kind` (an unused static one fails -Werror)."""
     exprs = [st.condition if isinstance(st, ir.Guard) else st.expr for st in fn.body]
     exprs += [e for _, es in fn.outputs for e in es]
-    return any(e.has(ir.Wrap) for e in exprs)
+    return any(e.has(kind) for e in exprs)
+
+
+def _two_pi_float_parts() -> list[float]:
+    """2*pi as three floats for the float input wrap (Cody-Waite): C1 = 6.28125 (8 significant
+    bits, so k*C1 is exact for the |k| < 2^11 turns IK_MAX_ANGLE allows), C2 the float nearest
+    2*pi - C1, C3 the float nearest what is left."""
+    c1 = 6.28125
+    c2 = float(np.float32(2 * math.pi - c1))
+    c3 = float(np.float32(2 * math.pi - c1 - c2))
+    return [c1, c2, c3]
 
 
 def _format(v, precision: str = "double") -> str:
@@ -181,12 +191,16 @@ def render(mod: ir.Module) -> dict[str, str]:
         variants.append({"ctype": pr.ctype, "suffix": SUFFIX[precision], "fns": fns,
                          "zero": pr.literal(0.0), "fabs": "fabs" + f, "sin": "sin" + f,
                          "cos": "cos" + f, "atan2": "atan2" + f, "fmod": "fmod" + f,
-                         "wrap": wrap, "pi": pr.literal(pi), "two_pi": pr.literal(2 * pi)})
+                         "wrap": wrap, "pi": pr.literal(pi), "two_pi": pr.literal(2 * pi),
+                         "wrap_input": f"{ident}_wrap_input{SUFFIX[precision]}",
+                         "inv_two_pi": pr.literal(1 / (2 * math.pi)),
+                         "two_pi_c": [pr.literal(c) for c in _two_pi_float_parts()]})
     ctx = {
         "header": comment_lines(mod.header, " *"),
         "name": mod.name, "ident": ident, "prefix": prefix, "n": mod.n,
         "ik_method": mod.ik_method, "status": ir.STATUS, "variants": variants,
         "uses_wrap": any(_has_wrap(f) for f in mod.functions),
+        "uses_wrap_input": any(_has_wrap(f, ir.WrapInput) for f in mod.functions),
         "pose_dim": 3,
         "effects": bool(mod.effects.get("carried")),
         "inputs": [(identifier(i).upper(), k) for k, i in enumerate(mod.inputs)],
