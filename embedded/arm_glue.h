@@ -37,5 +37,8 @@
  * controller initialised from the arm's default constants, reset to target, stepped once. */
 int shim_ctl_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
 int shim_ctl_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+/* The same step of the second-order controller (runtime/c/second_order.h), when ARM_SO_NODES > 0. */
+int shim_so_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+int shim_so_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);
 
 #endif /* ARM_GLUE_H */

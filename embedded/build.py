@@ -128,7 +128,7 @@ def units(arm: ArmC, main: Path | None, *, double=True) -> list[tuple[Path, tupl
     precisions = [(), ("-DFA_FLOAT",)] if double else [("-DFA_FLOAT",)]
     out = [(arm.source, ())]
     for p in precisions:
-        out += [(CONTROLLER, p), (SHIM, p)]
+        out += [(CONTROLLER, p), (SECOND_ORDER_C, p), (SHIM, p)]
     return out + ([(main, () if double else ("-DFA_FLOAT",))] if main else [])
 
 
@@ -202,9 +202,15 @@ def vector_lines(arm: ArmC, count: int = 200, seed: int = 6) -> list[str]:
             for branch in (1, -1):
                 lines.append(f"{op} {_fmt([*pose, *D, *T, branch])}")
         branch = 1 if arm.n < 2 or q[1] >= 0 else -1
-        for op in ("ctl", "ctlf"):
+        for op in ctl_ops(arm):
             lines.append(f"{op} {_fmt([*pose, *q_meas[i], *strains[i], branch])}")
     return lines
+
+
+def ctl_ops(arm: ArmC) -> tuple:
+    """The controller steps the drivers run for this arm: the linear one, and the second-order
+    one (docs/adr/0012) when the arm has its link statics; each in double and float."""
+    return ("ctl", "ctlf") + (("ctlso", "ctlsof") if so_nodes(arm) else ())
 
 
 HOSTILE = (math.nan, -math.nan, math.inf, -math.inf, 1e300, -1e300, 1e38, 3.4e38, 5e-324,
@@ -220,7 +226,7 @@ def hostile_lines(arm: ArmC) -> list[str]:
     fk_in, ik_in = [*q, *D, *T], [x, y, phi, *D, *T]
     ctl_in = [x, y, phi, *q, *np.full(2 * n, STRAIN / 2)]
     lines = []
-    for values, ops in ((fk_in, ("fk", "fkf")), (ik_in, ("ik", "ikf")), (ctl_in, ("ctl", "ctlf"))):
+    for values, ops in ((fk_in, ("fk", "fkf")), (ik_in, ("ik", "ikf")), (ctl_in, ctl_ops(arm))):
         tail = [] if ops[0] == "fk" else [1]
         for k in range(len(values)):
             for bad in HOSTILE:
@@ -235,7 +241,7 @@ def hostile_lines(arm: ArmC) -> list[str]:
     for scale in (1.01, 2.0, 1e6):
         for op in ("ik", "ikf"):
             lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *D, *T, 1])}")
-        for op in ("ctl", "ctlf"):
+        for op in ctl_ops(arm):
             lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *q, *np.zeros(2 * n), 1])}")
     return lines
 
@@ -271,7 +277,7 @@ def compare(reference: list, other: list, scaled: bool, redundant=None, cases=No
             continue
         if not _succeeded(op, st):
             continue
-        if fk is not None and (op in ("ctl", "ctlf") or (scaled and op in ("ik", "ikf"))):
+        if fk is not None and (op.startswith("ctl") or (scaled and op in ("ik", "ikf"))):
             continue          # hostile inputs of a redundant arm: the statuses are the contract
         if fk is not None and op in ("ik", "ikf"):
             n = redundant.n

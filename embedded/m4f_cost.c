@@ -24,7 +24,7 @@ int main(void)
     static const ARM_SECOND_ORDER_F so = ARM_SECOND_ORDER_F_DEFAULTS;
     const fa_so_model_f m = {ARM_SO_NODES, &so.Q[0][0][0], &so.tail_G[0][0][0], &so.beyond[0][0],
                              &so.flexibility[0][0], &so.s[0][0], &so.gauge[0][0][0], so.length};
-    static fa_so_controller_f c;     /* 3 KB: in .bss rather than on the stack */
+    static fa_so_controller_f c;     /* 3.8 KB: in .bss rather than on the stack */
 #endif
     for (k = 0; k < 3; ++k) {
         target[k] = cost_in[k];

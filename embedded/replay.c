@@ -7,7 +7,8 @@
  *     ik  pose[3] D[N] T[N] branch    ->  ik  status q[N]
  *     ctl target[3] q[N] strains[2N] branch -> ctl status q_cmd[N] D[N] T[N] pose[3] error
  *     fkf / ikf / ctlf: the same through the float variant (inputs rounded to float first).
- * ctl is one step of the C controller (embedded/controller_shim.c).
+ * ctl is one step of the C controller (embedded/controller_shim.c); ctlso / ctlsof the same of
+ * the second-order controller (an arm with second-order link statics only).
  * Numbers are anything strtod reads (decimal, hex floats, inf, nan).
  * Exit status 1 if a call succeeded (kinematics: OK; controller: CONVERGED or MOVE) with a
  * non-finite output (a broken contract), 2 on a malformed line. Defines: embedded/arm_glue.h.
@@ -149,6 +150,16 @@ int main(void)
                                   : shim_ctl_step(v, as_branch(v[CTL_IN - 1]), out);
             /* FA_CONVERGED and FA_MOVE promise a finite command; the rest only q_cmd = q_meas. */
             broken |= print_result(op, status, status <= 1, out, status <= 1 ? CTL_OUT : ARM_N);
+#if ARM_SO_NODES > 0
+        } else if (strcmp(op, "ctlso") == 0 || strcmp(op, "ctlsof") == 0) {
+            ok = parse(rest, v, CTL_IN);
+            if (!ok) {
+                break;
+            }
+            status = op[5] == 'f' ? shim_so_step_f(v, as_branch(v[CTL_IN - 1]), out)
+                                  : shim_so_step(v, as_branch(v[CTL_IN - 1]), out);
+            broken |= print_result(op, status, status <= 1, out, status <= 1 ? CTL_OUT : ARM_N);
+#endif
         } else {
             break;
         }

@@ -63,6 +63,7 @@ SECOND_ORDER_MAX_NODES = 60    # nodes per link the C controller holds (FA_SO_MA
 SECOND_ORDER_LINK_TOLERANCE = 1e-13        # fixed point of the link statics: largest step of a tip value (D, L dth, shortening) / max(1, sum L)
 SECOND_ORDER_LINK_TOLERANCE_FLOAT = 1e-6   # the same in the C float variant (float rounding is ~6e-8 per operation)
 SECOND_ORDER_LINK_MAX_PASSES = 40          # passes of that fixed point before NO_CONVERGENCE (feng3: 5-8)
+SECOND_ORDER_MAX_ROTATION = 1.5707963      # rad: a tangent angle beyond this on a link is no equilibrium the controller answers (NO_CONVERGENCE), checked before any sine so every machine stops alike
 SECOND_ORDER_PAYLOAD_MIN_C2 = 1e-2          # the payload behind the axial forces is read from the links' transverse tip forces when sum c_i^2 reaches this (some link 6 deg off vertical); else it keeps its estimate
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops

@@ -56,7 +56,8 @@ class _SoCtl(ctypes.Structure):
     _fields_ = [("base", _Ctl), ("model", _SoModel), ("beyond_tip", _REAL * MAX_LINKS),
                 ("payload_start", _REAL), ("shortening", _REAL * MAX_LINKS), ("phi", _REAL * MAX_LINKS),
                 ("payload", _REAL), ("passes", ctypes.c_int),
-                ("x", (_REAL * SO_MAX_NODES) * MAX_LINKS), ("y", (_REAL * SO_MAX_NODES) * MAX_LINKS)]
+                ("x", (_REAL * SO_MAX_NODES) * MAX_LINKS), ("y", (_REAL * SO_MAX_NODES) * MAX_LINKS),
+                ("work", (_REAL * SO_MAX_NODES) * 4)]
 
 
 def build(name: str, out_dir, cc: str | None = None) -> pathlib.Path:

@@ -122,6 +122,9 @@ class LinkStatics:
                 Ft = (r1 * A22 - A12 * r2) / det
                 M0 = (A11 * r2 - A21 * r1) / det
                 th = self.Q[i] @ ((Ft * mF + M0 + rest) * self.flexibility[i])
+                if not np.all(np.abs(th) <= tol.SECOND_ORDER_MAX_ROTATION):   # C: before any sine
+                    bad = np.full(n, np.nan) if not np.all(np.isfinite(th)) else D
+                    return LinkState(bad, dth, short, phis, float(P), p, False)
                 x[i] = self.Q[i] @ np.cos(th)
                 y[i] = self.Q[i] @ np.sin(th)
                 d_new, t_new, s_new = float(y[i][-1]), float(th[-1]), float(self.length[i] - x[i][-1])

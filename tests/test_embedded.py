@@ -47,7 +47,8 @@ def test_arm_linux_under_qemu_equals_host(arm, tmp_path):
     assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
     assert v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL
     # Every interior case was solved, so the comparison covered all of them, not just statuses.
-    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+    so = {"ctlso:1": 40, "ctlsof:1": 40} if E.so_nodes(arm) else {}     # the second-order step
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80, **so}
 
 
 @needs("gcc", "arm-none-eabi-gcc", "qemu-system-arm")
@@ -60,7 +61,9 @@ def test_bare_metal_cortex_m4f_equals_host(arm, tmp_path):
     v = report["vectors"]
     assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
     assert 0 < v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL   # another libm: not bit-equal
-    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+    # the second-order controller's step (docs/adr/0012) where the arm has its link statics
+    so = {"ctlso:1": 40, "ctlsof:1": 40} if E.so_nodes(arm) else {}
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80, **so}
 
 
 def test_hex_floats_of_the_driver_are_exact(tmp_path):

@@ -340,8 +340,10 @@ def test_c_limits_are_the_tolerances():
     tols = re.findall(r"#define FA_SO_TOLERANCE ([^\s]+)", h)
     assert [float(v.rstrip("f")) for v in tols] == [tol.SECOND_ORDER_LINK_TOLERANCE_FLOAT,
                                                    tol.SECOND_ORDER_LINK_TOLERANCE]
-    mins = re.findall(r"#define FA_SO_PAYLOAD_MIN_C2 ([^\s]+)", h)
-    assert {float(v.rstrip("f")) for v in mins} == {tol.SECOND_ORDER_PAYLOAD_MIN_C2}
+    for name, value in (("PAYLOAD_MIN_C2", tol.SECOND_ORDER_PAYLOAD_MIN_C2),
+                        ("MAX_ROTATION", tol.SECOND_ORDER_MAX_ROTATION)):
+        both = re.findall(rf"#define FA_SO_{name} ([^\s]+)", h)
+        assert len(both) == 2 and {float(v.rstrip("f")) for v in both} == {value}, name
     from flexarm.runtime import cbinding
     assert cbinding.SO_MAX_NODES == tol.SECOND_ORDER_MAX_NODES
 

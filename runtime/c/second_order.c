@@ -80,32 +80,35 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
 }
 
 /* One pass of link i's elastica on its shape (x, y), updated in place: the transverse tip force
- * read from the strains e, and the new tip values. */
-static fa_real link_pass(const FA_NAME(fa_so_model) *m, int i, fa_real *x, fa_real *y, const fa_real e[2],
-                         fa_real c, fa_real a, fa_real Fa, fa_real *D, fa_real *T, fa_real *xL)
+ * Ft read from the strains e, and the new tip values. FA_CONVERGED, or (shape left as it was)
+ * FA_NONFINITE when the tangent angle overflows, FA_NO_CONVERGENCE when it turns further than
+ * FA_SO_MAX_ROTATION anywhere: checked before any sine, so every machine stops at the same pass. */
+static int link_pass(const FA_NAME(fa_so_model) *m, int i, fa_real *x, fa_real *y, const fa_real e[2],
+                     fa_real c, fa_real a, fa_real Fa, fa_real work[4][FA_SO_MAX_NODES],
+                     fa_real *Ft_out, fa_real *D, fa_real *T, fa_real *xL)
 {
     const int N = m->nodes;
     const fa_real *Q = m->Q + i * N * N, *TG = m->tail_G + i * N * N, *Bg = m->beyond + i * N;
     const fa_real *fl = m->flexibility + i * N, *u0 = m->gauge + 2 * i * N, *u1 = u0 + N;
-    fa_real mF[FA_SO_MAX_NODES], rest[FA_SO_MAX_NODES], M[FA_SO_MAX_NODES], th[FA_SO_MAX_NODES];
-    fa_real A11, A12, A21, A22, r1, r2, det, Ft, M0;
+    fa_real *mF = work[0], *rest = work[1], *M = work[2], *th = work[3];
+    fa_real A11 = 0, A12 = 0, A21 = 0, A22 = 0, g1 = 0, g2 = 0, r1, r2, det, Ft, M0;
     const fa_real x_tip = x[N - 1], y_tip = y[N - 1];
     int k;
+    /* the moment of the shape given but for the unknown Ft (column mF) and M0 (column 1), and
+     * the gauges' 2x2 system for the two */
     for (k = 0; k < N; ++k) {
         const fa_real tx = dot(TG + k * N, x, N), ty = dot(TG + k * N, y, N);
         mF[k] = x_tip - x[k];
         rest[k] = -Fa * (y_tip - y[k]) + c * (tx - x[k] * Bg[k]) - a * (ty - y[k] * Bg[k]);
-    }
-    A11 = dot(u0, mF, N);
-    A21 = dot(u1, mF, N);
-    A12 = 0;
-    A22 = 0;
-    for (k = 0; k < N; ++k) {
+        A11 += u0[k] * mF[k];
+        A21 += u1[k] * mF[k];
         A12 += u0[k];
         A22 += u1[k];
+        g1 += u0[k] * rest[k];
+        g2 += u1[k] * rest[k];
     }
-    r1 = e[0] - dot(u0, rest, N);
-    r2 = e[1] - dot(u1, rest, N);
+    r1 = e[0] - g1;
+    r2 = e[1] - g2;
     det = A11 * A22 - A12 * A21;
     Ft = (r1 * A22 - A12 * r2) / det;
     M0 = (A11 * r2 - A21 * r1) / det;
@@ -113,6 +116,11 @@ static fa_real link_pass(const FA_NAME(fa_so_model) *m, int i, fa_real *x, fa_re
         M[k] = (Ft * mF[k] + M0 + rest[k]) * fl[k];
     }
     matvec(Q, M, N, th);
+    for (k = 0; k < N; ++k) {
+        if (!(R_FABS(th[k]) <= FA_SO_MAX_ROTATION)) {
+            return isfinite(th[k]) ? FA_NO_CONVERGENCE : FA_NONFINITE;
+        }
+    }
     for (k = 0; k < N; ++k) {           /* M and rest are free again: cos and sin of theta */
         M[k] = R_COS(th[k]);
         rest[k] = R_SIN(th[k]);
@@ -122,7 +130,8 @@ static fa_real link_pass(const FA_NAME(fa_so_model) *m, int i, fa_real *x, fa_re
     *D = y[N - 1];
     *T = th[N - 1];
     *xL = x[N - 1];
-    return Ft;
+    *Ft_out = Ft;
+    return FA_CONVERGED;
 }
 
 int FA_NAME(fa_so_link_statics)(FA_NAME(fa_so_controller) *c, const fa_real q[], const fa_real strains[],
@@ -132,7 +141,7 @@ int FA_NAME(fa_so_link_statics)(FA_NAME(fa_so_controller) *c, const fa_real q[],
     const int n = c->base.n, N = m->nodes;
     const fa_real g0 = c->base.gravity[0], g1 = c->base.gravity[1];
     fa_real P = c->payload_start, scale = 0, change = 0;
-    int i, k, p;
+    int i, k, p, st;
     for (i = 0; i < n; ++i) {
         for (k = 0; k < N; ++k) {
             c->x[i][k] = m->s[i * N + k];
@@ -152,8 +161,13 @@ int FA_NAME(fa_so_link_statics)(FA_NAME(fa_so_controller) *c, const fa_real q[],
             cs = R_COS(phi);
             cc = g0 * sn - g1 * cs;             /* g . n */
             a = g0 * cs + g1 * sn;              /* g . t, tension > 0 */
-            Ft = link_pass(m, i, c->x[i], c->y[i], strains + 2 * i, cc, a, (P + c->beyond_tip[i]) * a,
-                           &d_new, &t_new, &x_tip);
+            st = link_pass(m, i, c->x[i], c->y[i], strains + 2 * i, cc, a, (P + c->beyond_tip[i]) * a, c->work,
+                           &Ft, &d_new, &t_new, &x_tip);
+            if (st != FA_CONVERGED) {
+                c->payload = P;
+                c->passes = p;
+                return st;
+            }
             s_new = m->length[i] - x_tip;
             change = larger(change, larger(larger(R_FABS(d_new - D[i]), R_FABS(s_new - c->shortening[i])),
                                            m->length[i] * R_FABS(t_new - T[i])));

@@ -24,15 +24,18 @@ extern "C" {
 #endif
 
 /* flexarm/tolerances.py: SECOND_ORDER_MAX_NODES, SECOND_ORDER_LINK_MAX_PASSES,
- * SECOND_ORDER_LINK_TOLERANCE(_FLOAT), SECOND_ORDER_PAYLOAD_MIN_C2 (checked by a test) */
+ * SECOND_ORDER_MAX_ROTATION, SECOND_ORDER_LINK_TOLERANCE(_FLOAT), SECOND_ORDER_PAYLOAD_MIN_C2
+ * (checked by a test) */
 #define FA_SO_MAX_NODES 60
 #define FA_SO_MAX_PASSES 40
 #ifdef FA_FLOAT
 #define FA_SO_TOLERANCE 1e-6f
 #define FA_SO_PAYLOAD_MIN_C2 1e-2f
+#define FA_SO_MAX_ROTATION 1.5707963f
 #else
 #define FA_SO_TOLERANCE 1e-13
 #define FA_SO_PAYLOAD_MIN_C2 1e-2
+#define FA_SO_MAX_ROTATION 1.5707963
 #endif
 
 /* One arm's link statics: `nodes` N per link; link i's block starts at i*N*N (Q, tail_G),
@@ -58,9 +61,10 @@ typedef struct {
     fa_real phi[FA_MAX_LINKS];          /* root angles */
     fa_real payload;                    /* the payload estimate behind the axial forces */
     int passes;                         /* of the fixed point */
-    /* workspace: each link's shape on its nodes */
+    /* workspace: each link's shape on its nodes, and one link's moment and tangent angle */
     fa_real x[FA_MAX_LINKS][FA_SO_MAX_NODES];
     fa_real y[FA_MAX_LINKS][FA_SO_MAX_NODES];
+    fa_real work[4][FA_SO_MAX_NODES];
 } FA_NAME(fa_so_controller);
 
 /* weight, tip_weight: n entries (the constants header's); payload: the arm file's. The model is
@@ -73,7 +77,8 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
 
 /* D, T of every link from strains[2*i], strains[2*i+1] and the joint angles q; the shortenings,
  * root angles, payload and passes in c. FA_CONVERGED, FA_NONFINITE (a result is not finite), or
- * FA_NO_CONVERGENCE (FA_SO_MAX_PASSES passes did not settle: strains no elastica answers). */
+ * FA_NO_CONVERGENCE (strains no elastica answers: FA_SO_MAX_PASSES passes did not settle, or a
+ * link would turn further than FA_SO_MAX_ROTATION). */
 int FA_NAME(fa_so_link_statics)(FA_NAME(fa_so_controller) *c, const fa_real q[], const fa_real strains[],
                                 fa_real D[], fa_real T[]);
 
