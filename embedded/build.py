@@ -531,7 +531,7 @@ def seed_bytes(line: str) -> bytes:
     value a 0xff marker and 8 little-endian bytes of the double)."""
     import struct
     op, *vals = line.split()
-    code = {"fk": 0, "ik": 1, "fkf": 2, "ikf": 3, "ctl": 4, "ctlf": 5}[op]
+    code = {"fk": 0, "ik": 1, "fkf": 2, "ikf": 3, "ctl": 4, "ctlf": 5, "ctlso": 6, "ctlsof": 7}[op]
     return bytes([code]) + b"".join(b"\xff" + struct.pack("<d", float.fromhex(v) if "nan" not in v
                                                           else math.nan) for v in vals)
 

@@ -1,6 +1,7 @@
 /* libFuzzer target over one arm's generated kinematics and the C controller, double and float.
  *
- * Input: one op byte (fk, ik, fk_f, ik_f, ctl, ctl_f), then for each input value either 0xff
+ * Input: one op byte (fk, ik, fk_f, ik_f, ctl, ctl_f, and ctlso, ctlso_f for an arm with
+ * second-order link statics), then for each input value either 0xff
  * and 8 bytes of a little-endian double (anything: NaN payloads, denormals, huge) or one byte
  * choosing a value from SPECIAL; bytes that run out read as 0. The last value is the branch
  * (ik, ctl). Contract checked (abort() = a finding):
@@ -32,7 +33,13 @@ static const double SPECIAL[] = {
     1e-4, -1e-4, 5e-4, 0.1,
 };
 
+#if ARM_SO_NODES > 0
+/* the second-order controller's step too (runtime/c/second_order.h) */
+static const char *const OPS[] = {"fk", "ik", "fk_f", "ik_f", "ctl", "ctl_f", "ctlso", "ctlso_f"};
+#else
 static const char *const OPS[] = {"fk", "ik", "fk_f", "ik_f", "ctl", "ctl_f"};
+#endif
+#define N_OPS ((int)(sizeof OPS / sizeof OPS[0]))
 
 static void read_values(const uint8_t *data, size_t size, double v[], int n)
 {
@@ -125,12 +132,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (size < 1) {
         return 0;
     }
-    op = data[0] % 6;
+    op = data[0] % N_OPS;
     read_values(data + 1, size - 1, v, N_VALUES);
     for (i = 0; i < N_VALUES; ++i) {
         /* Out-of-range double -> float: saturate explicitly (IEEE gives inf, C leaves it open). */
         vf[i] = (float)(fabs(v[i]) > (double)FLT_MAX && isfinite(v[i]) ? copysign(HUGE_VAL, v[i]) : v[i]);
-        v[i] = op == 5 ? (double)vf[i] : v[i];
+        v[i] = op == 5 || op == 7 ? (double)vf[i] : v[i];
     }
     for (i = 0; i < CTL_OUT; ++i) {
         out[i] = SENTINEL;
@@ -163,6 +170,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         status = shim_ctl_step(v, as_branch(v[CTL_IN - 1]), out);
         check_controller(op, status, v, out, 0);
         break;
+#if ARM_SO_NODES > 0
+    case 6:
+        status = shim_so_step(v, as_branch(v[CTL_IN - 1]), out);
+        check_controller(op, status, v, out, 0);
+        break;
+    case 7:
+        status = shim_so_step_f(v, as_branch(v[CTL_IN - 1]), out);
+        check_controller(op, status, v, out, 1);
+        break;
+#endif
     default:
         status = shim_ctl_step_f(v, as_branch(v[CTL_IN - 1]), out);
         check_controller(op, status, v, out, 1);

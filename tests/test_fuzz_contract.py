@@ -2,7 +2,7 @@
 random, NaN, Inf, huge and denormal inputs (hypothesis through ctypes; and a bounded libFuzzer
 run with AddressSanitizer and UBSan where clang has it).
 
-The contract (generated <name>.h, runtime/c/controller.h): a declared status always; a success
+The contract (generated <name>.h, runtime/c/controller.h, second_order.h): a declared status always; a success
 status (kinematics OK, controller CONVERGED or MOVE) only with finite outputs; a failure leaves
 the kinematics' outputs untouched and gives back q_cmd = q_meas from the controller.
 """
@@ -80,12 +80,16 @@ def test_kinematics_contract(libs, name, fn, precision):
     check()
 
 
+@pytest.mark.parametrize("step", ["shim_ctl_step", "shim_so_step"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("name", [a.name for a in THESIS])
-def test_controller_contract(libs, name, precision):
+def test_controller_contract(libs, name, precision, step):
+    """The linear step and the second-order one (docs/adr/0012, arms with its link statics)."""
     arm, dll = libs[name]
     n = arm.n
-    f = getattr(dll, "shim_ctl_step" + ("" if precision == "double" else "_f"))
+    if step == "shim_so_step" and not E.so_nodes(arm):
+        pytest.skip(f"{name} has no second-order link statics")
+    f = getattr(dll, step + ("" if precision == "double" else "_f"))
     f.restype = ctypes.c_int
     # Strains near gauge size too, so that steps also get past the input checks to FK and IK.
     strain = st.one_of(st.floats(min_value=-E.STRAIN, max_value=E.STRAIN), value)
