@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.runtime.statics import StaticModel
 
@@ -34,8 +35,10 @@ class Params:
     moment: np.ndarray           # (n,) its first moment about the root
     c33: np.ndarray              # (n,) integral W^2 / EI dl
     tip_weight: np.ndarray       # (n,)
-    gravity: np.ndarray          # (2,)
+    gravity: np.ndarray          # (2,); (0, 0) for an arm in a horizontal plane (`gravity: none`)
     payload: float
+    reach: float                 # sum of the link lengths: the scale of every length tolerance
+    tolerance: float             # the compensation loop's pose tolerance (arm file `controller:`, else relative)
     statics: str = "linear"      # the arm file's: which controller from_generated builds
     second_order: dict = None    # SECOND_ORDER of params.py: the link statics of the second-order
                                  # controller (flexarm.derive.link_statics); None before they existed
@@ -47,10 +50,13 @@ class Params:
     @classmethod
     def from_dict(cls, d: dict, name: str = "", arm_sha256: str = "") -> "Params":
         flags = ("has_Z", "has_compliance", "has_sensitivity")
-        plain = ("name", "arm_sha256", "payload", "statics", "second_order")
+        plain = ("name", "arm_sha256", "payload", "statics", "second_order", "reach", "tolerance")
         arrays = {k: np.array(d[k], dtype=bool if k in flags else int if k == "n_gauges" else float)
                   for k in cls.__dataclass_fields__ if k not in plain}
-        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]),
+        # a folder derived before reach and tolerance were written: the defaults of arm_params
+        reach = float(d.get("reach", np.sum(arrays["length"])))
+        return cls(name=name, arm_sha256=arm_sha256, payload=float(d["payload"]), reach=reach,
+                   tolerance=float(d.get("tolerance", tol.POSE_TOLERANCE_REL * reach)),
                    statics=str(d.get("statics", "linear")), second_order=d.get("second_order"), **arrays)
 
     @classmethod

@@ -160,6 +160,7 @@ class SecondOrderController(Controller):
             raise InputError(f"arm {params.name}: the predictive variant models linear statics only; "
                              f"the second-order controller reads each step's link statics from the strains")
         kw.pop("statics", None)
+        kw.setdefault("tolerance", params.tolerance)
         return cls(kinematics, LinkStatics.from_params(params), **kw)
 
     def read(self, q_meas, strains):

@@ -42,7 +42,7 @@ static fa_real larger(fa_real a, fa_real b)
 int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
                                 const fa_real weight[], const fa_real tip_weight[], fa_real payload,
                                 const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
-                                int branch, fa_real tolerance, int max_iterations)
+                                int branch, fa_real reach, fa_real tolerance, int max_iterations)
 {
     fa_real zero[6 * FA_MAX_LINKS] = {0}, own, acc = 0;
     int N, i, st;
@@ -59,7 +59,7 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
         || !isfinite(payload)) {
         return FA_BAD_ARGUMENT;
     }
-    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, tolerance, max_iterations);
+    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, reach, tolerance, max_iterations);
     if (st != FA_CONVERGED) {
         return st;
     }
