@@ -87,7 +87,7 @@ def test_controller_contract(libs, name, precision, step):
     """The linear step and the second-order one (docs/adr/0012, arms with its link statics)."""
     arm, dll = libs[name]
     n = arm.n
-    if step == "shim_so_step" and not E.so_nodes(arm):
+    if step == "shim_so_step" and not E.so_step(arm):
         pytest.skip(f"{name} has no second-order link statics")
     f = getattr(dll, step + ("" if precision == "double" else "_f"))
     f.restype = ctypes.c_int

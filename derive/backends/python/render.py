@@ -53,6 +53,12 @@ def _literal(v) -> str:
     return repr(float(v))
 
 
+def _effects_literal(effects: dict) -> str:
+    """The manifest's effects record as a Python literal (sorted keys: reproducible)."""
+    import json
+    return json.dumps(effects, indent=4, sort_keys=True) if effects else "{}"
+
+
 def _second_order(so) -> list:
     """(key, literal) of the SECOND_ORDER dict: nodes and reason, then the operators."""
     so = so or {"nodes": 0, "reason": "not derived"}
@@ -73,6 +79,19 @@ def render(mod: ir.Module) -> dict[str, str]:
         "fns": {name: _function(f, pr) for name, f in fns.items()},
         "name_literal": repr(mod.name), "arm_sha256_literal": repr(mod.arm_sha256),
         "max_gauges": len(mod.params["gauge_at"][0]) if mod.params["gauge_at"] else 0,
+        "inputs": list(mod.inputs),
+        "payload": repr(float(mod.params.get("payload", 0.0))),
+        "effects": bool(mod.effects.get("carried")),
+        "kwsig_inner": "*, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
+                       if mod.inputs else "",
+        "kwsig": ", *, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
+                 if mod.inputs else "",
+        "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
+        "readings_need_tau": any(set(syms) & ir.used_symbols(f) for f in mod.functions
+                                 if f.name == "readings" for g, syms in f.inputs if g == "tau"),
+        "effects_literal": _effects_literal(mod.effects),
+        "left_out_text": "; ".join(f"{e['effect']} ({e['reason']})" for e in mod.effects.get("left_out", []))
+                         or "nothing",
         "params": [(repr(k), _literal(v)) for k, v in mod.params.items()
                    if k != "n" and k not in SECOND_ORDER_KEYS],
         "statics_literal": repr(mod.params.get("statics", "linear")),
