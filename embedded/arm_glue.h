@@ -27,6 +27,13 @@
 #define ARM_SECOND_ORDER_DEFAULTS GLUE_CAT(ARM_UPPER, _SECOND_ORDER_DEFAULTS)
 #define ARM_SECOND_ORDER_F GLUE_CAT(ARM_PREFIX, _second_order_f)
 #define ARM_SECOND_ORDER_F_DEFAULTS GLUE_CAT(ARM_UPPER, _SECOND_ORDER_F_DEFAULTS)
+/* The drivers' second-order step: an arm with the link statics and without effects (the
+ * second-order controller takes none, docs/adr/0014) */
+#ifdef ARM_EFFECTS
+#define ARM_SO_STEP 0
+#else
+#define ARM_SO_STEP (ARM_SO_NODES > 0)
+#endif
 
 /* An arm derived with effects (-DARM_EFFECTS -DARM_N_INPUTS=k, embedded/build.py): its fk, ik
  * take the run-time inputs in[] (payload, recording columns) after T; the drivers read them after
@@ -57,5 +64,8 @@
  * controller initialised from the arm's default constants, reset to target, stepped once. */
 int shim_ctl_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
 int shim_ctl_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+/* The same step of the second-order controller (runtime/c/second_order.h), when ARM_SO_STEP. */
+int shim_so_step(const double in[CTL_IN], int branch, double out[CTL_OUT]);
+int shim_so_step_f(const double in[CTL_IN], int branch, double out[CTL_OUT]);
 
 #endif /* ARM_GLUE_H */

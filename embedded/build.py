@@ -149,7 +149,7 @@ def units(arm: ArmC, main: Path | None, *, double=True) -> list[tuple[Path, tupl
     precisions = [(), ("-DFA_FLOAT",)] if double else [("-DFA_FLOAT",)]
     out = [(arm.source, ())]
     for p in precisions:
-        out += [(CONTROLLER, p), (SHIM, p)]
+        out += [(CONTROLLER, p), (SECOND_ORDER_C, p), (SHIM, p)]
     return out + ([(main, () if double else ("-DFA_FLOAT",))] if main else [])
 
 
@@ -225,9 +225,21 @@ def vector_lines(arm: ArmC, count: int = 200, seed: int = 6) -> list[str]:
             for branch in (1, -1):
                 lines.append(f"{op} {_fmt([*pose, *D, *T, branch, *ins])}")
         branch = 1 if arm.n < 2 or q[1] >= 0 else -1
-        for op in ("ctl", "ctlf"):
+        for op in ctl_ops(arm):
             lines.append(f"{op} {_fmt([*pose, *q_meas[i], *strains[i], branch, *ins])}")
     return lines
+
+
+def ctl_ops(arm: ArmC) -> tuple:
+    """The controller steps the drivers run for this arm: the linear one, and the second-order
+    one (docs/adr/0012) when the arm has its link statics; each in double and float."""
+    return ("ctl", "ctlf") + (("ctlso", "ctlsof") if so_step(arm) else ())
+
+
+def so_step(arm: ArmC) -> bool:
+    """The drivers run the second-order step (arm_glue.h ARM_SO_STEP): the arm has the link
+    statics and no effects (the second-order controller takes none, docs/adr/0014)."""
+    return bool(so_nodes(arm)) and not arm.effects
 
 
 HOSTILE = (math.nan, -math.nan, math.inf, -math.inf, 1e300, -1e300, 1e38, 3.4e38, 5e-324,
@@ -244,7 +256,7 @@ def hostile_lines(arm: ArmC) -> list[str]:
     fk_in, ik_in = [*q, *D, *T], [x, y, phi, *D, *T]
     ctl_in = [x, y, phi, *q, *np.full(2 * n, STRAIN / 2)]
     lines = []
-    for values, ops in ((fk_in, ("fk", "fkf")), (ik_in, ("ik", "ikf")), (ctl_in, ("ctl", "ctlf"))):
+    for values, ops in ((fk_in, ("fk", "fkf")), (ik_in, ("ik", "ikf")), (ctl_in, ctl_ops(arm))):
         tail = [] if ops[0] == "fk" else [1]
         whole = values + tail + ins
         for k in range(len(whole)):
@@ -262,7 +274,7 @@ def hostile_lines(arm: ArmC) -> list[str]:
     for scale in (1.01, 2.0, 1e6):
         for op in ("ik", "ikf"):
             lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *D, *T, 1, *ins])}")
-        for op in ("ctl", "ctlf"):
+        for op in ctl_ops(arm):
             lines.append(f"{op} {_fmt([reach * scale, 0.0, 0.0, *q, *np.zeros(2 * n), 1, *ins])}")
     return lines
 
@@ -298,7 +310,7 @@ def compare(reference: list, other: list, scaled: bool, redundant=None, cases=No
             continue
         if not _succeeded(op, st):
             continue
-        if fk is not None and (op in ("ctl", "ctlf") or (scaled and op in ("ik", "ikf"))):
+        if fk is not None and (op.startswith("ctl") or (scaled and op in ("ik", "ikf"))):
             continue          # hostile inputs of a redundant arm: the statuses are the contract
         if fk is not None and op in ("ik", "ikf"):
             n = redundant.n
@@ -558,7 +570,7 @@ def seed_bytes(line: str) -> bytes:
     value a 0xff marker and 8 little-endian bytes of the double)."""
     import struct
     op, *vals = line.split()
-    code = {"fk": 0, "ik": 1, "fkf": 2, "ikf": 3, "ctl": 4, "ctlf": 5}[op]
+    code = {"fk": 0, "ik": 1, "fkf": 2, "ikf": 3, "ctl": 4, "ctlf": 5, "ctlso": 6, "ctlsof": 7}[op]
     return bytes([code]) + b"".join(b"\xff" + struct.pack("<d", float.fromhex(v) if "nan" not in v
                                                           else math.nan) for v in vals)
 
