@@ -278,7 +278,11 @@ def test_floor_arguments_are_the_generated_codes_own(tmp_path):
     mod = importlib.import_module("flexarm.generated.feng3.kinematics")
     q = mod.ik_batch(*c["pose"].T, c["D"], c["T"], c["branch"])[0]
     r0 = np.sin(rows[:, 0])                            # the sincos node: the tool angle + T3
-    np.testing.assert_allclose(rows[:, 0], c["pose"][:, 2] + c["T"][:, 2], rtol=0, atol=1e-15)
+    # each reduced to (-pi, pi] first (the IK's input reduction), so the sum is phi + T3 up to
+    # whole turns
+    turns = np.round((rows[:, 0] - (c["pose"][:, 2] + c["T"][:, 2])) / (2 * np.pi))
+    np.testing.assert_allclose(rows[:, 0] - 2 * np.pi * turns, c["pose"][:, 2] + c["T"][:, 2],
+                               rtol=0, atol=1e-15)
     r1 = np.sqrt(np.abs(rows[:, 1] + r0))
     q1 = np.arctan2(rows[:, 4] + r0 + r1, rows[:, 5])  # the last atan2, as floor_c chains it
     np.testing.assert_allclose(q1, q[:, 0], rtol=0, atol=1e-12)
