@@ -239,7 +239,7 @@ int bench_ctl_statuses(const double *target, const double *q_meas, const double 
     return 0;
 }
 
-#if ARM_SO_NODES > 0
+#if ARM_SO_STEP
 #include "second_order.h"
 
 /* The second-order controller (runtime/c/second_order.c) on the arm's generated link statics,
