@@ -120,4 +120,4 @@ def test_simulate_prints_to_the_reach(arms, capsys, monkeypatch):
     target, rigid, comp = (ln.split() for ln in out.splitlines()[:3])
     assert target[1:5] == ["x", "1.20000", "y", "0.80000"]
     assert comp[1:5] == ["x", "1.20000", "y", "0.80000"] and rigid[2:5:2] != comp[2:5:2]
-    assert "converged" in comp and "of the reach)" in out
+    assert "converged:" in comp and "of the reach)" in out
