@@ -69,8 +69,24 @@ def _finite(v):
 
 
 def diagnose(arm, rec) -> Result:
-    notes = list(rec.notes)
+    """The pipeline: the recording's model, the named search (again without rows with gross
+    errors), what it leaves, the search beyond the vocabulary, the result."""
     model = RecordingModel(arm, rec)
+    notes = list(rec.notes) + _model_notes(arm, rec, model)
+    search, flagged = _search_without_gross_errors(arm, rec, model, notes)
+    if arm.terms:
+        notes.append("the arm file's term(s) are part of the nominal model: "
+                     + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
+    left = OS.leftover(search.model, search.final, search)
+    osr = _beyond_vocabulary(search, left, notes)
+    res = _result(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
+    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
+        _stability(search, res)
+    return res
+
+
+def _model_notes(arm, rec, model) -> list[str]:
+    notes = []
     if model.rigid_links:
         notes.append("link(s) " + ", ".join(map(str, model.rigid_links)) + " have no EI in the arm file: "
                      + ("their deflections come from the strains through Z" if rec.has_strain else
@@ -78,6 +94,12 @@ def diagnose(arm, rec) -> Result:
     if not model.payload_known:
         notes.append(f"the recording has no payload column: the arm file's payload ({arm.payload:g}) is assumed"
                      + ("; no strain channel" if rec.has_strain else ""))
+    return notes
+
+
+def _search_without_gross_errors(arm, rec, model, notes):
+    """The named search; rows beyond tol.OUTLIER_Z robust sigmas are flagged and it runs again
+    without them (twice at most, and not when they are too many to be gross errors)."""
     search = SR.run(model)
     flagged = np.zeros(rec.n, dtype=bool)
     for _ in range(2):
@@ -96,30 +118,27 @@ def diagnose(arm, rec) -> Result:
     if flagged.any():
         notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
                      + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
-    if arm.terms:
-        notes.append("the arm file's term(s) are part of the nominal model: "
-                     + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
-    left = OS.leftover(search.model, search.final, search)
-    osr = None
-    if search.model.rec.n < tol.OPEN_MIN_ROWS and not left["left"]:
-        notes.append(f"{search.model.rec.n} poses: too few to test what the named effects leave for structure "
-                     f"or to search terms beyond the vocabulary (that needs {tol.OPEN_MIN_ROWS}); no term is proposed")
+    return search, flagged
+
+
+def _beyond_vocabulary(search, left, notes):
+    """The search beyond the vocabulary, when structure is left or named effects may stand in
+    for a term (an offset for a weak periodic error: the dictionary competes with them, and the
+    backward pass keeps whichever explains better); None when it does not run."""
     N = search.model.rec.n
+    if N < tol.OPEN_MIN_ROWS and not left["left"]:
+        notes.append(f"{N} poses: too few to test what the named effects leave for structure "
+                     f"or to search terms beyond the vocabulary (that needs {tol.OPEN_MIN_ROWS}); no term is proposed")
     if not left["left"] and search.steps and N >= tol.OPEN_MIN_ROWS:
-        # The named effects may stand in for a term (an offset for a weak periodic error): the
-        # dictionary competes with them, and the backward pass keeps whichever explains better.
-        osr = OS.run(search)
-    elif left["left"]:
-        if N >= tol.OPEN_MIN_ROWS:
-            osr = OS.run(search)
-        else:
-            osr = OS.skipped(search, f"{N} poses are too few for the search beyond the vocabulary "
-                                     f"(it needs {tol.OPEN_MIN_ROWS})")
-            notes.append(f"structure is left ({left['why'][0]}), but {osr.why}: no term is proposed")
-    res = _result(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
-    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
-        _stability(search, res)
-    return res
+        return OS.run(search)
+    if not left["left"]:
+        return None
+    if N >= tol.OPEN_MIN_ROWS:
+        return OS.run(search)
+    osr = OS.skipped(search, f"{N} poses are too few for the search beyond the vocabulary "
+                             f"(it needs {tol.OPEN_MIN_ROWS})")
+    notes.append(f"structure is left ({left['why'][0]}), but {osr.why}: no term is proposed")
+    return osr
 
 
 def _stability(search: SL.Search, res: Result) -> None:
@@ -163,6 +182,38 @@ def _noise(fit) -> dict:
 
 
 def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Result:
+    findings, evid = _named_findings(search)
+    fin = search.final
+    remaining = EV.remaining_structure(search)
+    held_blocks = search.cv_final["blocks"]
+    if osr is not None and osr.steps:
+        findings, evid = _with_terms(search, osr, findings, evid, notes)
+        fin = osr.final
+        left = OR.still_left(search, osr)
+        remaining = [(0.0, w, "", 0.0) for w in left["why"]]
+        held_blocks = osr.cv_final["blocks"]
+    elif left is not None and left["left"] and not remaining:
+        remaining = [(0.0, w, "", 0.0) for w in left["why"]]
+    explained = not remaining
+    rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
+    held = _rms(held_blocks)
+    noise = _noise(fin)
+    if left is not None:
+        if left.get("weak"):
+            notes.append(left["weak"])
+        for d in left["declared"]:
+            if d["suspicious"]:
+                notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "
+                             "the declaration looks too large")
+    located = EV.locate(search)
+    declared = {d["block"]: d["ratio"] for d in (left or {}).get("declared", ())}
+    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located, declared)
+    return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
+                  flagged_lines, notes, evid, remaining)
+
+
+def _named_findings(search: SL.Search):
+    """A finding and its evidence per step of the named search, valued by the final joint fit."""
     arm = search.model.arm
     findings, evid = [], []
     for step in search.steps:
@@ -189,58 +240,41 @@ def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Res
     for f, c in zip(findings, fin.cands):
         k = fin.cands.index(c)
         f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
-    remaining = EV.remaining_structure(search)
-    held_blocks = search.cv_final["blocks"]
-    if osr is not None and osr.steps:
-        terms, tevid, folded = OR.term_findings(search, osr, arm.units)
-        fin = osr.final
-        kept = []
-        for f, c, ev in zip(findings, search.final.cands, evid):
-            if c in fin.cands and c not in folded:
-                k = fin.cands.index(c)
-                f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
-                kept.append((f, ev))
-            elif c in folded:
-                notes.append(f"{c.label} is folded into the term at its place (a centred variable's constant)")
-            else:
-                notes.append(f"{c.label}, found first, is no longer needed once the term(s) are in the model")
-        for c in fin.cands:       # named effects the open search added
-            if c.term is None and c not in search.final.cands and c not in folded:
-                k = fin.cands.index(c)
-                kept.append(({"effect": c.effect, **c.place(), "value": float(fin.values[k]),
-                              "unit": unit(c.effect, arm.units), "stderr": float(fin.stderr[k]),
-                              "depends_on": depends_on(c, search.model.n), "channel": "pose",
-                              "aliases": [], "alias_reasons": [], "evidence": "chosen with the terms",
-                              "strength": "positive", "delta_bic": 0.0, "delta_ebic": 0.0}, None))
-        findings = [f for f, _ in kept] + terms
-        evid = [e for _, e in kept] + tevid
-        for f in terms:
-            f["strength"] = strength(f["delta_ebic"])
-        for f in findings:
-            f.setdefault("tentative", f["strength"] not in CONFIDENT)
-            f["tentative"] = f["tentative"] or f["strength"] not in CONFIDENT
-        after = OR.still_left(search, osr)
-        remaining = [(0.0, w, "", 0.0) for w in after["why"]]
-        held_blocks = osr.cv_final["blocks"]
-        left = after
-    elif left is not None and left["left"] and not remaining:
-        remaining = [(0.0, w, "", 0.0) for w in left["why"]]
-    explained = not remaining
-    rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
-    held = _rms(held_blocks)
-    noise = _noise(fin)
-    if left is not None:
-        if left.get("weak"):
-            notes.append(left["weak"])
-        for d in left["declared"]:
-            if d["suspicious"]:
-                notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "
-                             "the declaration looks too large")
-    located = EV.locate(search)
-    declared = {d["block"]: d["ratio"] for d in (left or {}).get("declared", ())}
-    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located, declared)
-    return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
-                  flagged_lines, notes, evid, remaining)
+    return findings, evid
+
+
+def _with_terms(search: SL.Search, osr, findings, evid, notes):
+    """The named findings the search beyond the vocabulary kept (valued by its final fit), the
+    named effects it added, and its terms."""
+    arm = search.model.arm
+    terms, tevid, folded = OR.term_findings(search, osr, arm.units)
+    fin = osr.final
+    kept = []
+    for f, c, ev in zip(findings, search.final.cands, evid):
+        if c in fin.cands and c not in folded:
+            k = fin.cands.index(c)
+            f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
+            kept.append((f, ev))
+        elif c in folded:
+            notes.append(f"{c.label} is folded into the term at its place (a centred variable's constant)")
+        else:
+            notes.append(f"{c.label}, found first, is no longer needed once the term(s) are in the model")
+    for c in fin.cands:       # named effects the open search added
+        if c.term is None and c not in search.final.cands and c not in folded:
+            k = fin.cands.index(c)
+            kept.append(({"effect": c.effect, **c.place(), "value": float(fin.values[k]),
+                          "unit": unit(c.effect, arm.units), "stderr": float(fin.stderr[k]),
+                          "depends_on": depends_on(c, search.model.n), "channel": "pose",
+                          "aliases": [], "alias_reasons": [], "evidence": "chosen with the terms",
+                          "strength": "positive", "delta_bic": 0.0, "delta_ebic": 0.0}, None))
+    findings = [f for f, _ in kept] + terms
+    evid = [e for _, e in kept] + tevid
+    for f in terms:
+        f["strength"] = strength(f["delta_ebic"])
+    for f in findings:
+        f.setdefault("tentative", f["strength"] not in CONFIDENT)
+        f["tentative"] = f["tentative"] or f["strength"] not in CONFIDENT
+    return findings, evid
 
 
 GRADES = ("very strong", "strong", "positive", "weak")

@@ -152,6 +152,27 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
         q_deg = _poses(rng, n, count)
         pay = rng.choice(payloads, size=count)
     st = nominal.solve(np.radians(q_deg), pay)
+    truths = _truths(rng, effects, places, st, nominal, arm, size_scale)
+    plant = Plant(arm, effects=truths)
+    st = plant.solve(np.radians(q_deg), pay)
+    ok = np.asarray(st.converged, dtype=bool)
+    q_deg, pay = q_deg[ok], pay[ok]
+    pose, eps = st.pose[ok], st.strains[ok]
+    N = len(q_deg)
+    q_rec = np.round(q_deg / ENCODER_DEG) * ENCODER_DEG
+    x = pose[:, 0] + rng.normal(0, noise * NOISE_POSE, N)
+    y = pose[:, 1] + rng.normal(0, noise * NOISE_POSE, N)
+    phi = np.degrees(pose[:, 2]) + rng.normal(0, noise * NOISE_PHI_DEG, N)
+    e = (eps + rng.normal(0, noise * NOISE_STRAIN, eps.shape)) * 1e6
+    if corrupt:
+        _corrupt(rng, corrupt, n, strains, x, y, q_rec, e)
+    return Case(index, name, tuple(truths), _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains,
+                corrupt, one_sided)
+
+
+def _truths(rng, effects, places, st, nominal, arm, size_scale) -> list:
+    """Each concealed effect with a size drawn from its proof range, made visible: a yield per
+    torque or a shear flexibility is sized by what it does at the largest torque or shear."""
     truths = []
     for effect, where in zip(effects, places):
         lo, hi, signed, per = REGISTRY[effect].proof_size
@@ -166,31 +187,23 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
             v = st.loads[:, i, 0] * arm.links[i].length + st.loads[:, i, 2] * w.moment
             size = size / float(np.max(np.abs(v)))
         truths.append(Effect(effect, size, **where))
-    plant = Plant(arm, effects=truths)
-    st = plant.solve(np.radians(q_deg), pay)
-    ok = np.asarray(st.converged, dtype=bool)
-    q_deg, pay = q_deg[ok], pay[ok]
-    pose, eps = st.pose[ok], st.strains[ok]
-    N = len(q_deg)
-    q_rec = np.round(q_deg / ENCODER_DEG) * ENCODER_DEG
-    x = pose[:, 0] + rng.normal(0, noise * NOISE_POSE, N)
-    y = pose[:, 1] + rng.normal(0, noise * NOISE_POSE, N)
-    phi = np.degrees(pose[:, 2]) + rng.normal(0, noise * NOISE_PHI_DEG, N)
-    e = (eps + rng.normal(0, noise * NOISE_STRAIN, eps.shape)) * 1e6
-    if corrupt:
-        rows = rng.choice(N, size=corrupt, replace=False)
-        for r in rows:
-            kind = rng.integers(3)
-            if kind == 0:
-                x[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)      # a misread position
-            elif kind == 1:
-                q_rec[r, rng.integers(n)] += rng.choice([-1, 1]) * rng.uniform(2, 10)   # an encoder glitch
-            elif strains:
-                e[r, rng.integers(n), rng.integers(2)] *= -1                    # a swapped gauge lead
-            else:
-                y[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)
-    return Case(index, name, tuple(truths), _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains,
-                corrupt, one_sided)
+    return truths
+
+
+def _corrupt(rng, corrupt, n, strains, x, y, q_rec, e) -> None:
+    """Gross errors in `corrupt` rows, in place: a misread position, an encoder glitch, a swapped gauge lead."""
+    N = len(x)
+    rows = rng.choice(N, size=corrupt, replace=False)
+    for r in rows:
+        kind = rng.integers(3)
+        if kind == 0:
+            x[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)      # a misread position
+        elif kind == 1:
+            q_rec[r, rng.integers(n)] += rng.choice([-1, 1]) * rng.uniform(2, 10)   # an encoder glitch
+        elif strains:
+            e[r, rng.integers(n), rng.integers(2)] *= -1                    # a swapped gauge lead
+        else:
+            y[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)
 
 
 def _csv(q, eps, pay, x, y, phi) -> str:

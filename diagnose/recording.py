@@ -99,27 +99,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     else:
         text = raw
     n = len(arm.links)
-    header, header_line, rows = None, None, []
-    comments = blanks = 0
-    noise, noise_line = None, None
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        s = line.strip()
-        if not s:
-            blanks += 1
-            continue
-        if s.startswith("#"):
-            if _NOISE.match(s):
-                if noise is not None:
-                    raise RecordingError(path, lineno, "noise", f"a second noise line (the first is line {noise_line})")
-                noise, noise_line = _noise(s, path, lineno, n), lineno
-                continue
-            comments += 1
-            continue
-        fields = [f.strip() for f in s.split(",")]
-        if header is None:
-            header, header_line = fields, lineno
-        else:
-            rows.append((lineno, fields))
+    header, header_line, rows, comments, blanks, noise, noise_line = _lines(text, path, n)
     if header is None:
         raise RecordingError(path, None, None, "no header row (the file has no data lines)")
 
@@ -130,29 +110,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         last = rows[-1][0] if rows else header_line
         raise RecordingError(path, last, None,
                              f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
-    width = len(header)
-    data = np.full((N, width), np.nan)
-    empty_counts: dict[str, int] = {}
-    for r, (lineno, fields) in enumerate(rows):
-        if len(fields) != width:
-            raise RecordingError(path, lineno, None,
-                                 f"{len(fields)} fields, the header (line {header_line}) has {width}")
-        for k, (name, text_) in enumerate(zip(header, fields)):
-            if name not in cols:
-                continue
-            if text_ == "":
-                if name in _MAY_BE_EMPTY:
-                    empty_counts[name] = empty_counts.get(name, 0) + 1
-                    continue
-                raise RecordingError(path, lineno, name, f"empty field (field {k + 1}); {name} is required in every row")
-            try:
-                v = parse_decimal(text_)
-            except ValueError:
-                shown = repr(text_[:40]) + ("..." if len(text_) > 40 else "")
-                raise RecordingError(path, lineno, name, f"not a number: {shown} (field {k + 1})") from None
-            if not math.isfinite(v):
-                raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
-            data[r, k] = v
+    data, empty_counts = _values(header, header_line, rows, cols, path)
 
     def col(name):
         return data[:, cols[name]]
@@ -179,6 +137,71 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
         raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
 
+    extra, non_numeric = _extra_columns(unknown, header, rows)
+    notes = _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric)
+    declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
+    return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
+                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
+                     declared, noise_line, extra)
+
+
+def _lines(text: str, path, n: int):
+    """The header, the data rows (line number, fields), the comment and blank counts, the noise line."""
+    header, header_line, rows = None, None, []
+    comments = blanks = 0
+    noise, noise_line = None, None
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s:
+            blanks += 1
+            continue
+        if s.startswith("#"):
+            if _NOISE.match(s):
+                if noise is not None:
+                    raise RecordingError(path, lineno, "noise", f"a second noise line (the first is line {noise_line})")
+                noise, noise_line = _noise(s, path, lineno, n), lineno
+                continue
+            comments += 1
+            continue
+        fields = [f.strip() for f in s.split(",")]
+        if header is None:
+            header, header_line = fields, lineno
+        else:
+            rows.append((lineno, fields))
+    return header, header_line, rows, comments, blanks, noise, noise_line
+
+
+def _values(header, header_line, rows, cols, path):
+    """The known columns' numbers (rows x header; NaN where a field may be and is empty)."""
+    N = len(rows)
+    width = len(header)
+    data = np.full((N, width), np.nan)
+    empty_counts: dict[str, int] = {}
+    for r, (lineno, fields) in enumerate(rows):
+        if len(fields) != width:
+            raise RecordingError(path, lineno, None,
+                                 f"{len(fields)} fields, the header (line {header_line}) has {width}")
+        for k, (name, text_) in enumerate(zip(header, fields)):
+            if name not in cols:
+                continue
+            if text_ == "":
+                if name in _MAY_BE_EMPTY:
+                    empty_counts[name] = empty_counts.get(name, 0) + 1
+                    continue
+                raise RecordingError(path, lineno, name, f"empty field (field {k + 1}); {name} is required in every row")
+            try:
+                v = parse_decimal(text_)
+            except ValueError:
+                shown = repr(text_[:40]) + ("..." if len(text_) > 40 else "")
+                raise RecordingError(path, lineno, name, f"not a number: {shown} (field {k + 1})") from None
+            if not math.isfinite(v):
+                raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
+            data[r, k] = v
+    return data, empty_counts
+
+
+def _extra_columns(unknown, header, rows):
+    """Unknown columns that are a number in every row (candidate variables), and the others."""
     extra, non_numeric = {}, []
     for name in unknown:
         k = header.index(name)
@@ -190,6 +213,10 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
             non_numeric.append(name)
         else:
             extra[name] = v
+    return extra, non_numeric
+
+
+def _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric) -> list[str]:
     notes = []
     if noise is not None:
         notes.append(f"declared noise (line {noise_line}): " + ", ".join(f"{k}={v:g}" for k, v in noise["as_given"].items()))
@@ -208,10 +235,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         notes.append("extra column(s) read as candidate variables: " + ", ".join(extra))
     if non_numeric:
         notes.append("ignored column(s) that are not a number in every row: " + ", ".join(non_numeric))
-    declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
-    return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
-                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
-                     declared, noise_line, extra)
+    return notes
 
 
 _NOISE = re.compile(r"^#\s*noise\s*:", re.IGNORECASE)
