@@ -42,6 +42,7 @@ class Result:
     notes: list[str] = field(default_factory=list)
     evidence: list[dict] = field(default_factory=list)
     remaining: list = field(default_factory=list)
+    screening: list = field(default_factory=list)   # (score, Candidate): the best few at the nominal model
 
     def as_json(self) -> dict:
         out = {"explained": self.explained, "findings": self.findings,
@@ -208,8 +209,9 @@ def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Res
     located = EV.locate(search)
     declared = {d["block"]: d["ratio"] for d in (left or {}).get("declared", ())}
     summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located, declared)
+    screening = [(score, c) for score, c, _ in search.fitter.screen(search.nominal, search.fitter.cands)[:6]]
     return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
-                  flagged_lines, notes, evid, remaining)
+                  flagged_lines, notes, evid, remaining, screening)
 
 
 def _named_findings(search: SL.Search):

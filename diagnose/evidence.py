@@ -171,6 +171,8 @@ def locate(search: Search) -> list[dict]:
                         for vn, v in variables.items()), default=(0.0, "", 0.0))
             col = r[:, k]
             rms = float(np.sqrt(np.nanmean(col * col)))
+            # the residual and what it follows, for the plot of a recording without findings
             out.append({"coordinate": names[blk][k], "block": blk, "rms": rms, "follows": best[1],
-                        "r": best[2], "z": best[0]})
+                        "r": best[2], "z": best[0], "residual": col,
+                        "x": variables[best[1]] if best[1] else None})
     return out

@@ -17,10 +17,8 @@ def plot(res: Result, path) -> None:
     if not evid:
         ax = axes[0, 0]
         d = max(res.located, key=lambda d: abs(d["z"]))
-        var = res.search.model.variables()[d["follows"]] if d["follows"] else np.arange(res.search.model.rec.n)
-        r = res.search.nominal.blocks[d["block"]]
-        k = [x["coordinate"] for x in res.located if x["block"] == d["block"]].index(d["coordinate"])
-        ax.plot(var, r[:, k], ".", color="0.4")
+        var = d["x"] if d["follows"] else np.arange(d["residual"].size)
+        ax.plot(var, d["residual"], ".", color="0.4")
         ax.set_xlabel(d["follows"])
         ax.set_ylabel(f"{d['coordinate']} residual")
         ax.set_title("no finding: largest residual coordinate")

@@ -41,7 +41,7 @@ def report_text(res: Result) -> str:
                  f"condition {ident['condition']:.3g}")
     lines.append("")
     lines.append("Top candidates at the nominal model (linearised chi-square drop):")
-    for score, c, _ in s.fitter.screen(s.nominal, s.fitter.cands)[:6]:
+    for score, c in res.screening:
         lines.append(f"  {c.label:<34} {score:10.1f}")
     return "\n".join(lines) + "\n"
 
