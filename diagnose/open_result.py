@@ -92,9 +92,12 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
              "evidence": f"the {b0.quantity.replace('_', ' ')} correction follows {var or 'nothing'}: "
                          f"the term removes {gain:.0%} of what the named effects left",
              "term_group": b0.group}
-        findings.append(f)
+        findings.append((cs, f))
         evid.append(_evidence(search, osr, b0, var, values, st))
-    return findings, evid, folded
+    # A constant term folded into a centred variable's expression is in that expression: its own
+    # finding would count it twice (in --improved, in what the controller is derived from).
+    keep = [k for k, (cs, _) in enumerate(findings) if not all(c in folded for c in cs)]
+    return [findings[k][1] for k in keep], [evid[k] for k in keep], folded
 
 
 def _gain(st) -> float:

@@ -149,3 +149,12 @@ def test_closed_prove_bad_arguments_exit_2():
     for args in (["--closed-loop", "--open-world"], ["--closed-loop", "--per-family", "-1"]):
         out = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", *args], capture_output=True, text=True)
         assert out.returncode == 2 and out.stdout == "" and "Traceback" not in out.stderr, out.stderr
+
+
+def test_a_gauge_term_centred_on_a_column_reaches_the_controller_once():
+    """The constant of a centred temperature term is folded into its expression; it is not also a
+    finding of its own (which --improved wrote and the controller applied twice: 37 % removed)."""
+    r = C.run_case(SEED, 6, "open", "gauge_thermal_drift")
+    at = [f for f in r["findings"] if f.get("quantity") == "gauge"]
+    assert len(at) == 1 and "temperature" in at[0]["expression"], r["findings"]
+    assert r["share_removed"] >= C.ACCEPT_SHARE
