@@ -395,12 +395,15 @@ def listing(results) -> str:
     lines = []
     for r in results:
         s = r["share_removed"]
-        if s is None or s >= ACCEPT_SHARE or r["kind"] not in ("named", "pair", "open"):
+        if s is None or s >= ACCEPT_SHARE or not _counted(r):
             continue
         truth = "; ".join(_entry_text(t) for t in r["truths"]) or "nothing"
         found = "; ".join(_entry_text(f) for f in r["findings"]) or "nothing"
+        lost = {k: r[k].get("lost", 0) for k in ("nominal", "improved", "true")}
         lines.append(f"case {r['index']} ({r['family']}, {r['arm']}): share removed {s:.1%} (nominal "
-                     f"{r['nominal']['rms']:.2e}, improved {r['improved']['rms']:.2e}, true {r['true']['rms']:.2e})")
+                     f"{r['nominal']['rms']:.2e}, improved {r['improved']['rms']:.2e}, true {r['true']['rms']:.2e}"
+                     + (f"; targets without a rigid command {lost['nominal']}/{lost['improved']}/{lost['true']}"
+                        if any(lost.values()) else "") + ")")
         lines.append(f"    concealed {truth}")
         lines.append(f"    found {found}")
     return "\n".join(lines) if lines else "every concealed case: at least 90 % of the nominal error removed"
