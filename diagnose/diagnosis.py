@@ -80,7 +80,7 @@ def diagnose(arm, rec) -> Result:
                      + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
     left = OS.leftover(search.model, search.final, search)
     osr = _beyond_vocabulary(search, left, notes)
-    res = _result(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
+    res = result_of(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
     if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
         _stability(search, res)
     return res
@@ -182,7 +182,8 @@ def _noise(fit) -> dict:
     return out
 
 
-def _result(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Result:
+def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Result:
+    """The result of a finished named search and, when it ran, the search beyond the vocabulary."""
     findings, evid = _named_findings(search)
     fin = search.final
     remaining = EV.remaining_structure(search)

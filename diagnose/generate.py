@@ -166,7 +166,7 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     e = (eps + rng.normal(0, noise * NOISE_STRAIN, eps.shape)) * 1e6
     if corrupt:
         _corrupt(rng, corrupt, n, strains, x, y, q_rec, e)
-    return Case(index, name, tuple(truths), _csv(q_rec, e if strains else None, pay, x, y, phi), N, strains,
+    return Case(index, name, tuple(truths), csv_text(q_rec, e if strains else None, pay, x, y, phi), N, strains,
                 corrupt, one_sided)
 
 
@@ -206,7 +206,7 @@ def _corrupt(rng, corrupt, n, strains, x, y, q_rec, e) -> None:
             y[r] += rng.choice([-1, 1]) * rng.uniform(0.3, 2.0)
 
 
-def _csv(q, eps, pay, x, y, phi) -> str:
+def csv_text(q, eps, pay, x, y, phi) -> str:
     N, n = q.shape
     out = io.StringIO()
     out.write("# synthetic recording: flexarm.diagnose.generate (effect concealed)\n")

@@ -229,14 +229,14 @@ def test_pose_only_examples_check_the_weight_model():
 # column. The diagnosis must name the effect and its size.
 
 def _recording(arm, q_deg, pay, pose, eps, seed):
-    from flexarm.diagnose.generate import _csv
+    from flexarm.diagnose.generate import csv_text
     rng = np.random.default_rng(seed)
     N = len(q_deg)
     x = pose[:, 0] + rng.normal(0, 0.005, N)
     y = pose[:, 1] + rng.normal(0, 0.005, N)
     phi = np.degrees(pose[:, 2]) + rng.normal(0, 0.02, N)
     e = (eps + rng.normal(0, 2e-6, eps.shape)) * 1e6
-    return parse_recording(_csv(np.round(q_deg, 2), e, pay, x, y, phi), arm, path="equivalent.csv")
+    return parse_recording(csv_text(np.round(q_deg, 2), e, pay, x, y, phi), arm, path="equivalent.csv")
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from flexarm.derive.armfile import load_arm
 from flexarm.diagnose import generate as G
 from flexarm.diagnose import prove as P
 from flexarm.diagnose import selector as SR
-from flexarm.diagnose.diagnosis import CONFIDENT, _result, diagnose
+from flexarm.diagnose.diagnosis import CONFIDENT, diagnose, result_of
 from flexarm.diagnose.effects import Candidate
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.prune import prune
@@ -86,7 +86,7 @@ def test_tentative_findings_are_reported_apart(jc):
     s = prune(_forced(res, ("jc", "idle"))[0])
     # Grade the kept finding as if it had only just passed: the report and summary must say so.
     s.steps[0].earned = 3.0
-    weak = _result(s, [], [])
+    weak = result_of(s, [], [])
     assert weak.findings[0]["strength"] == "positive" and weak.findings[0]["tentative"] is True
     text = report_text(weak)
     assert "Tentative findings" in text and "Findings (most important first)" not in text
