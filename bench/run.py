@@ -409,6 +409,7 @@ def time_startup(out: Path, repeats: int = 5) -> dict:
     error under 0.5 s, simulate under 1.5 s on a quiet machine), beside `python -c "import numpy"`
     as the reference of this machine's speed at the time."""
     import resource
+    out = out.resolve()                    # the runs' working folder: paths must not be relative to it
     arm, rec100 = open_world_recording(out)
     lines = rec100.read_text().splitlines()
     rec8 = out / "eight.recording.csv"
@@ -427,11 +428,12 @@ def time_startup(out: Path, repeats: int = 5) -> dict:
         for _ in range(repeats if "100 poses" not in label else 1):
             r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
-            subprocess.run(cmd, capture_output=True, text=True, cwd=out)
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out)
             wall.append(time.perf_counter() - t0)
             r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
-        res[label] = {"seconds": round(float(np.median(wall)), 3), "cpu_seconds": round(float(np.median(cpu)), 3)}
+        res[label] = {"seconds": round(float(np.median(wall)), 3), "cpu_seconds": round(float(np.median(cpu)), 3),
+                      "exit": proc.returncode}
     ref = res["python -c 'import numpy'"]["seconds"]
     for r in res.values():
         r["ratio_to_numpy_import"] = round(r["seconds"] / ref, 2)
