@@ -65,7 +65,9 @@ def tables_x_xi(out, statics="linear"):
                  predictive_iterations=pred.iterations if pred else None,
                  predictive_error=pred.error if pred else None)
         data.append(d)
-    lines.append("it: commands of the Fig. 13 loop after the rigid one, to eq. (5.1) <= 1e-4; "
+    ctl = setup.controller(False)
+    lines.append("it: commands of the Fig. 13 loop after the rigid one, to eq. (5.1) with the orientation "
+                 f"as its arc at the reach, <= {ctl.tolerance:.1e} ({ctl.tolerance / ctl.reach:.0e} of the reach); "
                  "it_pred: the predictive variant on the same targets"
                  + (" (it models linear statics only: -)" if statics != "linear" else "")
                  + "; final error: eq. (5.1) of "
