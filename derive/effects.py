@@ -38,7 +38,7 @@ from flexarm import tolerances as tol
 from flexarm.errors import InputError
 from flexarm.vocabulary import REGISTRY
 from flexarm.derive import kinematics as K
-from flexarm.derive.ir import Assign, Barrier, Function, Guard
+from flexarm.derive.ir import Assign, Barrier, Function, Guard, Wrap
 
 # Relative convergence test of the effects' iterations (rad; lengths relative to the span),
 # printed per precision like the IK's other tolerances (kinematics.tolerance_constants).
@@ -408,6 +408,7 @@ def fk_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     x, y, phi = K.forward(n)
     sub = {**dict(zip(s.q, qt)), **dict(zip(s.D, Dt)), **dict(zip(s.L, L))}
     pose = tuple(e.xreplace(sub) for e in (x, y, phi))
+    pose = pose[:2] + (Wrap(pose[2]),)          # as the nominal fk: phi in (-pi, pi]
     inputs = (("q", s.q), ("D", s.D), ("T", s.T), ("inputs", ins))
     return Function("fk", inputs, (("pose", pose),), tuple(B.body))
 

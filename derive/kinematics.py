@@ -363,10 +363,13 @@ def _angle_inputs_reduced(fn: Function) -> Function:
 
 
 def fk_plan(n: int) -> Function:
+    """FK; the orientation wrapped to (-pi, pi] (ir.Wrap: exact, the sum itself when it is
+    inside) in every backend, so a 10 deg pose reads 10 deg, not -350, and C, numpy and CasADi
+    stay bit for bit."""
     s = arm_symbols(n)
     x, y, phi = forward(n)
     return Function(name="fk", inputs=(("q", s.q), ("D", s.D), ("T", s.T)),
-                    outputs=(("pose", (x, y, phi)),), body=())
+                    outputs=(("pose", (x, y, Wrap(phi))),), body=())
 
 
 def ik_method(n: int) -> str:

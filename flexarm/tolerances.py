@@ -55,7 +55,7 @@ IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (B
 LINK_LENGTH_RANGE = (1e-9, 1e9)  # a link's length the generated IK carries in every variant: its fourth power (a squared discriminant) stays a normal float
 # An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0014)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding
-IK_EFFECT_ITERATIONS = 5       # IK: nominal closed form repeated while lengths or shear depend on the pose
+IK_EFFECT_ITERATIONS = 12      # IK: nominal closed form repeated while lengths or shear depend on the pose (a soft link in shear needed 8: prove --closed-loop)
 IK_EFFECT_NEWTON_STEPS = 5     # IK: Newton steps on the encoder angles where a joint-angle term depends on q (quadratic from a one-pass start)
 IK_EFFECT_TOL = 1e-13          # last pass's change or Newton step above this (rad; lengths relative to the span) is NO_CONVERGENCE: |FK(IK(x)) - x| <= 1e-12 relative
 IK_EFFECT_TOL_FLOAT = 1e-4     # the same in the C float variant

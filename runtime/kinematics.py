@@ -39,10 +39,8 @@ class Kinematics:
         self.default_payload = float(getattr(module, "PAYLOAD", 0.0))
 
     def fk(self, q, D, T, **inputs) -> np.ndarray:
-        """(x, y, phi) with phi wrapped to [-pi, pi) (the generated fk sums the angles as they
-        come: -6.109 rad for a pose at 10 deg)."""
+        """(x, y, phi), phi in (-pi, pi] as the generated fk wraps it (exactly: the C fk's bits)."""
         x, y, phi = self.module.fk(q, D, T, **inputs)
-        phi = np.remainder(np.asarray(phi, dtype=float) + np.pi, 2 * np.pi) - np.pi
         return np.stack(np.broadcast_arrays(x, y, phi), axis=-1)
 
     def readings(self, q, strains, **inputs) -> np.ndarray:

@@ -110,7 +110,9 @@ def test_replay_driver_feeds_the_c_the_right_inputs(arm, tmp_path):
     fk = np.array([v for op, st, v in res if op == "fk"])
     ik = [(v, st) for op, st, v in res if op == "ik"]
     x, y, phi = conventions.forward(c["q"], c["D"], c["T"], arm.lengths())
-    np.testing.assert_allclose(fk, np.stack([x, y, phi], axis=-1), atol=1e-12, rtol=0)
+    np.testing.assert_allclose(fk[:, :2], np.stack([x, y], axis=-1), atol=1e-12, rtol=0)
+    # phi: the same angle, wrapped to (-pi, pi] by the generated fk
+    np.testing.assert_allclose(np.remainder(fk[:, 2] - phi + np.pi, 2 * np.pi) - np.pi, 0, atol=1e-12, rtol=0)
     for i, (q, st) in enumerate(ik):
         assert st == 0
         k = i // 2

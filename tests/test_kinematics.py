@@ -71,8 +71,11 @@ def test_generated_fk_matches_conventions(arms):
     for kin in arms.values():
         n = kin.N_LINKS
         q, D, T = rng.uniform(-4, 4, (500, n)), rng.uniform(-1, 1, (500, n)), rng.uniform(-.3, .3, (500, n))
-        np.testing.assert_allclose(np.stack(kin.fk(q, D, T), -1),
-                                   np.stack(conventions.forward(q, D, T, kin.LENGTHS), -1), atol=1e-12)
+        got, want = np.stack(kin.fk(q, D, T), -1), np.stack(conventions.forward(q, D, T, kin.LENGTHS), -1)
+        np.testing.assert_allclose(got[:, :2], want[:, :2], atol=1e-12)
+        # phi: the same angle, wrapped to (-pi, pi] by the generated fk
+        assert np.all((got[:, 2] > -np.pi) & (got[:, 2] <= np.pi))
+        np.testing.assert_allclose(np.remainder(got[:, 2] - want[:, 2] + np.pi, 2 * np.pi) - np.pi, 0, atol=1e-12)
 
 
 def test_trig_linear_solution_lemma():
