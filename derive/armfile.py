@@ -20,7 +20,7 @@ from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError, located
-from flexarm.names import NAME_RE, RESERVED_NAMES
+from flexarm.names import NAME_RE, RESERVED_NAMES, identifier, reserved_identifier
 from flexarm.numbers import is_decimal
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
@@ -121,7 +121,7 @@ TERM_FIELDS = {"effect", "quantity", "expression", "joint", "link", "gauge", "no
 TERM_NAME_RE = re.compile(r"[a-z][a-z0-9_]*", re.ASCII)   # matched in full
 # What a recording measures is not a variable a correction may depend on.
 _MEASURED = re.compile(r"^(x|y|phi|eps\d+_\d+)$")
-_RESERVED = re.compile(r"^(q|tau)(\d+)$")
+JOINT_VARIABLE_RE = re.compile(r"^(q|tau)(\d+)$")
 
 
 def term_variables(n: int) -> tuple[str, ...]:
@@ -145,7 +145,7 @@ class Term:
     @property
     def columns(self) -> tuple[str, ...]:
         """Variables that must come from recording columns (not q, tau, payload or sample)."""
-        return tuple(v for v in self.variables if not (_RESERVED.match(v) or v in ("payload", "sample")))
+        return tuple(v for v in self.variables if not (JOINT_VARIABLE_RE.match(v) or v in ("payload", "sample")))
 
     @functools.cached_property
     def _function(self):
@@ -248,7 +248,8 @@ def _scalar(node: yaml.ScalarNode, where=""):
         raise _Err(node.start_mark.line + 1, where, f"YAML tag {node.tag!r} is not allowed")
     # YAML 1.1 reads 010 as 8, 1:30 as 90, 1_000 and 0x10 as numbers: in a data file each is
     # more likely a slip than meant. Numbers are plain decimals (flexarm.numbers), as in the CSVs.
-    if node.tag in _NUMBER_TAGS and node.style is None and not (
+    # An explicit tag (`!!int "010"`) makes a quoted text a number too: the same rule.
+    if node.tag in _NUMBER_TAGS and not (
             is_decimal(node.value) and not re.fullmatch(r"[-+]?0[0-9]+", node.value)
             or _YAML_NONFINITE.fullmatch(node.value)):
         raise _Err(node.start_mark.line + 1, where,
@@ -292,6 +293,11 @@ def loads_arm(raw: bytes | str, path="<arm file>") -> Arm:
         docs = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
     except RecursionError:
         raise ArmFileError(path, None, "", "YAML nested too deeply") from None
+    except yaml.reader.ReaderError as exc:     # a character YAML does not allow (a NUL, say)
+        line = text.count("\n", 0, exc.position) + 1
+        ch = chr(exc.character) if isinstance(exc.character, int) else exc.character
+        raise ArmFileError(path, line, "", f"a character YAML does not allow: {ch!r} "
+                           f"(column {exc.position - text.rfind(chr(10), 0, exc.position)})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark else None
@@ -521,7 +527,8 @@ def _link(node: _Node, where: str, origin: str = "") -> Link:
     return Link(length, EI, weight, tip, gauges, Z, origin)
 
 
-def _effect(node: _Node, where: str, n_links: int):
+def _effect(node: _Node, where: str, links):
+    n_links = len(links)
     if isinstance(node.value, dict) and ("quantity" in node.value or "expression" in node.value):
         return _term(node, where, n_links)
     f = _fields(node, where, EFFECT_FIELDS, {"effect", "value"})
@@ -538,7 +545,22 @@ def _effect(node: _Node, where: str, n_links: int):
     joint = _int(f["joint"], f"{where}.joint", 1, n_links) if "joint" in f else None
     link = _int(f["link"], f"{where}.link", 1, n_links) if "link" in f else None
     gauge = _int(f["gauge"], f"{where}.gauge", 1, 2) if "gauge" in f else None
-    return Effect(name, _num(f["value"], f"{where}.value"), joint, link, gauge)
+    value = _effect_value(EFFECTS[name], f["value"], f"{where}.value", link, links)
+    return Effect(name, value, joint, link, gauge)
+
+
+def _effect_value(kind, node: _Node, where: str, link: int | None, links) -> float:
+    """The registry's rules for a named effect's value (flexarm.vocabulary): sign and range."""
+    v = _num(node, where, nonneg=kind.positive)
+    if kind.max_abs is not None and abs(v) > kind.max_abs:
+        raise _Err(node.line, where, f"{kind.name} of {v:g} {kind.unit}: beyond +-{kind.max_abs:g} "
+                   f"{kind.unit}, no such {kind.name.replace('_', ' ')}")
+    if kind.above is not None and not v > kind.above:
+        raise _Err(node.line, where, f"{kind.name} must be above {kind.above:g}, got {v:g}")
+    if kind.name == "link_length" and link is not None and not links[link - 1].length + v > 0:
+        raise _Err(node.line, where, f"link {link}'s true length {links[link - 1].length:g} + "
+                   f"({v:g}) would not be positive")
+    return v
 
 
 def _term(node: _Node, where: str, n_links: int) -> Term:
@@ -594,7 +616,7 @@ def _term_names(text: str, n: int) -> list[str]:
             v = node.id
             if v in fixed:
                 continue
-            if _RESERVED.match(v) or _MEASURED.match(v) or v in E.TERM_FUNCTION_NAMES or v == "l":
+            if JOINT_VARIABLE_RE.match(v) or _MEASURED.match(v) or v in E.TERM_FUNCTION_NAMES or v == "l":
                 raise E.ExpressionError(
                     f"unknown variable {v!r} (allowed: q1..q{n}, tau1..tau{n}, payload, sample, "
                     "and the name of a recording column)")
@@ -610,10 +632,14 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
     if len(name) > tol.ARM_NAME_MAX:
         raise _Err(f["name"].line, "name", f"longer than {tol.ARM_NAME_MAX} characters "
                    "(it names files and C functions)")
+    if reserved_identifier(name):
+        raise _Err(f["name"].line, "name", f"{name!r} is reserved: its C identifier "
+                   f"{identifier(name)!r} is in the C controller's namespace (fa_...); choose another name")
     if name in RESERVED_NAMES:
         raise _Err(f["name"].line, "name", f"{name!r} is reserved: generated/{name}/ "
                    + ("is Python's cache folder" if name.startswith("_") else
-                      f"contains {name}.h, which would shadow the system header <{name}.h>") + "; choose another name")
+                      f"contains {name}.h, which would shadow the header <{name}.h> (a C or POSIX "
+                      "header, or the C controller's)") + "; choose another name")
     units = {}
     if "units" in f:
         u = _fields(f["units"], "units", UNIT_FIELDS, set())
@@ -645,7 +671,7 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         en = f["effects"]
         if not isinstance(en.value, list):
             raise _Err(en.line, "effects", f"expected a list, got {_kind(en.value)}")
-        entries = [_effect(v, f"effects[{i}]", len(links)) for i, v in enumerate(en.value)]
+        entries = [_effect(v, f"effects[{i}]", links) for i, v in enumerate(en.value)]
         effects = tuple(e for e in entries if isinstance(e, Effect))
         terms = tuple(e for e in entries if isinstance(e, Term))
     statics = "linear"

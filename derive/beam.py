@@ -401,6 +401,11 @@ class _Quadrature:
 
     def quad(self, f, a, b):
         pts = [p for p in self.brk if a < p < b]
+        if len(pts) >= tol.QUAD_LIMIT // 2:
+            # quad takes at most `limit` break points (a CAD export's stepped EI has hundreds):
+            # then one quad per piece, each with the whole subdivision budget
+            ends = [a, *pts, b]
+            return sum(self.quad(f, lo, hi) for lo, hi in zip(ends[:-1], ends[1:]))
         with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
             warnings.simplefilter("always")
             v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -38,6 +39,10 @@ MANIFEST = "manifest.json"
 
 
 def _progress(msg: str, t0: float):
+    # on a terminal only (README: nothing when piped, so a refusal stays one line), or when
+    # FLEXARM_PROGRESS=1 asks for the lines on a pipe (a log)
+    if not (sys.stderr.isatty() or os.environ.get("FLEXARM_PROGRESS") == "1"):
+        return
     print(f"[derive {time.perf_counter() - t0:6.2f}s] {msg}", file=sys.stderr, flush=True)
 
 

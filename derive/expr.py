@@ -87,6 +87,27 @@ def _parse(text: str, names: dict, functions: dict) -> sp.Expr:
 
 
 def _build(node: ast.AST, depth: int, names: dict, functions: dict) -> sp.Expr:
+    e = _node(node, depth, names, functions)
+    # SymPy folds constants as it builds: log(0), 0**-1, tan(pi/2) are zoo, sqrt(-1) is I; no
+    # backend can print or evaluate those, so a part that is one is refused where it appears.
+    if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        raise ExpressionError(f"{ast.unparse(node)!r} is not a finite number")
+    if e.is_number and e.is_extended_real is False:
+        raise ExpressionError(f"{ast.unparse(node)!r} is not a real number")
+    return e
+
+
+def _magnitude_ok(base: sp.Expr, exp: sp.Expr) -> bool:
+    """Whether a number raised to an integer stays within double range (|result| <= 1e308 and
+    not below 1e-308 unless zero): SymPy computes exact powers digit by digit, so
+    10**(64**5) would take minutes before anything else refuses it."""
+    if not (base.is_Number and exp.is_Integer) or base == 0 or abs(base) == 1:
+        return True
+    digits = abs(int(exp)) * abs(math.log10(abs(float(base))))
+    return digits <= 308
+
+
+def _node(node: ast.AST, depth: int, names: dict, functions: dict) -> sp.Expr:
     if depth > tol.MAX_EXPRESSION_DEPTH:
         raise ExpressionError("expression nested too deeply")
     if isinstance(node, ast.Constant):
@@ -113,6 +134,8 @@ def _build(node: ast.AST, depth: int, names: dict, functions: dict) -> sp.Expr:
                 raise ExpressionError(f"exponent {b} beyond +-{tol.MAX_INT_EXPONENT}")
             if not b.is_number and a.is_number and abs(float(a)) > 1e6:
                 raise ExpressionError("large base raised to a variable power")
+            if not _magnitude_ok(a, b):
+                raise ExpressionError(f"{ast.unparse(node)!r} is beyond double range")
             return a ** b
         op = _BINOPS.get(type(node.op))
         if op is None:

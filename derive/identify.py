@@ -163,7 +163,8 @@ def fit(ld: Loadings, offset: bool = False) -> Fit:
     norms = np.linalg.norm(X, axis=0)
     scale = np.where(norms > 0, norms, 1.0)
     Xs = X / scale
-    U, s, Vt = np.linalg.svd(Xs, full_matrices=True)
+    # thin when n >= p: a full U of n x n (2e5 loadings: 300 GiB) is never used; Vt is p x p either way
+    U, s, Vt = np.linalg.svd(Xs, full_matrices=n < p)
     s_full = np.zeros(p)
     s_full[:len(s)] = s
     rank = int(np.sum(s_full > tol.CALIB_RANK_REL * s_full.max())) if s_full.max() > 0 else 0

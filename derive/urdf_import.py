@@ -23,6 +23,7 @@ and the element.
 """
 from __future__ import annotations
 
+import io
 import logging
 import math
 import re
@@ -35,6 +36,7 @@ from flexarm import tolerances as tol
 from flexarm.comments import comment_safe
 from flexarm.derive.armfile import EI_PLACEHOLDER as _FILL
 from flexarm.errors import InputError, located
+from flexarm.numbers import is_decimal
 
 # the arm reader refuses this until it is replaced (flexarm.derive.armfile.EI_PLACEHOLDER)
 EI_PLACEHOLDER = f"{_FILL} bending stiffness EI (URDF has none)"
@@ -89,17 +91,44 @@ def read_urdf(path: Path):
     if root.tag != "robot":
         raise UrdfError(path, root.sourceline, root.tag, "the root element must be <robot>")
     lines = {(el.tag, el.get("name")): el.sourceline for el in root if el.tag in ("link", "joint")}
+    _check_numbers(path, root)
     log = logging.getLogger("yourdfpy")
     level = log.level
     log.setLevel(logging.CRITICAL)            # its messages would make a second line
     try:
-        model = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+        # from the bytes read once: a pipe (`xacro robot.xacro | flexarm import-urdf /dev/stdin`)
+        # cannot be read a second time
+        model = yourdfpy.URDF.load(io.BytesIO(raw), mesh_dir=str(path.parent),
+                                   build_scene_graph=False, load_meshes=False,
                                    build_collision_scene_graph=False, load_collision_meshes=False)
     except Exception as exc:                  # yourdfpy raises what its parsing hits; find where
         raise _locate(path, root, exc) from None
     finally:
         log.setLevel(level)
     return model.robot, lines
+
+
+# The attributes the import reads numbers from; each a whitespace-separated list of numbers.
+_NUMERIC = {"origin": ("xyz", "rpy"), "axis": ("xyz",), "mass": ("value",),
+            "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+            "limit": ("lower", "upper", "effort", "velocity")}
+
+
+def _check_numbers(path, root) -> None:
+    """The project's one rule for numbers (flexarm.numbers) on URDF's: yourdfpy reads them with
+    float(), which takes `1_01.042` as 101.042 and non-ASCII digits; a value beyond double
+    range (`1e400`) is refused here too, by element and line."""
+    for el in root.iter(*_NUMERIC):
+        for attr in _NUMERIC[el.tag]:
+            text = el.get(attr)
+            if text is None:
+                continue
+            for tok in text.split():
+                if not is_decimal(tok) or not math.isfinite(float(tok)):
+                    owner = next((a for a in el.iterancestors() if a.tag in ("link", "joint")), None)
+                    what = _name(owner.tag, owner.get("name")) if owner is not None else el.tag
+                    raise UrdfError(path, el.sourceline, f"{what}: <{el.tag} {attr}>",
+                                    f"{tok!r} is not a plain finite decimal number")
 
 
 def _locate(path, root, exc) -> UrdfError:
@@ -161,8 +190,15 @@ class _Model:
                         _name(kind, name) if name else kind, message)
 
     def moves(self, joint) -> bool:
-        """Whether the joint, or any below it, is not fixed."""
-        return joint.type != "fixed" or any(self.moves(j) for j in self.children[joint.child])
+        """Whether the joint, or any below it, is not fixed (a loop, not a recursion: a URDF may
+        hang thousands of fixed sensor frames one below the other)."""
+        stack = [joint]
+        while stack:
+            j = stack.pop()
+            if j.type != "fixed":
+                return True
+            stack.extend(self.children[j.child])
+        return False
 
     def origin(self, joint) -> np.ndarray:
         T = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
@@ -254,11 +290,14 @@ def _add_mass(m, body: _Body, link_name, T):
 
 
 def _add_fixed_subtree(m, body, joint, T):
-    Tc = T @ m.origin(joint)
-    _add_mass(m, body, joint.child, Tc)
-    for j in m.children[joint.child]:
-        m.check_type(j)
-        _add_fixed_subtree(m, body, j, Tc)
+    stack = [(joint, T)]                 # depth first, in the file's order, without recursion
+    while stack:
+        j, Tp = stack.pop()
+        Tc = Tp @ m.origin(j)
+        _add_mass(m, body, j.child, Tc)
+        for k in m.children[j.child]:
+            m.check_type(k)
+        stack.extend((k, Tc) for k in reversed(m.children[j.child]))
 
 
 # --------------------------------------------------------------------------- the plane
@@ -411,5 +450,11 @@ def import_urdf(path, units="in", EI=None, name=None, gauges=None) -> tuple[str,
     if len(bodies) > 6:
         m.fail("joint", bodies[6].joint.name, f"{len(bodies)} revolute joints: an arm file has 1 to 6 links")
     links, notes = planar_links(m, bodies, tool, last, UNITS[units])
+    for k in links:              # finite masses can still make an infinite weight (1e308 kg * g)
+        for what, v in (("length", k.length), ("weight per length", k.weight_per_length),
+                        ("tip weight", k.tip_weight)):
+            if not math.isfinite(v):
+                m.fail("joint", k.joint, f"the link's {what} is beyond double range in {units} "
+                       "(a mass or length far out of range)")
     text = arm_yaml(name or arm_name(robot.name), path.name, links, notes, UNITS[units], EI, gauges)
     return text, links, notes

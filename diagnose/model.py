@@ -18,6 +18,7 @@ import sympy as sp
 
 from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
+from flexarm.errors import InputError, located
 from flexarm.diagnose.recording import RecordingError
 from flexarm.sim.plant import Physics, Plant, check_term_columns
 
@@ -72,10 +73,24 @@ class RecordingModel:
             bad |= ~np.all(np.isfinite(strains[:, self.gauged, :].reshape(self.rec.n, -1)), axis=1)
         if np.any(bad):
             i = int(np.argmax(bad))
+            self._refuse_a_term_not_finite_on(i)
             column = "payload" if self.payload_known and np.isfinite(self.rec.payload[i]) else None
             raise RecordingError(self.rec.path, int(self.rec.lines[i]), column,
                                  f"the model predicts no finite pose for this row (payload "
                                  f"{self.payload[i]:g}): the row is beyond the model's range")
+
+    def _refuse_a_term_not_finite_on(self, i: int):
+        """A term of the arm file that has no finite value on row i (`1/(sample-1)` on sample
+        1) is the reason the row cannot be predicted: named with its place in the arm file."""
+        values = {**{f"q{j + 1}": np.degrees(self.rec.q[i:i + 1, j]) for j in range(self.n)},
+                  **{f"tau{j + 1}": np.zeros(1) for j in range(self.n)},
+                  "payload": self.payload[i:i + 1],
+                  **{k: np.asarray(v, dtype=float)[i:i + 1] for k, v in self.term_values.items()}}
+        for t in self.arm.terms:
+            if not np.all(np.isfinite(t(values))):
+                raise InputError(located(self.arm.path or self.arm.name, t.line, f"{t.where}.expression",
+                                         f"{t.expression!r} has no finite value on {self.rec.path} "
+                                         f"line {int(self.rec.lines[i])}"))
 
     def blocks_layout(self) -> dict[str, int]:
         out = {"xy": 2}

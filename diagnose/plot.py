@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.diagnose.diagnosis import Result
+from flexarm.sim.figures import save
 
 
 def plot(res: Result, path) -> None:
@@ -34,5 +35,5 @@ def plot(res: Result, path) -> None:
         ax.set_title(f"{f['effect']} {where}: {f['value']:.3g} {f['unit']}", fontsize=9)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save(fig, path, 110)
     plt.close(fig)

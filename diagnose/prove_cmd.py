@@ -8,23 +8,24 @@ import time
 from pathlib import Path
 
 from flexarm import outpaths
+from flexarm.numbers import option_int
 from flexarm.diagnose.prove import _jsonable, _run_all, listing, plan, summarise, table
 from flexarm.errors import InputError
 
 
 def add_arguments(p):
-    p.add_argument("--cases", type=int, default=216, help="recordings with one effect concealed (default 216)")
-    p.add_argument("--nulls", type=int, default=None,
+    p.add_argument("--cases", type=option_int, default=216, help="recordings with one effect concealed (default 216)")
+    p.add_argument("--nulls", type=option_int, default=None,
                    help="recordings with nothing concealed (default 60; with --open-world 40, half with a noise line)")
-    p.add_argument("--corrupted", type=int, default=20, help="recordings with 3 corrupted rows (default 20)")
-    p.add_argument("--pairs", type=int, default=16, help="recordings with two effects concealed (default 16)")
-    p.add_argument("--aliased", type=int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
-    p.add_argument("--sparse", type=int, default=24,
+    p.add_argument("--corrupted", type=option_int, default=20, help="recordings with 3 corrupted rows (default 20)")
+    p.add_argument("--pairs", type=option_int, default=16, help="recordings with two effects concealed (default 16)")
+    p.add_argument("--aliased", type=option_int, default=8, help="backlash recordings whose torque keeps one sign (default 8)")
+    p.add_argument("--sparse", type=option_int, default=24,
                    help="recordings with one effect in 20-35 poses at twice the noise (default 24)")
-    p.add_argument("--seed", type=int, default=1993, help="seed of the whole run (default 1993)")
+    p.add_argument("--seed", type=option_int, default=1993, help="seed of the whole run (default 1993)")
     p.add_argument("--scale", type=float, default=1.0,
                    help="multiply every concealed effect's size range (below 1: towards the detection limit)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    p.add_argument("--jobs", type=option_int, default=min(2, os.cpu_count() or 1), help="worker processes")
     p.add_argument("--json", metavar="FILE", help="also write every case and the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true",
@@ -32,7 +33,7 @@ def add_arguments(p):
     p.add_argument("--open-world", action="store_true",
                    help="physics outside the vocabulary instead (flexarm.diagnose.generate_open), each case "
                         "with a held-out second recording, and the PySINDy anchor")
-    p.add_argument("--per-family", type=int, default=15,
+    p.add_argument("--per-family", type=option_int, default=15,
                    help="with --open-world: cases per family of physics (default 15)")
 
 

@@ -126,11 +126,16 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     cols = _columns(header, header_line, n, arm, path)
     unknown = [c for c in header if c not in cols]
     N = len(rows)
+    if N > tol.RECORDING_MAX_ROWS:
+        raise RecordingError(path, rows[tol.RECORDING_MAX_ROWS][0], None,
+                             f"{N} data rows; the diagnosis takes at most {tol.RECORDING_MAX_ROWS} poses "
+                             "(its time grows faster than linearly): diagnose a subset")
     if N < min_rows:
         last = rows[-1][0] if rows else header_line
         raise RecordingError(path, last, None,
                              f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
     width = len(header)
+    absent_notes: list[str] = []
     data = np.full((N, width), np.nan)
     empty_counts: dict[str, int] = {}
     for r, (lineno, fields) in enumerate(rows):
@@ -154,11 +159,22 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
                 raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
             data[r, k] = v
 
+    # An optional column empty in every row was not measured at all: as if it were absent (a
+    # channel of NaN only would reach the fit and its summaries as an empty comparison).
+    for name in sorted(_MAY_BE_EMPTY):
+        if name in cols and empty_counts.get(name, 0) == N:
+            del cols[name], empty_counts[name]
+            absent_notes.append(f"column {name} is empty in every row: read as not recorded")
+
     def col(name):
         return data[:, cols[name]]
 
     deg = math.pi / 180.0
     q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
+    distinct = len(np.unique(q, axis=0))
+    if distinct < min_rows:         # the same rule for poses as for rows: repeats add no pose
+        raise RecordingError(path, rows[-1][0], None, f"{N} data rows but {distinct} distinct pose(s) "
+                             f"(joint angles); the diagnosis needs at least {min_rows}")
     eps = None
     if any(_EPS.fullmatch(c) for c in cols):
         eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
@@ -170,10 +186,14 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
         raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
     sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
-    if "sample" in cols and len(np.unique(sample)) != N:
-        dup = sample[np.argmax([np.sum(sample == s) > 1 for s in sample])]
-        line = rows[int(np.argmax(sample == dup))][0]
-        raise RecordingError(path, line, "sample", f"sample {dup:g} appears more than once")
+    if "sample" in cols:
+        # sorted (stable): a repeat sits next to its first; the earliest-written repeat is reported
+        order = np.argsort(sample, kind="stable")
+        same = sample[order][1:] == sample[order][:-1]
+        if np.any(same):
+            second = order[1:][same]
+            r = int(second.min())
+            raise RecordingError(path, rows[r][0], "sample", f"sample {sample[r]:g} appears more than once")
     payload = col("payload") if "payload" in cols else None
     if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
@@ -181,6 +201,9 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
 
     extra, non_numeric = {}, []
     for name in unknown:
+        if not _usable_name(name, header_line, path):
+            non_numeric.append(name)       # kept out of the candidates: no term could name it
+            continue
         k = header.index(name)
         try:
             v = np.array([parse_decimal(f[k]) for _, f in rows])
@@ -195,6 +218,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         notes.append(f"declared noise (line {noise_line}): " + ", ".join(f"{k}={v:g}" for k, v in noise["as_given"].items()))
     if comments or blanks:
         notes.append(f"{comments} comment and {blanks} blank line(s) skipped")
+    notes += absent_notes
     for name, k in sorted(empty_counts.items()):
         notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
     if unknown:
@@ -207,11 +231,25 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     if extra:
         notes.append("extra column(s) read as candidate variables: " + ", ".join(extra))
     if non_numeric:
-        notes.append("ignored column(s) that are not a number in every row: " + ", ".join(non_numeric))
+        notes.append("ignored column(s) that are not a number in every row or not a name a term "
+                     "can use ([a-z][a-z0-9_]*): " + ", ".join(non_numeric))
     declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
     return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
                      eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
                      declared, noise_line, extra)
+
+
+def _usable_name(name: str, line, path) -> bool:
+    """Whether an extra column can be a variable a found term is written in (`0.3*temp`). A name
+    of the term grammar (`pi`, `sin`, `l`, q/tau of a joint) would read back as that, and is
+    refused; one that is no identifier (`a-b`, `q1+q2`, `temp (C)`) is not a candidate."""
+    import keyword
+    from flexarm.derive.armfile import JOINT_VARIABLE_RE, TERM_NAME_RE
+    from flexarm.derive.expr import TERM_FUNCTION_NAMES
+    if name in ("pi", "l") or name in TERM_FUNCTION_NAMES or JOINT_VARIABLE_RE.fullmatch(name) or keyword.iskeyword(name):
+        raise RecordingError(path, line, name, f"{name!r} is a name of the term grammar (pi, l, "
+                             "functions, q1.., tau1..): a term in it would read back as that; rename the column")
+    return TERM_NAME_RE.fullmatch(name) is not None
 
 
 _NOISE = re.compile(r"^#\s*noise\s*:", re.IGNORECASE)
@@ -238,6 +276,10 @@ def _noise(line: str, path, lineno) -> dict:
             v = None
         if v is None or not math.isfinite(v) or v <= 0:
             raise RecordingError(path, lineno, "noise", f"{key}={val}: a standard deviation must be a positive number")
+        if v * _NOISE_CHANNELS[key] < tol.NOISE_MIN:
+            # the fit weighs by 1/sigma^2: below this it overflows
+            raise RecordingError(path, lineno, "noise", f"{key}={val}: below {tol.NOISE_MIN:g} "
+                                 "(in the computation's units), beyond what the weights carry")
         given[key] = v
         out[key] = v * _NOISE_CHANNELS[key]
     out["as_given"] = given

@@ -29,8 +29,7 @@ COMMANDS = {
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):            # argparse's own usage errors: exit 2 as well, one line
-        self.print_usage(sys.stderr)
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (usage: {self.prog} --help)", file=sys.stderr)
         raise SystemExit(2)
 
 
@@ -46,11 +45,12 @@ def main(argv=None) -> int:
     name = argv[0]
     if name not in COMMANDS:
         parser.error(f"unknown command {name!r} (choose from {', '.join(COMMANDS)})")
-    module = importlib.import_module(COMMANDS[name][0])
-    cmd = _Parser(prog=f"flexarm {name}", description=COMMANDS[name][1])
-    module.add_arguments(cmd)
-    args = cmd.parse_args(argv[1:])
     try:
+        # inside the try: Ctrl-C while numpy, sympy or casadi load (seconds) is an interrupt too
+        module = importlib.import_module(COMMANDS[name][0])
+        cmd = _Parser(prog=f"flexarm {name}", description=COMMANDS[name][1])
+        module.add_arguments(cmd)
+        args = cmd.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except InputError as exc:
         print(f"flexarm {name}: {exc}", file=sys.stderr)

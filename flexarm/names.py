@@ -16,7 +16,19 @@ RESERVED_NAMES = frozenset({
     "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbit", "stdbool",
     "stdckdint", "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string", "tgmath",
     "threads", "time", "uchar", "wchar", "wctype",
-    "dirent", "dlfcn", "fcntl", "pthread", "sched", "strings", "unistd", "__pycache__"})
+    "dirent", "dlfcn", "fcntl", "pthread", "sched", "strings", "unistd", "__pycache__",
+    # the C controller's headers, compiled beside every arm's (runtime/c/, embedded/;
+    # tests/test_hostile24.py keeps this list complete)
+    "controller", "second_order", "arm_glue"})
+# The C controller's prefix: an arm whose identifier is `fa` or starts `fa_` would define
+# FA_OK, fa_fk, ... beside the controller's own FA_OK, fa_control_step, ...
+CONTROLLER_PREFIX = "fa"
+
+
+def reserved_identifier(name: str) -> bool:
+    """Whether the arm's C identifier falls in the controller's namespace."""
+    ident = identifier(name)
+    return ident == CONTROLLER_PREFIX or ident.startswith(CONTROLLER_PREFIX + "_")
 
 
 def identifier(name: str) -> str:

@@ -34,3 +34,15 @@ def option_float(text: str) -> float:
         return parse_decimal(text.strip())
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a plain decimal number: {text!r}") from None
+
+
+_INTEGER = re.compile(r"[-+]?[0-9]+", re.ASCII)
+
+
+def option_int(text: str) -> int:
+    """argparse `type=` for a whole number on the command line: ASCII digits only (int() also
+    takes `1_000` and Arabic-Indic digits)."""
+    import argparse
+    if _INTEGER.fullmatch(text.strip()) is None:
+        raise argparse.ArgumentTypeError(f"not a plain whole number: {text!r}")
+    return int(text)

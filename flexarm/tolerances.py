@@ -70,6 +70,8 @@ PREDICT_PAYLOAD_STEPS = 3      # Newton steps of the predictive controller's pay
 
 # Diagnosis (flexarm.diagnose): model selection and identifiability
 RECORDING_MIN_ROWS = 6         # fewer poses cannot both fit an effect and hold poses out
+NOISE_MIN = 1e-100              # a declared noise below this (computation units) would overflow the weights 1/sigma^2
+RECORDING_MAX_ROWS = 2000      # the diagnosis' search grows faster than linearly in the poses (500: ~25 s, 1500: ~70 s)
 ALIAS_COSINE = 0.99            # two effects whose weighted Jacobian columns have |cos| above this are aliases on this data
 ALIAS_DELTA_BIC = 2.0          # a rival whose full fit is within this of the best "explains the data equally well"
 IDENT_REL_SINGULAR = 1e-6      # singular values of the scaled Jacobian below this share of the largest count as rank lost
@@ -93,6 +95,7 @@ PROFILE_MAX_BOXES = 20000      # boxes the proof may halve before it calls the p
 ARM_NAME_MAX = 64              # characters of an arm name (file names <name>_constants.h etc. must fit the file system)
 MAX_PATH_STEPS = 10000         # simulate --steps: path points per segment
 MAX_TARGETS = 1000             # simulate --target, repeated
+MAX_PATH_POINTS = 100000       # simulate --mode path: --steps times the segments (each point a control loop)
 # Open world (flexarm.diagnose.structure, .dictionary, .open_search)
 STRUCTURE_NEIGHBOURS = 5       # a pose's residual predicted by the mean of its k nearest poses in one variable
 STRUCTURE_PERMUTATIONS = 199   # shuffles of the residual behind the smoother test's p-value

@@ -39,6 +39,8 @@ class EffectKind:
     meaning: str
     angle: bool = False               # value in deg in files and reports, radians in the plant
     positive: bool = False            # a negative value is unphysical (a play, a spring, a weight)
+    max_abs: float | None = None      # |value| beyond this (file units) is no such effect (an angle of turns)
+    above: float | None = None        # the value must exceed this (a gain of -1 reads nothing)
     needs_strain: bool = False        # invisible without recorded strains
     # The variables the mismatch follows, by place and number of links (spec: `depends_on`).
     depends_on: Callable[[dict, int], list[str]] = lambda place, n: []
@@ -94,7 +96,7 @@ def kind(name: str) -> EffectKind:
 # The order is the spec's table; candidates, the proof's plan and reports follow it.
 register(EffectKind(
     "joint_offset", ("joint",), "deg", "true joint angle = encoder + value (zero/calibration error)",
-    angle=True, explaining=lambda p: f"q{p['joint']}", words="apparent joint {joint} angle error",
+    angle=True, max_abs=180.0, explaining=lambda p: f"q{p['joint']}", words="apparent joint {joint} angle error",
     scale=lambda ctx, p: 0.1, proof_size=(0.05, 0.5, True, None)))
 register(EffectKind(
     "joint_compliance", ("joint",), "deg/({F}*{L})", "joint yields clockwise by value * tau_j",
@@ -103,7 +105,7 @@ register(EffectKind(
     scale=_joint_torque_scale, proof_size=(0.05, 0.5, False, "tau")))
 register(EffectKind(
     "joint_backlash", ("joint",), "deg", "joint sits value/2 clockwise of the encoder when tau_j > 0, "
-    "counter-clockwise when tau_j < 0", angle=True, positive=True,
+    "counter-clockwise when tau_j < 0", angle=True, positive=True, max_abs=180.0,
     depends_on=lambda p, n: [f"tau{p['joint']}"], explaining=lambda p: f"tau_{p['joint']}",
     shape="steps", seen_as="joint_offset", scale=lambda ctx, p: 0.1, proof_size=(0.06, 0.5, False, None)))
 register(EffectKind(
@@ -112,7 +114,7 @@ register(EffectKind(
     scale=lambda ctx, p: 1e-3 * ctx.span, proof_size=(0.02, 0.2, True, None)))
 register(EffectKind(
     "gauge_gain", ("link", "gauge"), "fraction", "gauge reads (1 + value) times the true strain",
-    needs_strain=True, depends_on=lambda p, n: [f"eps{p['link']}_{p['gauge']}"],
+    needs_strain=True, above=-1.0, depends_on=lambda p, n: [f"eps{p['link']}_{p['gauge']}"],
     explaining=lambda p: f"eps{p['link']}_{p['gauge']}", shape="grows",
     words="apparent gain of gauge {gauge} on link {link}", scale=lambda ctx, p: 0.01,
     proof_size=(0.02, 0.10, True, None)))
@@ -131,7 +133,7 @@ register(EffectKind(
     proof_size=(0.5, 5.0, False, None)))
 register(EffectKind(
     "gravity_tilt", (), "deg", "true gravity is the arm file's rotated counter-clockwise by value",
-    angle=True, depends_on=_outboard_angles, explaining=lambda p: "link 1 angle",
+    angle=True, max_abs=180.0, depends_on=_outboard_angles, explaining=lambda p: "link 1 angle",
     words="apparent gravity tilt", scale=lambda ctx, p: 0.1, proof_size=(0.5, 3.0, True, None)))
 register(EffectKind(
     "second_order", (), "fraction", "the links bend as elastica (the axial load on their own bending, "

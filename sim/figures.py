@@ -11,6 +11,20 @@ def _pyplot():
     return plt
 
 
+def save(fig, out, dpi):
+    """fig written to out. PostScript (.eps, .ps) has no transparency: matplotlib renders the
+    grid's alpha opaque and says so on stderr, a note about a file the user asked for that
+    changes nothing of its content; that one note is not passed on."""
+    import logging
+    log = logging.getLogger("matplotlib.backends.backend_ps")     # it logs that note
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        fig.savefig(out, dpi=dpi)
+    finally:
+        log.setLevel(level)
+
+
 def path_figure(res, out, title="Path mode: straight line at uniform speed"):
     """x, y, phi against time for the rigid arm, the flexible arm without and with
     compensation (thesis Fig. 16)."""
@@ -30,7 +44,7 @@ def path_figure(res, out, title="Path mode: straight line at uniform speed"):
     axes[-1].set_xlabel("Time (s)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    save(fig, out, 120)
     plt.close(fig)
 
 
@@ -51,7 +65,7 @@ def arm_figure(plant, results, payload, out, title="Rigid command vs compensated
     ax.legend(fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    save(fig, out, 120)
     plt.close(fig)
 
 
@@ -73,5 +87,5 @@ def motion_figure(t, q, poses, target, out, title):
         ax.grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    save(fig, out, 120)
     plt.close(fig)

@@ -19,7 +19,7 @@ from flexarm import jsonout, outpaths
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import InputError
-from flexarm.numbers import option_float
+from flexarm.numbers import option_float, option_int
 from flexarm.runtime.kinematics import Unreachable
 
 
@@ -28,9 +28,9 @@ def add_arguments(p):
     p.add_argument("--target", nargs="+", action="append", type=option_float, metavar="X Y [PHI]",
                    required=True, help="target position (and orientation in deg for 3+ links); repeatable")
     p.add_argument("--payload", type=option_float, default=None, help="payload at the end-effector (default: the arm file's)")
-    p.add_argument("--branch", type=int, choices=(1, -1), default=-1, help="IK branch (-1: q2 < 0, as in the thesis)")
+    p.add_argument("--branch", type=option_int, choices=(1, -1), default=-1, help="IK branch (-1: q2 < 0, as in the thesis)")
     p.add_argument("--mode", choices=("point", "path"), default="point")
-    p.add_argument("--steps", type=int, default=20, help="path mode: path points per segment")
+    p.add_argument("--steps", type=option_int, default=20, help="path mode: path points per segment")
     p.add_argument("--duration", type=option_float, default=20.0, help="path mode: seconds per segment")
     p.add_argument("--statics", choices=PLANT_STATICS, default=None,
                    help="the plant's statics (default: the arm file's, else linear): second-order makes each link an elastica")
@@ -68,6 +68,9 @@ def run(args) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: must be a finite number of seconds > 0, got {args.duration}")
     targets = _targets(args, len(arm.links))
+    if args.mode == "path" and args.steps * max(1, len(targets) - 1) > tol.MAX_PATH_POINTS:
+        raise InputError(f"--steps {args.steps} times {len(targets) - 1} segment(s) of --target: at most "
+                         f"{tol.MAX_PATH_POINTS} path points in all")
     for i, link in enumerate(arm.links):       # the loop turns two strains per link into deflections
         if not link.gauges and link.Z is None:
             raise InputError(f"{args.arm}: links[{i}].gauges: missing: the compensation loop reads "

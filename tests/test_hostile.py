@@ -283,8 +283,10 @@ def test_12_ctrl_c_exits_130_with_one_line(tmp_path):
     g = tmp_path / "g"
     assert cli(["derive", ALU, "--out", g], tmp_path).returncode == 0
     before = tree(tmp_path)
+    import os
     proc = subprocess.Popen([*FLEXARM, "derive", str(ALU), "--out", str(g)], cwd=tmp_path,
-                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
     seen = []
     for line in proc.stderr:              # interrupt once the backends render
         seen.append(line)
@@ -412,11 +414,20 @@ def test_17_quadrature_warnings_become_notes(tmp_path):
 
 # --------------------------------------------------------------------------- also seen: the C controller
 
+def run_c_controller(tmp_path, source: str, flags=()):
+    """`source` (a main() using feng3 and the C controller) compiled strictly and run."""
+    c_dir, gen = ROOT / "runtime" / "c", ROOT / "generated" / "feng3"
+    main, exe = tmp_path / "main.c", tmp_path / "a.out"
+    main.write_text(source)
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", *flags, f"-I{c_dir}", f"-I{gen}",
+                    str(main), str(c_dir / "controller.c"), str(gen / "feng3.c"), "-o", str(exe), "-lm"],
+                   check=True, capture_output=True, text=True)
+    return subprocess.run([str(exe)], capture_output=True, text=True)
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
 def test_also_c_controller_refuses_nan_configuration(tmp_path):
-    c_dir, gen = ROOT / "runtime" / "c", ROOT / "generated" / "feng3"
-    main = tmp_path / "main.c"
-    main.write_text("""
+    out = run_c_controller(tmp_path, """
 #include <math.h>
 #include <stdio.h>
 #include "controller.h"
@@ -448,12 +459,7 @@ int main(void) {
     printf("%d %d %d %d %d %d %d %d\\n", st[0], st[1], st[2], st[3], st[4], st[5], st[6], isnan(c.error) != 0);
     return 0;
 }
-""")
-    exe = tmp_path / "a.out"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{c_dir}", f"-I{gen}",
-                    str(main), str(c_dir / "controller.c"), str(gen / "feng3.c"), "-o", str(exe), "-lm"],
-                   check=True, capture_output=True, text=True)
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+""").stdout.split()
     # BAD_ARGUMENT 5 for NaN Z, inf gravity and a bad branch; NONFINITE 3 for the overflowed
     # deflections, in fa_deflections and in the step, whose error is then NaN, not the stale 1.0
     assert out == ["5", "5", "0", "5", "0", "3", "3", "1"], out

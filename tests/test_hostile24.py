@@ -14,7 +14,8 @@ import shutil
 import pytest
 import yaml
 
-from tests.test_hostile import ALU, ARM, FENG3, REC, ROOT, clean, cli, messages, one_link, refused, tree, write
+from tests.test_hostile import (ALU, ARM, FENG3, REC, ROOT, clean, cli, one_link, refused, run_c_controller,
+                                 tree, write)
 
 # --------------------------------------------------------------------------- 1-4: data loss, injection
 
@@ -187,3 +188,360 @@ def test_7_kinematics_of_another_arm_are_never_used(tmp_path):
     k = tmp_path / "generated" / "feng3" / "kinematics.py"
     k.write_text(k.read_text() + "\nraise SystemExit('ran an edited file')\n")
     refused(cli(["simulate", mine, "--target", 30, 20, 0], tmp_path), "no generated kinematics")
+
+
+@pytest.mark.parametrize("effect, words", [
+    ("{effect: shear, link: 1, value: -1e-6}", "must not be negative"),
+    ("{effect: tip_weight, link: 2, value: -3}", "must not be negative"),
+    ("{effect: joint_backlash, joint: 1, value: -0.2}", "must not be negative"),
+    ("{effect: joint_offset, joint: 1, value: 1e300}", "beyond +-180"),
+    ("{effect: gravity_tilt, value: -400}", "beyond +-180"),
+    ("{effect: gauge_gain, link: 1, gauge: 1, value: -1.5}", "above -1"),
+    ("{effect: link_length, link: 3, value: -5}", "would not be positive"),
+])
+def test_8_named_effects_keep_the_registrys_sign_and_range(tmp_path, effect, words):
+    arm = write(tmp_path, "a.yaml", FENG3.read_text() + f"effects:\n  - {effect}\n")
+    refused(cli(["simulate", arm, "--target", 40, 20, 0], tmp_path), "a.yaml:", "effects[0].value", words)
+
+
+@pytest.mark.parametrize("column", ["pi", "sin", "l", "abs", "tau1", "lambda"])
+def test_9_recording_columns_that_shadow_the_grammar_refused(tmp_path, column):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    lines = REC.read_text().splitlines()
+    lines[0] += f",{column}"
+    lines[1:] = [r + f",{i % 7}" for i, r in enumerate(lines[1:]) if r.strip()]
+    write(tmp_path, "r.csv", "\n".join(lines) + "\n")
+    refused(cli(["diagnose", "a.yaml", "r.csv", "--json"], tmp_path), "r.csv:1: column " + column, "grammar")
+
+
+def test_9_a_column_no_term_can_name_is_not_a_candidate(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    lines = REC.read_text().splitlines()
+    lines[0] += ",q1+q2"
+    lines[1:] = [r + f",{i % 7}" for i, r in enumerate(lines[1:]) if r.strip()]
+    write(tmp_path, "r.csv", "\n".join(lines) + "\n")
+    out = cli(["diagnose", "a.yaml", "r.csv", "--json"], tmp_path)
+    clean(out)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert all("q1+q2" not in json.dumps(f) for f in res["findings"])
+    assert any("q1+q2" in n and "ignored" in n for n in res["notes"]), res["notes"]
+
+
+@pytest.mark.parametrize("text", ['!!int "010"', '!!float "1:30"', '!!int "0x14"'])
+def test_10_explicit_yaml_tags_keep_the_plain_decimal_rule(tmp_path, text):
+    arm = write(tmp_path, "a.yaml", f"name: x\nlinks: [{{length: {text}, EI: 3e4}}]\n")
+    refused(cli(["zconstants", arm], tmp_path), "a.yaml:2: links[0].length", "plain decimal")
+
+
+@pytest.mark.parametrize("mass, words", [("1_01.042", "plain finite decimal"), ("\u0661\u0660", "plain finite"),
+                                         ("1e400", "plain finite"), ("1e308", "beyond double range")])
+def test_10_urdf_numbers_follow_the_one_rule(tmp_path, mass, words):
+    from tests.test_urdf_import import chain_urdf, table_ix_links
+    links = table_ix_links()
+    urdf = chain_urdf(links).replace(f'<mass value="{links[1]["mass"]!r}"/>', f'<mass value="{mass}"/>')
+    assert mass in urdf
+    p = write(tmp_path, "a.urdf", urdf)
+    refused(cli(["import-urdf", p, "--EI", "1e6"], tmp_path), "a.urdf:", words)
+
+
+# --------------------------------------------------------------------------- 11-18: tracebacks and hangs
+
+@pytest.mark.parametrize("ei, words", [
+    ("1e5*(1 + log(0)*0)", "not a finite number"),
+    ("1e5 + tan(pi/2)", "not a finite number"),
+    ("1e5*(2 + 0**-1)", "not a finite number"),
+    ("1e5 + sqrt(-1)", "not a real number"),
+    ("1e5 + (-8)**(1/3)", "not a real number"),
+    ("((10**64)**64)**64**1", "beyond double range"),
+    ("1e5 + 0*(((10**64)**64)**64)**64", "beyond double range"),
+])
+def test_11_expressions_that_are_no_real_number_refused_quickly(tmp_path, ei, words):
+    arm = write(tmp_path, "a.yaml", one_link(ei=f'"{ei}"'))
+    refused(cli(["zconstants", arm], tmp_path), "a.yaml:4: links[0].EI", words)
+
+
+def test_11_a_term_that_is_no_real_number_refused(tmp_path):
+    arm = write(tmp_path, "a.yaml", FENG3.read_text()
+                + 'effects:\n  - {effect: drift, quantity: joint_angle, joint: 1, expression: "log(0)*q1"}\n')
+    refused(cli(["simulate", arm, "--target", 40, 20, 0], tmp_path), "effects[0].expression", "not a finite")
+
+
+def _blank(rec_text, column):
+    lines = rec_text.splitlines()
+    k = lines[0].split(",").index(column)
+    out = [lines[0]]
+    for r in lines[1:]:
+        f = r.split(",")
+        if len(f) > k:
+            f[k] = ""
+        out.append(",".join(f))
+    return "\n".join(out) + "\n"
+
+
+def test_12_a_blank_phi_column_is_phi_not_recorded(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    write(tmp_path, "r.csv", _blank(REC.read_text(), "phi"))
+    out = cli(["diagnose", "a.yaml", "r.csv", "--json"], tmp_path)
+    clean(out)
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    res = json.loads(out.stdout)
+    assert any("column phi is empty in every row" in n for n in res["notes"]), res["notes"]
+    # the effect the spec example conceals is still found without phi
+    assert any(f["effect"] == "joint_compliance" for f in res["findings"]), res["findings"]
+
+
+def test_13_identify_of_200000_loadings(tmp_path):
+    import numpy as np
+    rng = np.random.default_rng(13)
+    n = 200_000
+    P, A = rng.uniform(0.5, 5, n), rng.uniform(1, 20, n)
+    e1, e2 = 3 * P * A + rng.normal(0, 1, n), 1.5 * P * A + rng.normal(0, 1, n)
+    Z = (2e-5, 1e-5, 0.0, 3e-6, 1e-6, 0.0)          # dLt = Z1 e1 + Z2 e2 + Z3 c, c = 1 (A = 0 deg)
+    dLt = Z[0] * e1 + Z[1] * e2 + rng.normal(0, 1e-6, n)
+    dth = Z[3] * e1 + Z[4] * e2 + rng.normal(0, 1e-7, n)
+    rows = "\n".join(f"l{i},{P[i]:.5f},0,{e1[i]:.5f},{e2[i]:.5f},{dLt[i]:.8g},{dth[i]:.8g}" for i in range(n))
+    p = write(tmp_path, "l.csv", "load,P_lbf,A_in,eps1_microstrain,eps2_microstrain,dLt_in,dtheta_rad\n"
+              + rows + "\n")
+    out = cli(["identify", p, "--json"], tmp_path)
+    clean(out)
+    assert out.returncode == 0, out.stderr[-2000:]
+    fit = json.loads(out.stdout)
+    got = fit["Z"] if "Z" in fit else fit["fit"]["Z"]
+    for k in (0, 1, 3, 4):          # the truth, to the noise (Z in the output per strain, not microstrain)
+        assert abs(got[k] * 1e-6 / Z[k] - 1) <= 1e-3, (k, got)
+
+
+def test_14_a_stepped_EI_of_260_segments(tmp_path):
+    L, m = 20.0, 260
+    ends = [L * (i + 1) / m for i in range(m)]
+    ei = [1e5 * (1 + 0.5 * (i % 3)) for i in range(m)]
+    segs = "".join(f"      - {{until: {e!r}, value: {v!r}}}\n" for e, v in zip(ends, ei))
+    arm = write(tmp_path, "a.yaml", f"name: step\nlinks:\n  - length: {L}\n    EI:\n{segs}"
+                + "    gauges:\n      - {at: 5.01, offset: 0.25}\n      - {at: 15.01, offset: 0.25}\n")
+    for cmd in (["zconstants", arm, "--json", "--timeout", "0.05"], ["derive", arm, "--out", "g"]):
+        out = cli(cmd, tmp_path)
+        clean(out)
+        assert out.returncode == 0, out.stderr[-2000:]
+    link = json.loads(cli(["zconstants", arm, "--json", "--timeout", "0.05"], tmp_path).stdout)["links"][0]
+    # Castigliano on a piecewise-constant EI, l from the free end: D/Ft = sum (b^3 - a^3)/(3 EI),
+    # dth/M0 = sum (b - a)/EI
+    starts = [0.0] + ends[:-1]
+    dft = sum((b**3 - a**3) / (3 * v) for a, b, v in zip(starts, ends, ei))
+    dm0 = sum((b - a) / v for a, b, v in zip(starts, ends, ei))
+    assert abs(link["compliance"]["D"]["Ft"] / dft - 1) <= 1e-9
+    assert abs(link["compliance"]["dth"]["M0"] / dm0 - 1) <= 1e-9
+
+
+def _sensor_frames_urdf(k):
+    from tests.test_urdf_import import chain_urdf, table_ix_links
+    links = table_ix_links()
+    tool = links[-1]["length"]
+    extra = "".join(f'<joint name="s{i}" type="fixed"><parent link="{"l_joint3" if i == 0 else f"s{i - 1}l"}"/>'
+                    f'<child link="s{i}l"/><origin xyz="{tool if i == 0 else 0.0} 0 0"/></joint>'
+                    f'<link name="s{i}l"/>' for i in range(k))
+    return chain_urdf(links, tool=False, extra=extra)
+
+
+def test_15_urdf_with_3000_fixed_frames_and_from_a_pipe(tmp_path):
+    p = write(tmp_path, "deep.urdf", _sensor_frames_urdf(3000))
+    out = cli(["import-urdf", p, "--EI", "1e6"], tmp_path)
+    clean(out)
+    assert out.returncode == 0, out.stderr[-1500:]
+    lengths = [k["length"] for k in yaml.safe_load(out.stdout)["links"]]
+    assert lengths == pytest.approx([30.0, 20.0, 5.0])
+    fifo = tmp_path / "pipe.urdf"
+    os.mkfifo(fifo)
+    import subprocess
+    import sys
+    feeder = subprocess.Popen([sys.executable, "-c", f"open({str(fifo)!r}, 'w').write(open({str(p)!r}).read())"])
+    out = cli(["import-urdf", fifo, "--EI", "1e6"], tmp_path)
+    feeder.wait(timeout=60)
+    clean(out)
+    assert out.returncode == 0, out.stderr[-1500:]
+    assert [k["length"] for k in yaml.safe_load(out.stdout)["links"]] == pytest.approx([30.0, 20.0, 5.0])
+
+
+def test_16_ctrl_c_while_the_modules_load(monkeypatch, capsys):
+    import importlib
+    from flexarm import cli as C
+
+    def interrupted(name, *a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(importlib, "import_module", interrupted)
+    assert C.main(["derive", "feng3"]) == 130
+    err = capsys.readouterr().err
+    assert err == "flexarm derive: interrupted\n", err
+
+
+def test_17_a_term_without_a_finite_value_is_named_not_the_payload(tmp_path):
+    shutil.copy(REC, tmp_path / "r.csv")
+    arm = write(tmp_path, "a.yaml", ARM.read_text()
+                + 'effects:\n  - {effect: drift, quantity: joint_angle, joint: 1, expression: "0.01/(sample-1)"}\n')
+    n = len(ARM.read_text().splitlines())
+    refused(cli(["diagnose", arm, "r.csv", "--json"], tmp_path), f"a.yaml:{n + 2}: effects[0].expression",
+            "r.csv line 2")
+
+
+def test_18_a_nul_in_an_arm_file_is_named_by_line(tmp_path):
+    arm = tmp_path / "a.yaml"
+    arm.write_bytes(b"name: x\nlinks:\n  - {length: 2\x000, EI: 3e4}\n")
+    refused(cli(["zconstants", arm], tmp_path), "a.yaml:3:", "'\\x00'")
+
+
+# --------------------------------------------------------------------------- 19-20: resources
+
+def test_19_recording_size_bounded_with_the_limit_in_the_message(tmp_path):
+    from flexarm import tolerances as tol
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    lines = [r for r in REC.read_text().splitlines() if r.strip()]
+    head, rows = lines[0], lines[1:]
+    k = head.split(",").index("sample")
+    big = []
+    for i in range(tol.RECORDING_MAX_ROWS + 1):
+        f = rows[i % len(rows)].split(",")
+        f[k] = str(i + 1)
+        big.append(",".join(f))
+    write(tmp_path, "r.csv", "\n".join([head, *big]) + "\n")
+    refused(cli(["diagnose", "a.yaml", "r.csv"], tmp_path), "r.csv:", str(tol.RECORDING_MAX_ROWS), "poses")
+
+
+def test_19_a_repeated_sample_found_fast_and_named_where_it_repeats(tmp_path):
+    import time
+    from flexarm.diagnose.recording import RecordingError, parse_recording
+    from flexarm.derive.armfile import load_arm
+    arm = load_arm(ARM)
+    lines = [r for r in REC.read_text().splitlines() if r.strip()]
+    head, rows = lines[0], lines[1:]
+    k = head.split(",").index("sample")
+    big = []
+    for i in range(1500):
+        f = rows[i % len(rows)].split(",")
+        f[k] = str(i + 1 if i != 1400 else 700)
+        big.append(",".join(f))
+    t = time.process_time()
+    with pytest.raises(RecordingError, match=r":1402: column sample: sample 700 appears more than once"):
+        parse_recording("\n".join([head, *big]) + "\n", arm, path="r.csv")
+    print(f"\n1500 rows read, the repeat found, in {time.process_time() - t:.2f} s CPU")
+
+
+def test_20_path_points_bounded_together(tmp_path):
+    from flexarm import tolerances as tol
+    many = [a for i in range(12) for a in ("--target", str(40 - i), "20", "0")]
+    refused(cli(["simulate", FENG3, *many, "--mode", "path", "--steps", 10000], tmp_path),
+            "--steps", str(tol.MAX_PATH_POINTS))
+
+
+# --------------------------------------------------------------------------- 21-22: C
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
+def test_21_c_controller_checks_n_on_every_call(tmp_path):
+    out = run_c_controller(tmp_path, """
+#include <stdio.h>
+#include "controller.h"
+#include "feng3.h"
+int main(void) {
+    feng3_params p = FENG3_PARAMS_DEFAULTS;
+    double Z[18], g[2] = {0, -1}, t[3] = {20, 20, 0}, q[3] = {0.1, 0.2, 0.3}, qc[3], e[6] = {0}, D[3], T[3];
+    fa_controller c;
+    int i, k, st[5];
+    for (i = 0; i < 3; ++i) for (k = 0; k < 6; ++k) Z[6 * i + k] = p.Z[i][k];
+    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);
+    fa_control_reset(&c, t);
+    c.n = 7;                                                  /* edited between steps */
+    st[1] = fa_rigid_command(&c, qc);
+    st[2] = fa_deflections(&c, q, e, D, T);
+    st[3] = fa_control_step(&c, q, e, qc);
+    c.n = 0;
+    st[4] = fa_control_step(&c, q, e, qc);
+    printf("%d %d %d %d %d\\n", st[0], st[1], st[2], st[3], st[4]);
+    return 0;
+}
+""", ("-fsanitize=address,undefined", "-fno-sanitize-recover=all"))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["0", "5", "5", "5", "5"], out.stdout      # BAD_ARGUMENT, no overrun
+
+
+def test_22_names_the_c_controller_uses_are_reserved(tmp_path):
+    from flexarm.names import RESERVED_NAMES
+    for h in [*(ROOT / "runtime" / "c").glob("*.h"), *(ROOT / "embedded").glob("*.h")]:
+        assert h.stem in RESERVED_NAMES, h
+    for name, words in (("controller", "reserved"), ("second_order", "reserved"), ("fa", "namespace"),
+                        ("fa_arm", "namespace"), ("fa-x", "namespace")):
+        arm = write(tmp_path, "a.yaml", one_link(name=name))
+        refused(cli(["derive", arm, "--out", tmp_path / "g"], tmp_path), "a.yaml:1: name:", words)
+    assert not (tmp_path / "g").exists()
+
+
+# --------------------------------------------------------------------------- 23: cosmetic
+
+def test_23_noise_line_below_what_the_weights_carry_refused(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    write(tmp_path, "r.csv", "# noise: x=1e-320, y=0.005\n" + REC.read_text())
+    refused(cli(["diagnose", "a.yaml", "r.csv", "--json"], tmp_path), "r.csv:1: column noise", "1e-100")
+
+
+def test_23_every_row_the_same_pose_refused(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    lines = [r for r in REC.read_text().splitlines() if r.strip()]
+    k = lines[0].split(",").index("sample")
+    rows = []
+    for i in range(30):
+        f = lines[1].split(",")
+        f[k] = str(i + 1)
+        rows.append(",".join(f))
+    write(tmp_path, "r.csv", "\n".join([lines[0], *rows]) + "\n")
+    refused(cli(["diagnose", "a.yaml", "r.csv", "--json"], tmp_path), "r.csv:31:", "1 distinct pose")
+
+
+def test_23_an_eps_plot_prints_nothing(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    shutil.copy(REC, tmp_path / "r.csv")
+    out = cli(["diagnose", "a.yaml", "r.csv", "--plot", "d.eps"], tmp_path)
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert (tmp_path / "d.eps").read_bytes()[:4] == b"%!PS"
+
+
+@pytest.mark.parametrize("args, option", [
+    (["simulate", "feng3", "--target", 40, 20, 0, "--mode", "path", "--target", 30, 20, 0, "--steps", "1_0"], "--steps"),
+    (["simulate", "feng3", "--target", 40, 20, 0, "--branch", "\u0661"], "--branch"),
+    (["prove", "--cases", "\u0661\u0660"], "--cases"),
+    (["prove", "--seed", "1_993"], "--seed"),
+    (["simulate", "feng3"], "--target"),
+])
+def test_23_option_errors_are_one_line_and_integers_plain(tmp_path, args, option):
+    refused(cli(args, tmp_path), option)
+
+
+def test_23_derive_progress_only_on_a_terminal(tmp_path):
+    arm = write(tmp_path, "a.yaml", one_link(name="t", length="1e-12", gauges=""))
+    msg = refused(cli(["derive", arm, "--out", tmp_path / "g"], tmp_path), "links[0].length")
+    assert not msg.startswith("[derive")
+    out = cli(["derive", ALU, "--out", tmp_path / "g"], tmp_path)
+    assert out.returncode == 0 and not any(s.startswith("[derive") for s in out.stderr.splitlines()), out.stderr
+
+
+def test_23_missing_trees_and_folder_names_are_not_made(tmp_path):
+    shutil.copy(ARM, tmp_path / "a.yaml")
+    shutil.copy(REC, tmp_path / "r.csv")
+    before = tree(tmp_path)
+    refused(cli(["derive", ALU, "--out", "typo/deep/er"], tmp_path), "--out", "no such directory")
+    refused(cli(["diagnose", "a.yaml", "r.csv", "--improved", "newdir/"], tmp_path), "--improved", "not a file name")
+    assert tree(tmp_path) == before
+    out = cli(["derive", ALU, "--out", "new"], tmp_path)          # one new folder is made
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "new" / "alu_bar" / "manifest.json").is_file()
+
+
+def test_23_deriving_through_a_symlinked_folder_leaves_no_stray_link(tmp_path):
+    g = tmp_path / "g"
+    g.mkdir()
+    real = tmp_path / "elsewhere"
+    assert cli(["derive", ALU, "--out", tmp_path / "x"], tmp_path).returncode == 0
+    shutil.move(tmp_path / "x" / "alu_bar", real)
+    os.symlink(real, g / "alu_bar")
+    out = cli(["derive", ALU, "--out", g], tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in g.iterdir()) == ["alu_bar"] and (g / "alu_bar").is_symlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["elsewhere", "g", "x"]
+    assert (real / "manifest.json").is_file()

@@ -48,10 +48,9 @@ def run(argv):
     assert rc in (0, 1, 2), (rc, stderr)
     if rc == 2:
         assert stdout == "", stdout[:300]
-        lines = [s for s in stderr.splitlines() if not s.startswith("[derive")]
-        assert lines and lines[-1].startswith("flexarm"), stderr
-        # argparse prints its usage first; everything else is the one line
-        assert all(s.startswith(("usage:", " ")) for s in lines[:-1]), stderr
+        lines = stderr.splitlines()
+        # one line, argparse's usage errors too (issue 24 item 23)
+        assert len(lines) == 1 and lines[0].startswith("flexarm"), stderr
     else:
         strict(stdout)
     return rc, stdout, stderr

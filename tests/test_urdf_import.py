@@ -263,7 +263,7 @@ def test_no_tool_frame_is_refused_naming_the_last_link(tmp_path, capsys):
 
 BAD = {
     "not XML": ("<robot name='x'><link name='a'></robot>", ":1: ", "not well-formed"),
-    "bad number": (None, "joint 'joint2'", "could not convert"),
+    "bad number": (None, "joint 'joint2'", "not a plain finite decimal"),
     "unknown link": (None, "joint 'joint3'", "does not define"),
     "doctype": ('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY a "aaaa">]>\n<robot name="x"/>',
                 ":1: ", "DOCTYPE"),

@@ -76,6 +76,14 @@ void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3
 
 static void copy(fa_real *dst, const fa_real *src, int m);
 
+/* The configuration may be edited between steps (controller.h): every call that sizes a loop
+ * or calls through a pointer by it checks it first, so a wrong n is a status, never a read or
+ * write past the caller's buffers. */
+static int config_ok(const FA_NAME(fa_controller) *c)
+{
+    return c->n >= 1 && c->n <= FA_MAX_LINKS && c->fk != 0 && c->ik != 0;
+}
+
 /* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
  * numeric IK's NO_CONVERGENCE means no command, i.e. UNREACHABLE; BAD_ARGUMENT (c->branch
  * edited to neither +1 nor -1) is passed on, not taken for an unreachable target. */
@@ -90,6 +98,9 @@ static int ik_status(int st)
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[])
 {
     fa_real zero[FA_MAX_LINKS] = {0};
+    if (!config_ok(c)) {
+        return FA_BAD_ARGUMENT;
+    }
     copy(q_cmd, zero, c->n);        /* a redundant arm's seed: the middle of the joint ranges */
     return ik_status(c->ik(c->target, zero, zero, c->branch, q_cmd));
 }
@@ -100,6 +111,9 @@ int FA_NAME(fa_deflections)(const FA_NAME(fa_controller) *c, const fa_real q[], 
     /* c_i = g . n_i needs link i's root angle, which includes the tip rotations before it. */
     fa_real phi = 0;
     int i;
+    if (!config_ok(c)) {
+        return FA_BAD_ARGUMENT;
+    }
     for (i = 0; i < c->n; ++i) {
         fa_real e1 = strains[2 * i], e2 = strains[2 * i + 1], cs;
         phi += q[i] - (i > 0 ? T[i - 1] : 0);
@@ -130,6 +144,9 @@ static void copy(fa_real *dst, const fa_real *src, int m)
 int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real strains[],
                              fa_real q_cmd[])
 {
+    if (!config_ok(c)) {
+        return FA_BAD_ARGUMENT;
+    }
     copy(q_cmd, q_meas, c->n);
     if (!finite_all(q_meas, c->n) || !finite_all(strains, 2 * c->n)) {
         c->error = (fa_real)NAN;
@@ -147,6 +164,9 @@ int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[
 {
     fa_real q_new[FA_MAX_LINKS], target[3];
     int st;
+    if (!config_ok(c)) {
+        return FA_BAD_ARGUMENT;
+    }
     copy(q_cmd, q_meas, c->n);
     c->error = (fa_real)NAN;
     st = c->fk(q_meas, c->D, c->T, c->pose);
