@@ -19,7 +19,7 @@ import yaml
 from flexarm import arms as shipped_arms
 from flexarm import tolerances as tol
 from flexarm.conventions import PLANT_STATICS
-from flexarm.errors import InputError, located
+from flexarm.errors import ArmFileError, InputError, located  # noqa: F401 - ArmFileError: its home was here
 from flexarm.names import NAME_RE, RESERVED_NAMES, identifier, reserved_identifier
 from flexarm.numbers import is_decimal
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
@@ -28,7 +28,8 @@ from flexarm.derive.positivity import first_violation
 
 EI_PLACEHOLDER = "FILL IN:"      # what `flexarm import-urdf` writes where URDF has no stiffness
 
-TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics"}
+TOP_FIELDS = {"name", "units", "gravity", "payload", "links", "effects", "description", "statics", "controller"}
+CONTROLLER_FIELDS = {"tolerance"}
 TOP_REQUIRED = {"name", "links"}
 LINK_FIELDS = {"length", "EI", "weight_per_length", "tip_weight", "gauges", "Z", "description"}
 GAUGE_FIELDS = {"at", "offset"}
@@ -36,14 +37,6 @@ SEGMENT_FIELDS = {"until", "value"}
 UNIT_FIELDS = {"length", "force", "angle"}
 
 EFFECT_FIELDS = {"effect", "joint", "link", "gauge", "value", "unit", "stderr", "note"}
-
-
-class ArmFileError(InputError):
-    """A mistake in an arm file; str() is `file:line: field: message`."""
-
-    def __init__(self, path, line, fieldname, message):
-        self.path, self.line, self.field, self.message = str(path), line, fieldname, message
-        super().__init__(located(self.path, line, fieldname, message))
 
 
 @dataclass(frozen=True)
@@ -173,6 +166,12 @@ class Arm:
     source_bytes: bytes = b""
     terms: tuple[Term, ...] = ()
     statics: str = "linear"
+    tolerance: float | None = None     # `controller: {tolerance}`; None: relative to the reach
+
+    @property
+    def horizontal(self) -> bool:
+        """`gravity: none`: the arm moves in a horizontal plane, no weight loads a link in it."""
+        return self.gravity == (0.0, 0.0)
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -272,13 +271,7 @@ class _Err(Exception):
 
 def load_arm(path) -> Arm:
     """An arm file by path, or a shipped arm by name (`feng3`, see flexarm.arms)."""
-    path = shipped_arms.resolve(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        hint = (f" (nor is it a shipped arm: {', '.join(shipped_arms.names())})"
-                if shipped_arms.is_bare_name(path) else "")
-        raise ArmFileError(path, None, "", f"cannot read: {exc.strerror}{hint}") from None
+    path, raw = shipped_arms.read(path)
     return loads_arm(raw, path)
 
 
@@ -650,10 +643,13 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         if units.get("angle", "deg") not in ("deg", "rad"):
             raise _Err(u["angle"].line, "units.angle", "must be deg or rad")
     gravity = (0.0, -1.0)
-    if "gravity" in f:
+    if "gravity" in f and f["gravity"].value == "none":
+        # a horizontal arm: weights act along the joint axes, in no link's plane of bending
+        gravity = (0.0, 0.0)
+    elif "gravity" in f:
         g = f["gravity"]
         if not isinstance(g.value, list) or len(g.value) != 2:
-            raise _Err(g.line, "gravity", "expected two numbers [gx, gy]")
+            raise _Err(g.line, "gravity", "expected two numbers [gx, gy], or none (an arm in a horizontal plane)")
         gx, gy = (_num(v, f"gravity[{i}]") for i, v in enumerate(g.value))
         norm = math.hypot(gx, gy)
         if norm == 0:
@@ -680,4 +676,12 @@ def _arm(root: _Node, path, raw: bytes) -> Arm:
         if st.value not in PLANT_STATICS:
             raise _Err(st.line, "statics", f"must be one of {', '.join(PLANT_STATICS)}, got {st.value!r}")
         statics = st.value
-    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics)
+    tolerance = None
+    if "controller" in f:
+        c = _fields(f["controller"], "controller", CONTROLLER_FIELDS, set())
+        if "tolerance" in c:
+            tolerance = _num(c["tolerance"], "controller.tolerance", positive=True)
+            if tolerance >= sum(k.length for k in links):
+                raise _Err(c["tolerance"].line, "controller.tolerance",
+                           f"{tolerance:g} is not below the arm's reach (the sum of the link lengths)")
+    return Arm(name, links, gravity, payload, units, effects, str(path), raw, terms, statics, tolerance)

@@ -35,8 +35,7 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.runtime.controller import Controller, Status, Step, pose_error
-from flexarm.runtime.kinematics import NonFinite, Unreachable
+from flexarm.runtime.controller import Controller, Status, Step
 
 
 @dataclass(frozen=True)
@@ -140,16 +139,15 @@ class LinkStatics:
 
 
 class SecondOrderController(Controller):
-    """Fig. 13 with the link statics above in place of the Z constants (same loop, statuses and
-    iteration count as flexarm.runtime.controller.Controller). `last`: the LinkState of the
-    last step (shortenings, payload estimate, passes)."""
+    """Fig. 13 with the link statics above in place of the Z constants: the linear Controller's
+    step and loop (statuses, iteration count), its `read` of the strains replaced. `last`: the
+    LinkState of the last step (shortenings, payload estimate, passes)."""
 
-    def __init__(self, kinematics, links: LinkStatics, branch=-1, tolerance=tol.POSE_TOLERANCE,
-                 max_iterations=tol.MAX_CONTROL_ITERATIONS):
+    def __init__(self, kinematics, links: LinkStatics, branch=-1, **kw):
+        """`kw`: the linear Controller's (tolerance, max_iterations)."""
         if links.n != kinematics.n:
             raise ValueError(f"link statics of {links.n} links for an arm of {kinematics.n}")
-        super().__init__(kinematics, np.zeros((kinematics.n, 6)), tuple(links.gravity), branch,
-                         tolerance, max_iterations)
+        super().__init__(kinematics, np.zeros((kinematics.n, 6)), tuple(links.gravity), branch=branch, **kw)
         self.links = links
         self.last = None
 
@@ -159,37 +157,16 @@ class SecondOrderController(Controller):
             raise InputError(f"arm {params.name}: the predictive variant models linear statics only; "
                              f"the second-order controller reads each step's link statics from the strains")
         kw.pop("statics", None)
+        kw.setdefault("tolerance", params.tolerance)
         return cls(kinematics, LinkStatics.from_params(params), **kw)
 
-    def step(self, q_meas, strains) -> Step:
-        q_meas = np.asarray(q_meas, dtype=float)
-        strains = np.asarray(strains, dtype=float)
-        nan = np.full(self.kin.n, np.nan)
-        if not (np.all(np.isfinite(q_meas)) and np.all(np.isfinite(strains))):
-            return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
+    def read(self, q_meas, strains):
         with np.errstate(all="ignore"):
             st = self.links.solve(q_meas, strains)
         self.last = st
-        D, dth = st.D, st.dth
-        if not (np.all(np.isfinite(D)) and np.all(np.isfinite(dth)) and np.all(np.isfinite(st.shortening))):
+        if not (np.all(np.isfinite(st.D)) and np.all(np.isfinite(st.dth)) and np.all(np.isfinite(st.shortening))):
+            nan = np.full(self.kin.n, np.nan)
             return Step(Status.NONFINITE, q_meas, math.nan, np.full(3, np.nan), nan, nan)
         if not st.converged:            # strains no equilibrium of the links answers (beyond buckling)
-            return Step(Status.NO_CONVERGENCE, q_meas, math.nan, np.full(3, np.nan), D, dth)
-        shift = st.shift()
-        pose = self.kin.fk(q_meas, D, dth)
-        pose[:2] -= shift
-        err = pose_error(pose, self.target, self.kin.orientation)
-        if err <= self.tolerance:
-            return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
-        if self.iterations >= self.max_iterations:
-            return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
-        try:
-            aim = self.target.copy()
-            aim[:2] += shift
-            q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas)
-        except Unreachable:
-            return Step(Status.UNREACHABLE, q_meas, err, pose, D, dth)
-        except NonFinite:
-            return Step(Status.NONFINITE, q_meas, err, pose, D, dth)
-        self.iterations += 1
-        return Step(Status.MOVE, q_new, err, pose, D, dth)
+            return Step(Status.NO_CONVERGENCE, q_meas, math.nan, np.full(3, np.nan), st.D, st.dth)
+        return st.D, st.dth, st.shift()
