@@ -65,7 +65,7 @@ class KinematicsCPrinter(C99CodePrinter):
     def _print_Function(self, expr):
         if isinstance(expr, ir.WrapInput) and self.ctype == "float":
             # the double variant's wrap (defined before the float functions), rounded once
-            return f"(float){self._wrap[:-2]}((double){self._print(expr.args[0])})"
+            return f"(float){self._wrap.removesuffix('_f')}((double){self._print(expr.args[0])})"
         if isinstance(expr, ir.Wrap):
             return f"{self._wrap}({self._print(expr.args[0])})"
         if isinstance(expr, ir.Select):
