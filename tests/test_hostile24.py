@@ -446,7 +446,7 @@ int main(void) {
     fa_controller c;
     int i, k, st[5];
     for (i = 0; i < 3; ++i) for (k = 0; k < 6; ++k) Z[6 * i + k] = p.Z[i][k];
-    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 1e-4, 50);
+    st[0] = fa_control_init(&c, 3, Z, g, feng3_fk, feng3_ik, -1, 55.0, 5.5e-5, 50);
     fa_control_reset(&c, t);
     c.n = 7;                                                  /* edited between steps */
     st[1] = fa_rigid_command(&c, qc);
