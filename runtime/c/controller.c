@@ -130,7 +130,9 @@ static int effects_deflections(const FA_NAME(fa_controller) *c, const fa_real q[
  * write past the caller's buffers. */
 static int config_ok(const FA_NAME(fa_controller) *c)
 {
-    return c->n >= 1 && c->n <= FA_MAX_LINKS && c->fk != 0 && c->ik != 0;
+    int fns = c->fx.fk != 0 ? c->fx.ik != 0 && c->fx.readings != 0 && c->fx.joints != 0
+                            : c->fk != 0 && c->ik != 0;
+    return c->n >= 1 && c->n <= FA_MAX_LINKS && fns && c->n_inputs >= 0 && c->n_inputs <= FA_MAX_INPUTS;
 }
 
 /* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
