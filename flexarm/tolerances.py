@@ -51,7 +51,7 @@ IK_TINY = 1e-200               # redundant arms' IK: below this a squared radius
 IK_TINY_FLOAT = 1e-30
 IK_ARC_MARGIN = 0.02           # redundant arms' IK: a seed direction outside a free link's arc goes this share of the arc inside the end where the rest of the chain is stretched or folded (singular)
 IK_REDUNDANT_STEPS = 2         # redundant arms' IK: Gauss-Newton steps towards the seed (each candidate an exact solution)
-IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi, whose rounding then costs at most 4e-13 rad
+IK_MAX_ANGLE = 1e4              # rad: largest |phi| and |dth_i| the IK takes (BAD_ARGUMENT beyond); reduced modulo the double 2*pi (rounding at most 4e-13 rad), in float by 2*pi in three parts (|k| < 2^11 turns keeps k*C1 exact)
 LINK_LENGTH_RANGE = (1e-9, 1e9)  # a link's length the generated IK carries in every variant: its fourth power (a squared discriminant) stays a normal float
 # An arm file's effects in the generated kinematics (flexarm.derive.effects, ADR 0014)
 FK_EFFECT_ITERATIONS = 8       # fixed-point passes on the joint torques (compliance, backlash, terms in tau): a joint yields ~1e-2 rad per rad at most, so 8 passes reach rounding
@@ -75,6 +75,7 @@ SECOND_ORDER_MAX_NODES = 60    # nodes per link the C controller holds (FA_SO_MA
 SECOND_ORDER_LINK_TOLERANCE = 1e-13        # fixed point of the link statics: largest step of a tip value (D, L dth, shortening) / max(1, sum L)
 SECOND_ORDER_LINK_TOLERANCE_FLOAT = 1e-6   # the same in the C float variant (float rounding is ~6e-8 per operation)
 SECOND_ORDER_LINK_MAX_PASSES = 40          # passes of that fixed point before NO_CONVERGENCE (feng3: 5-8)
+SECOND_ORDER_MAX_ROTATION = 1.5707963      # rad: a tangent angle beyond this on a link is no equilibrium the controller answers (NO_CONVERGENCE), checked before any sine so every machine stops alike
 SECOND_ORDER_PAYLOAD_MIN_C2 = 1e-2          # the payload behind the axial forces is read from the links' transverse tip forces when sum c_i^2 reaches this (some link 6 deg off vertical); else it keeps its estimate
 PREDICT_INNER_ITERATIONS = 20  # predictive controller: IK <-> predicted deflections, computational (no motion)
 PREDICT_INNER_TOLERANCE = 1e-12  # rad: largest joint change at which that inner fixed point stops

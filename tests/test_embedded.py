@@ -47,7 +47,8 @@ def test_arm_linux_under_qemu_equals_host(arm, tmp_path):
     assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
     assert v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL
     # Every interior case was solved, so the comparison covered all of them, not just statuses.
-    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+    so = {"ctlso:1": 40, "ctlsof:1": 40} if E.so_step(arm) else {}     # the second-order step
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80, **so}
 
 
 @needs("gcc", "arm-none-eabi-gcc", "qemu-system-arm")
@@ -60,7 +61,9 @@ def test_bare_metal_cortex_m4f_equals_host(arm, tmp_path):
     v = report["vectors"]
     assert v["max_abs_diff_double"] <= tol.EMBEDDED_DOUBLE_ABS
     assert 0 < v["max_rel_diff_float"] <= tol.EMBEDDED_FLOAT_REL   # another libm: not bit-equal
-    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80}
+    # the second-order controller's step (docs/adr/0012) where the arm has its link statics
+    so = {"ctlso:1": 40, "ctlsof:1": 40} if E.so_step(arm) else {}
+    assert v["statuses"] == {"ctl:1": 40, "ctlf:1": 40, "fk:0": 40, "fkf:0": 40, "ik:0": 80, "ikf:0": 80, **so}
 
 
 def test_hex_floats_of_the_driver_are_exact(tmp_path):
@@ -275,7 +278,11 @@ def test_floor_arguments_are_the_generated_codes_own(tmp_path):
     mod = importlib.import_module("flexarm.generated.feng3.kinematics")
     q = mod.ik_batch(*c["pose"].T, c["D"], c["T"], c["branch"])[0]
     r0 = np.sin(rows[:, 0])                            # the sincos node: the tool angle + T3
-    np.testing.assert_allclose(rows[:, 0], c["pose"][:, 2] + c["T"][:, 2], rtol=0, atol=1e-15)
+    # each reduced to (-pi, pi] first (the IK's input reduction), so the sum is phi + T3 up to
+    # whole turns
+    turns = np.round((rows[:, 0] - (c["pose"][:, 2] + c["T"][:, 2])) / (2 * np.pi))
+    np.testing.assert_allclose(rows[:, 0] - 2 * np.pi * turns, c["pose"][:, 2] + c["T"][:, 2],
+                               rtol=0, atol=1e-15)
     r1 = np.sqrt(np.abs(rows[:, 1] + r0))
     q1 = np.arctan2(rows[:, 4] + r0 + r1, rows[:, 5])  # the last atan2, as floor_c chains it
     np.testing.assert_allclose(q1, q[:, 0], rtol=0, atol=1e-12)
