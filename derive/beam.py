@@ -27,6 +27,7 @@ are evaluated by adaptive quadrature, and the result says so (`method == "numeri
 """
 from __future__ import annotations
 
+import _imp
 import ctypes
 import functools
 import math
@@ -350,7 +351,10 @@ def _with_timeout(fn, seconds, label=""):
         with lock:
             if box.get("done") or "timeout" in box:
                 break
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
+            # never inside an import (SymPy imports lazily): an exception raised there leaves
+            # the import lock held and the next import of this thread waits for ever
+            if not _imp.lock_held():
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
         worker.join(tol.SYMBOLIC_STOP_WAIT_S)
     worker.join(tol.SYMBOLIC_STOP_WAIT_S)
     if "timeout" in box or not box.get("done"):

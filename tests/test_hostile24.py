@@ -235,7 +235,7 @@ def test_10_explicit_yaml_tags_keep_the_plain_decimal_rule(tmp_path, text):
 
 
 @pytest.mark.parametrize("mass, words", [("1_01.042", "plain finite decimal"), ("\u0661\u0660", "plain finite"),
-                                         ("1e400", "plain finite"), ("1e308", "beyond double range")])
+                                         ("1e400", "not a finite number"), ("1e308", "beyond double range")])
 def test_10_urdf_numbers_follow_the_one_rule(tmp_path, mass, words):
     from tests.test_urdf_import import chain_urdf, table_ix_links
     links = table_ix_links()
