@@ -67,10 +67,10 @@ class Link:
 
 # --------------------------------------------------------------------------- reading
 
-def read_urdf(path: Path):
+def read_urdf(path: Path, raw: bytes | None = None):
     """The file's kinematic tree (flexarm.derive.urdf_xml) and the source line of each element."""
     try:
-        raw = path.read_bytes()
+        raw = path.read_bytes() if raw is None else raw
     except OSError as exc:
         raise UrdfError(path, None, "", f"cannot read: {exc.strerror}") from None
     robot = read_robot(raw, path)
@@ -436,11 +436,11 @@ def arm_name(robot_name: str) -> str:
 
 
 def import_urdf(path, units="in", EI=None, name=None, gauges=None, tool=None,
-                tool_offset=None) -> tuple[str, list[Link], list]:
+                tool_offset=None, raw: bytes | None = None) -> tuple[str, list[Link], list]:
     """`tool`: the link the arm ends at (--tool), `tool_offset`: the tool point in the tool's
-    frame, m (--tool-offset)."""
+    frame, m (--tool-offset); `raw`: the file's bytes when already read (a pipe reads once)."""
     path = Path(path)
-    robot, lines = read_urdf(path)
+    robot, lines = read_urdf(path, raw)
     m = _Model(robot, lines, path)
     bodies, tool, last = chain(m, tool, tool_offset)
     if len(bodies) > 6:

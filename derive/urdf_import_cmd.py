@@ -48,9 +48,9 @@ def run(args) -> int:
                              f"nonzero offset, got {h1:g} {h2:g} {u:g}")
     if args.out:
         outpaths.check_file("--out", args.out, inputs=(args.urdf,))
-    try:                                   # a missing file is said before numpy is imported
-        with open(args.urdf, "rb"):
-            pass
+    try:                # a missing file is said before numpy is imported; read once (a pipe)
+        with open(args.urdf, "rb") as f:
+            raw = f.read()
     except OSError as exc:
         from flexarm.errors import located
         raise InputError(located(args.urdf, None, "", f"cannot read: {exc.strerror}")) from None
@@ -58,7 +58,7 @@ def run(args) -> int:
     if args.tool_offset is not None and not all(math.isfinite(v) for v in args.tool_offset):
         raise InputError(f"--tool-offset: expected three finite numbers, got {args.tool_offset}")
     text, links, notes = import_urdf(args.urdf, args.units, EI, args.name, args.gauges,
-                                     args.tool, args.tool_offset)
+                                     args.tool, args.tool_offset, raw=raw)
     if EI is not None:                          # what was written reads back as an arm file
         from flexarm.derive.armfile import loads_arm
         loads_arm(text, args.out or "<import-urdf output>")
