@@ -99,6 +99,56 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     else:
         text = raw
     n = len(arm.links)
+    header, header_line, rows, comments, blanks, noise, noise_line = _lines(text, path, n)
+    if header is None:
+        raise RecordingError(path, None, None, "no header row (the file has no data lines)")
+
+    cols = _columns(header, header_line, n, arm, path)
+    unknown = [c for c in header if c not in cols]
+    N = len(rows)
+    _check_size(rows, path)
+    if N < min_rows:
+        last = rows[-1][0] if rows else header_line
+        raise RecordingError(path, last, None,
+                             f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
+    data, empty_counts = _values(header, header_line, rows, cols, path)
+    absent_notes = _absent(cols, empty_counts, N)
+
+    def col(name):
+        return data[:, cols[name]]
+
+    deg = math.pi / 180.0
+    q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
+    _check_distinct(q, rows, path, min_rows)
+    eps = None
+    if any(_EPS.fullmatch(c) for c in cols):
+        eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
+                        for i in range(1, n + 1)], axis=1) * MICRO
+    q_cmd = None
+    if all(f"q{i}_cmd" in cols for i in range(1, n + 1)):
+        q_cmd = np.stack([col(f"q{i}_cmd") for i in range(1, n + 1)], axis=1) * deg
+    elif any(_QCMD.fullmatch(c) for c in cols):
+        missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
+        raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
+    sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
+    if "sample" in cols:
+        _check_samples(sample, rows, path)
+    payload = col("payload") if "payload" in cols else None
+    if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
+        i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
+        raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
+
+    extra, non_numeric = _extra_columns(unknown, header, header_line, rows, path)
+    notes = _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric)
+    notes[1 if noise is not None else 0:0] = absent_notes
+    declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
+    return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
+                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
+                     declared, noise_line, extra)
+
+
+def _lines(text: str, path, n: int):
+    """The header, the data rows (line number, fields), the comment and blank counts, the noise line."""
     header, header_line, rows = None, None, []
     comments = blanks = 0
     noise, noise_line = None, None
@@ -120,22 +170,13 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
             header, header_line = fields, lineno
         else:
             rows.append((lineno, fields))
-    if header is None:
-        raise RecordingError(path, None, None, "no header row (the file has no data lines)")
+    return header, header_line, rows, comments, blanks, noise, noise_line
 
-    cols = _columns(header, header_line, n, arm, path)
-    unknown = [c for c in header if c not in cols]
+
+def _values(header, header_line, rows, cols, path):
+    """The known columns' numbers (rows x header; NaN where a field may be and is empty)."""
     N = len(rows)
-    if N > tol.RECORDING_MAX_ROWS:
-        raise RecordingError(path, rows[tol.RECORDING_MAX_ROWS][0], None,
-                             f"{N} data rows; the diagnosis takes at most {tol.RECORDING_MAX_ROWS} poses "
-                             "(its time grows faster than linearly): diagnose a subset")
-    if N < min_rows:
-        last = rows[-1][0] if rows else header_line
-        raise RecordingError(path, last, None,
-                             f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
     width = len(header)
-    absent_notes: list[str] = []
     data = np.full((N, width), np.nan)
     empty_counts: dict[str, int] = {}
     for r, (lineno, fields) in enumerate(rows):
@@ -158,47 +199,46 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
             if not math.isfinite(v):
                 raise RecordingError(path, lineno, name, f"not a finite number: {text_!r} (field {k + 1})")
             data[r, k] = v
+    return data, empty_counts
 
-    # An optional column empty in every row was not measured at all: as if it were absent (a
-    # channel of NaN only would reach the fit and its summaries as an empty comparison).
+
+def _check_size(rows, path):
+    if len(rows) > tol.RECORDING_MAX_ROWS:
+        raise RecordingError(path, rows[tol.RECORDING_MAX_ROWS][0], None,
+                             f"{len(rows)} data rows; the diagnosis takes at most {tol.RECORDING_MAX_ROWS} "
+                             "poses (its time grows faster than linearly): diagnose a subset")
+
+
+def _absent(cols, empty_counts, N) -> list[str]:
+    """An optional column empty in every row was not measured at all: as if it were absent (a
+    channel of NaN only would reach the fit and its summaries as an empty comparison)."""
+    notes = []
     for name in sorted(_MAY_BE_EMPTY):
         if name in cols and empty_counts.get(name, 0) == N:
             del cols[name], empty_counts[name]
-            absent_notes.append(f"column {name} is empty in every row: read as not recorded")
+            notes.append(f"column {name} is empty in every row: read as not recorded")
+    return notes
 
-    def col(name):
-        return data[:, cols[name]]
 
-    deg = math.pi / 180.0
-    q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
+def _check_distinct(q, rows, path, min_rows):
     distinct = len(np.unique(q, axis=0))
     if distinct < min_rows:         # the same rule for poses as for rows: repeats add no pose
-        raise RecordingError(path, rows[-1][0], None, f"{N} data rows but {distinct} distinct pose(s) "
-                             f"(joint angles); the diagnosis needs at least {min_rows}")
-    eps = None
-    if any(_EPS.fullmatch(c) for c in cols):
-        eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
-                        for i in range(1, n + 1)], axis=1) * MICRO
-    q_cmd = None
-    if all(f"q{i}_cmd" in cols for i in range(1, n + 1)):
-        q_cmd = np.stack([col(f"q{i}_cmd") for i in range(1, n + 1)], axis=1) * deg
-    elif any(_QCMD.fullmatch(c) for c in cols):
-        missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
-        raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
-    sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
-    if "sample" in cols:
-        # sorted (stable): a repeat sits next to its first; the earliest-written repeat is reported
-        order = np.argsort(sample, kind="stable")
-        same = sample[order][1:] == sample[order][:-1]
-        if np.any(same):
-            second = order[1:][same]
-            r = int(second.min())
-            raise RecordingError(path, rows[r][0], "sample", f"sample {sample[r]:g} appears more than once")
-    payload = col("payload") if "payload" in cols else None
-    if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
-        i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
-        raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
+        raise RecordingError(path, rows[-1][0], None, f"{len(rows)} data rows but {distinct} distinct "
+                             f"pose(s) (joint angles); the diagnosis needs at least {min_rows}")
 
+
+def _check_samples(sample, rows, path):
+    # sorted (stable): a repeat sits next to its first; the earliest-written repeat is reported
+    order = np.argsort(sample, kind="stable")
+    same = sample[order][1:] == sample[order][:-1]
+    if np.any(same):
+        r = int(order[1:][same].min())
+        raise RecordingError(path, rows[r][0], "sample", f"sample {sample[r]:g} appears more than once")
+
+
+def _extra_columns(unknown, header, header_line, rows, path):
+    """Unknown columns that are a number in every row and a name a term can use (candidate
+    variables), and the others."""
     extra, non_numeric = {}, []
     for name in unknown:
         if not _usable_name(name, header_line, path):
@@ -213,16 +253,19 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
             non_numeric.append(name)
         else:
             extra[name] = v
+    return extra, non_numeric
+
+
+def _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric) -> list[str]:
     notes = []
     if noise is not None:
         notes.append(f"declared noise (line {noise_line}): " + ", ".join(f"{k}={v:g}" for k, v in noise["as_given"].items()))
     if comments or blanks:
         notes.append(f"{comments} comment and {blanks} blank line(s) skipped")
-    notes += absent_notes
     for name, k in sorted(empty_counts.items()):
         notes.append(f"{k} row(s) without {name}: those rows are left out of the {name} comparison")
-    if unknown:
-        notes.append("ignored unknown column(s): " + ", ".join(unknown))
+    # every column beyond the table is one of the two notes below (read as a candidate, or
+    # ignored as not numeric): said once, not also as "unknown"
     measured = [cols[c] for c in cols if c != "sample"]
     repeats = N - len(np.unique(np.nan_to_num(data[:, measured], nan=np.inf), axis=0))
     if repeats:
@@ -233,10 +276,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     if non_numeric:
         notes.append("ignored column(s) that are not a number in every row or not a name a term "
                      "can use ([a-z][a-z0-9_]*): " + ", ".join(non_numeric))
-    declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
-    return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
-                     eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
-                     declared, noise_line, extra)
+    return notes
 
 
 def _usable_name(name: str, line, path) -> bool:
@@ -300,7 +340,7 @@ def _noise(line: str, path, lineno, n: int) -> dict:
             v = None
         if v is None or not math.isfinite(v) or v <= 0:
             raise RecordingError(path, lineno, "noise", f"{key}={val}: a standard deviation must be a positive number")
-        if v * _NOISE_CHANNELS[key] < tol.NOISE_MIN:
+        if v * unit < tol.NOISE_MIN:
             # the fit weighs by 1/sigma^2: below this it overflows
             raise RecordingError(path, lineno, "noise", f"{key}={val}: below {tol.NOISE_MIN:g} "
                                  "(in the computation's units), beyond what the weights carry")
