@@ -119,7 +119,6 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
 
     deg = math.pi / 180.0
     q = np.stack([col(f"q{i}") for i in range(1, n + 1)], axis=1) * deg
-    _check_distinct(q, rows, path, min_rows)
     eps = None
     if any(_EPS.fullmatch(c) for c in cols):
         eps = np.stack([np.stack([col(f"eps{i}_{j}") for j in (1, 2)], axis=1)
@@ -134,6 +133,7 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     if "sample" in cols:
         _check_samples(sample, rows, path)
     payload = col("payload") if "payload" in cols else None
+    _check_distinct(q, payload, rows, path)
     if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
         raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
@@ -220,19 +220,21 @@ def _absent(cols, empty_counts, N) -> list[str]:
     return notes
 
 
-def _check_distinct(q, rows, path, min_rows):
-    distinct = len(np.unique(q, axis=0))
-    if distinct < min_rows:         # the same rule for poses as for rows: repeats add no pose
-        raise RecordingError(path, rows[-1][0], None, f"{len(rows)} data rows but {distinct} distinct "
-                             f"pose(s) (joint angles); the diagnosis needs at least {min_rows}")
+def _check_distinct(q, payload, rows, path):
+    """Every row one configuration (joint angles and payload): nothing can be fitted, and the
+    fit's normal equations are singular; refused (a repeated row is only a note)."""
+    conf = q if payload is None else np.column_stack([q, np.nan_to_num(payload, nan=-1.0)])
+    if len(np.unique(conf, axis=0)) < 2:
+        raise RecordingError(path, rows[-1][0], None, f"all {len(rows)} data rows are 1 distinct pose "
+                             "(joint angles and payload): nothing to fit")
 
 
 def _check_samples(sample, rows, path):
-    # sorted (stable): a repeat sits next to its first; the earliest-written repeat is reported
+    # sorted (stable): a repeat sits next to its first; the first row with a repeat is reported
     order = np.argsort(sample, kind="stable")
     same = sample[order][1:] == sample[order][:-1]
     if np.any(same):
-        r = int(order[1:][same].min())
+        r = int(min(order[:-1][same].min(), order[1:][same].min()))
         raise RecordingError(path, rows[r][0], "sample", f"sample {sample[r]:g} appears more than once")
 
 

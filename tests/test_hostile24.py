@@ -406,7 +406,7 @@ def test_19_recording_size_bounded_with_the_limit_in_the_message(tmp_path):
     refused(cli(["diagnose", "a.yaml", "r.csv"], tmp_path), "r.csv:", str(tol.RECORDING_MAX_ROWS), "poses")
 
 
-def test_19_a_repeated_sample_found_fast_and_named_where_it_repeats(tmp_path):
+def test_19_a_repeated_sample_found_fast_and_named_where_it_first_is(tmp_path):
     import time
     from flexarm.diagnose.recording import RecordingError, parse_recording
     from flexarm.derive.armfile import load_arm
@@ -420,7 +420,7 @@ def test_19_a_repeated_sample_found_fast_and_named_where_it_repeats(tmp_path):
         f[k] = str(i + 1 if i != 1400 else 700)
         big.append(",".join(f))
     t = time.process_time()
-    with pytest.raises(RecordingError, match=r":1402: column sample: sample 700 appears more than once"):
+    with pytest.raises(RecordingError, match=r":701: column sample: sample 700 appears more than once"):
         parse_recording("\n".join([head, *big]) + "\n", arm, path="r.csv")
     print(f"\n1500 rows read, the repeat found, in {time.process_time() - t:.2f} s CPU")
 
