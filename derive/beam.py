@@ -27,6 +27,7 @@ are evaluated by adaptive quadrature, and the result says so (`method == "numeri
 """
 from __future__ import annotations
 
+import _imp
 import ctypes
 import functools
 import math
@@ -350,7 +351,10 @@ def _with_timeout(fn, seconds, label=""):
         with lock:
             if box.get("done") or "timeout" in box:
                 break
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
+            # never inside an import (SymPy imports lazily): an exception raised there leaves
+            # the import lock held and the next import of this thread waits for ever
+            if not _imp.lock_held():
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(worker.ident), ctypes.py_object(_Timeout))
         worker.join(tol.SYMBOLIC_STOP_WAIT_S)
     worker.join(tol.SYMBOLIC_STOP_WAIT_S)
     if "timeout" in box or not box.get("done"):
@@ -401,6 +405,11 @@ class _Quadrature:
     def quad(self, f, a, b):
         from scipy import integrate as spi     # the fallback only: scipy costs a second to import
         pts = [p for p in self.brk if a < p < b]
+        if len(pts) >= tol.QUAD_LIMIT // 2:
+            # quad takes at most `limit` break points (a CAD export's stepped EI has hundreds):
+            # then one quad per piece, each with the whole subdivision budget
+            ends = [a, *pts, b]
+            return sum(self.quad(f, lo, hi) for lo, hi in zip(ends[:-1], ends[1:]))
         with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
             warnings.simplefilter("always")
             v, _ = spi.quad(f, a, b, points=pts or None, limit=tol.QUAD_LIMIT,

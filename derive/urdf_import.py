@@ -67,10 +67,10 @@ class Link:
 
 # --------------------------------------------------------------------------- reading
 
-def read_urdf(path: Path):
+def read_urdf(path: Path, raw: bytes | None = None):
     """The file's kinematic tree (flexarm.derive.urdf_xml) and the source line of each element."""
     try:
-        raw = path.read_bytes()
+        raw = path.read_bytes() if raw is None else raw
     except OSError as exc:
         raise UrdfError(path, None, "", f"cannot read: {exc.strerror}") from None
     robot = read_robot(raw, path)
@@ -123,8 +123,15 @@ class _Model:
                         _name(kind, name) if name else kind, message)
 
     def moves(self, joint) -> bool:
-        """Whether the joint, or any below it, is not fixed."""
-        return joint.type != "fixed" or any(self.moves(j) for j in self.children[joint.child])
+        """Whether the joint, or any below it, is not fixed (a loop, not a recursion: a URDF may
+        hang thousands of fixed sensor frames one below the other)."""
+        stack = [joint]
+        while stack:
+            j = stack.pop()
+            if j.type != "fixed":
+                return True
+            stack.extend(self.children[j.child])
+        return False
 
     def origin(self, joint) -> np.ndarray:
         return joint.origin
@@ -247,11 +254,14 @@ def _add_mass(m, body: _Body, link_name, T):
 
 
 def _add_fixed_subtree(m, body, joint, T):
-    Tc = T @ m.origin(joint)
-    _add_mass(m, body, joint.child, Tc)
-    for j in m.children[joint.child]:
-        m.check_type(j)
-        _add_fixed_subtree(m, body, j, Tc)
+    stack = [(joint, T)]                 # depth first, in the file's order, without recursion
+    while stack:
+        j, Tp = stack.pop()
+        Tc = Tp @ m.origin(j)
+        _add_mass(m, body, j.child, Tc)
+        for k in m.children[j.child]:
+            m.check_type(k)
+        stack.extend((k, Tc) for k in reversed(m.children[j.child]))
 
 
 # --------------------------------------------------------------------------- the plane
@@ -426,16 +436,22 @@ def arm_name(robot_name: str) -> str:
 
 
 def import_urdf(path, units="in", EI=None, name=None, gauges=None, tool=None,
-                tool_offset=None) -> tuple[str, list[Link], list]:
+                tool_offset=None, raw: bytes | None = None) -> tuple[str, list[Link], list]:
     """`tool`: the link the arm ends at (--tool), `tool_offset`: the tool point in the tool's
-    frame, m (--tool-offset)."""
+    frame, m (--tool-offset); `raw`: the file's bytes when already read (a pipe reads once)."""
     path = Path(path)
-    robot, lines = read_urdf(path)
+    robot, lines = read_urdf(path, raw)
     m = _Model(robot, lines, path)
     bodies, tool, last = chain(m, tool, tool_offset)
     if len(bodies) > 6:
         m.fail("joint", bodies[6].joint.name, f"{len(bodies)} revolute joints: an arm file has 1 to 6 links")
     links, notes, frame = planar_links(m, bodies, tool, last, UNITS[units])
+    for k in links:              # finite masses can still make an infinite weight (1e308 kg * g)
+        for what, v in (("length", k.length), ("weight per length", k.weight_per_length),
+                        ("tip weight", k.tip_weight)):
+            if not math.isfinite(v):
+                m.fail("joint", k.joint, f"the link's {what} is beyond double range in {units} "
+                       "(a mass or length far out of range)")
     notes = m.notes + notes
     text = arm_yaml(name or arm_name(robot.name), path.name, links, notes, UNITS[units], EI, gauges, frame)
     return text, links, notes

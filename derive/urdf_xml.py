@@ -17,6 +17,7 @@ from xml.parsers import expat
 import numpy as np
 
 from flexarm.errors import InputError, located
+from flexarm.numbers import is_decimal
 
 
 class UrdfError(InputError):
@@ -110,10 +111,10 @@ def _numbers(text, count, path, line, where, what) -> list[float]:
         raise UrdfError(path, line, where, f"{what}: expected {count} numbers, got {text!r}")
     out = []
     for s in parts:
-        try:
-            v = float(s)
-        except ValueError:
-            raise UrdfError(path, line, where, f"{what}: could not convert {s!r} to a number") from None
+        # the project's one rule (flexarm.numbers): float() would take `1_01.042` as 101.042
+        if not is_decimal(s):
+            raise UrdfError(path, line, where, f"{what}: {s!r} is not a plain finite decimal number")
+        v = float(s)
         if not math.isfinite(v):
             raise UrdfError(path, line, where, f"{what}: {s!r} is not a finite number")
         out.append(v)

@@ -6,6 +6,7 @@ import re
 import numpy as np
 
 from flexarm.diagnose.diagnosis import Result
+from flexarm.sim.figures import save
 from flexarm.vocabulary import Place
 
 
@@ -53,5 +54,5 @@ def plot(res: Result, path) -> None:
         ax.set_title(f"{f['effect']} {where}: {f['value']:.3g} {f['unit']}", fontsize=9)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save(fig, path, 110)
     plt.close(fig)

@@ -106,11 +106,13 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
     cols = _columns(header, header_line, n, arm, path)
     unknown = [c for c in header if c not in cols]
     N = len(rows)
+    _check_size(rows, path)
     if N < min_rows:
         last = rows[-1][0] if rows else header_line
         raise RecordingError(path, last, None,
                              f"{N} data row(s); the diagnosis needs at least {min_rows} poses")
     data, empty_counts = _values(header, header_line, rows, cols, path)
+    absent_notes = _absent(cols, empty_counts, N)
 
     def col(name):
         return data[:, cols[name]]
@@ -128,17 +130,17 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         missing = [f"q{i}_cmd" for i in range(1, n + 1) if f"q{i}_cmd" not in cols]
         raise RecordingError(path, header_line, missing[0], "the joint commands must be given for every joint or none")
     sample = col("sample") if "sample" in cols else np.arange(1, N + 1, dtype=float)
-    if "sample" in cols and len(np.unique(sample)) != N:
-        dup = sample[np.argmax([np.sum(sample == s) > 1 for s in sample])]
-        line = rows[int(np.argmax(sample == dup))][0]
-        raise RecordingError(path, line, "sample", f"sample {dup:g} appears more than once")
+    if "sample" in cols:
+        _check_samples(sample, rows, path)
     payload = col("payload") if "payload" in cols else None
+    _check_distinct(q, payload, rows, path)
     if payload is not None and np.any(payload[np.isfinite(payload)] < 0):
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
         raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
 
-    extra, non_numeric = _extra_columns(unknown, header, rows)
+    extra, non_numeric = _extra_columns(unknown, header, header_line, rows, path)
     notes = _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric)
+    notes[1 if noise is not None else 0:0] = absent_notes
     declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
     return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
                      eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
@@ -200,10 +202,50 @@ def _values(header, header_line, rows, cols, path):
     return data, empty_counts
 
 
-def _extra_columns(unknown, header, rows):
-    """Unknown columns that are a number in every row (candidate variables), and the others."""
+def _check_size(rows, path):
+    if len(rows) > tol.RECORDING_MAX_ROWS:
+        raise RecordingError(path, rows[tol.RECORDING_MAX_ROWS][0], None,
+                             f"{len(rows)} data rows; the diagnosis takes at most {tol.RECORDING_MAX_ROWS} "
+                             "poses (its time grows faster than linearly): diagnose a subset")
+
+
+def _absent(cols, empty_counts, N) -> list[str]:
+    """An optional column empty in every row was not measured at all: as if it were absent (a
+    channel of NaN only would reach the fit and its summaries as an empty comparison)."""
+    notes = []
+    for name in sorted(_MAY_BE_EMPTY):
+        if name in cols and empty_counts.get(name, 0) == N:
+            del cols[name], empty_counts[name]
+            notes.append(f"column {name} is empty in every row: read as not recorded")
+    return notes
+
+
+def _check_distinct(q, payload, rows, path):
+    """Every row one configuration (joint angles and payload): nothing can be fitted, and the
+    fit's normal equations are singular; refused (a repeated row is only a note)."""
+    conf = q if payload is None else np.column_stack([q, np.nan_to_num(payload, nan=-1.0)])
+    if len(np.unique(conf, axis=0)) < 2:
+        raise RecordingError(path, rows[-1][0], None, f"all {len(rows)} data rows are 1 distinct pose "
+                             "(joint angles and payload): nothing to fit")
+
+
+def _check_samples(sample, rows, path):
+    # sorted (stable): a repeat sits next to its first; the first row with a repeat is reported
+    order = np.argsort(sample, kind="stable")
+    same = sample[order][1:] == sample[order][:-1]
+    if np.any(same):
+        r = int(min(order[:-1][same].min(), order[1:][same].min()))
+        raise RecordingError(path, rows[r][0], "sample", f"sample {sample[r]:g} appears more than once")
+
+
+def _extra_columns(unknown, header, header_line, rows, path):
+    """Unknown columns that are a number in every row and a name a term can use (candidate
+    variables), and the others."""
     extra, non_numeric = {}, []
     for name in unknown:
+        if not _usable_name(name, header_line, path):
+            non_numeric.append(name)       # kept out of the candidates: no term could name it
+            continue
         k = header.index(name)
         try:
             v = np.array([parse_decimal(f[k]) for _, f in rows])
@@ -234,8 +276,22 @@ def _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, col
     if extra:
         notes.append("extra column(s) read as candidate variables: " + ", ".join(extra))
     if non_numeric:
-        notes.append("ignored column(s) that are not a number in every row: " + ", ".join(non_numeric))
+        notes.append("ignored column(s) that are not a number in every row or not a name a term "
+                     "can use ([a-z][a-z0-9_]*): " + ", ".join(non_numeric))
     return notes
+
+
+def _usable_name(name: str, line, path) -> bool:
+    """Whether an extra column can be a variable a found term is written in (`0.3*temp`). A name
+    of the term grammar (`pi`, `sin`, `l`, q/tau of a joint) would read back as that, and is
+    refused; one that is no identifier (`a-b`, `q1+q2`, `temp (C)`) is not a candidate."""
+    import keyword
+    from flexarm.derive.armfile import JOINT_VARIABLE_RE, TERM_NAME_RE
+    from flexarm.derive.expr import TERM_FUNCTION_NAMES
+    if name in ("pi", "l") or name in TERM_FUNCTION_NAMES or JOINT_VARIABLE_RE.fullmatch(name) or keyword.iskeyword(name):
+        raise RecordingError(path, line, name, f"{name!r} is a name of the term grammar (pi, l, "
+                             "functions, q1.., tau1..): a term in it would read back as that; rename the column")
+    return TERM_NAME_RE.fullmatch(name) is not None
 
 
 _NOISE = re.compile(r"^#\s*noise\s*:", re.IGNORECASE)
@@ -286,6 +342,10 @@ def _noise(line: str, path, lineno, n: int) -> dict:
             v = None
         if v is None or not math.isfinite(v) or v <= 0:
             raise RecordingError(path, lineno, "noise", f"{key}={val}: a standard deviation must be a positive number")
+        if v * unit < tol.NOISE_MIN:
+            # the fit weighs by 1/sigma^2: below this it overflows
+            raise RecordingError(path, lineno, "noise", f"{key}={val}: below {tol.NOISE_MIN:g} "
+                                 "(in the computation's units), beyond what the weights carry")
         given[key] = v
         out[key] = v * unit
     out["as_given"] = given
