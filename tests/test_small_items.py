@@ -55,7 +55,8 @@ def test_extra_columns_are_noted_once():
     assert not any("unknown" in n for n in notes), notes
     assert [n for n in notes if "target_x" in n] == ["extra column(s) read as candidate variables: target_x"]
     assert [n for n in notes if "algorithm" in n] == [
-        "ignored column(s) that are not a number in every row: algorithm"]
+        "ignored column(s) that are not a number in every row or not a name a term can use "
+        "([a-z][a-z0-9_]*): algorithm"]
 
 
 def test_the_grade_is_printed_with_its_number():
