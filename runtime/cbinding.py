@@ -145,8 +145,10 @@ class CController:
         tt, tp = _arr(t, 3)
         self.lib.fa_control_reset(ctypes.byref(self.ctl), tp)
 
-    def rigid_command(self, target) -> np.ndarray:
-        """As Controller.rigid_command: the rigid IK of `target` (sets it as the target)."""
+    def rigid_command(self, target, **inputs) -> np.ndarray:
+        """As Controller.rigid_command: the rigid IK of `target` (sets it as the target), at the
+        run-time inputs given (an arm with effects) or set last."""
+        self.set_inputs(**inputs)
         self.reset(target)
         q = np.zeros(self.n)
         st = Status(self.lib.fa_rigid_command(ctypes.byref(self.ctl), q.ctypes.data_as(_P)))
@@ -179,21 +181,25 @@ class CSecondOrderController(CController):
     """runtime/c/second_order.c behind the interface of flexarm.runtime.second_order's
     SecondOrderController, its numbers from the arm's params (SECOND_ORDER)."""
 
-    def __init__(self, lib_path, name: str, params, branch=-1, tolerance=None, max_iterations=50):
-        """tolerance: the params' (relative to the reach, or the arm file's) unless given."""
+    def __init__(self, lib_path, name: str, params, branch=-1, tolerance=None, max_iterations=50,
+                 inputs=(), input_values=None):
+        """tolerance: the params' (relative to the reach, or the arm file's) unless given.
+        inputs, input_values: an arm derived with effects, as CController's."""
         from flexarm.runtime.second_order import LinkStatics
         self.lib = ctypes.CDLL(str(lib_path))
         self.lib.fa_sizeof_so_controller.restype = ctypes.c_size_t
         if self.lib.fa_sizeof_so_controller() != ctypes.sizeof(_SoCtl):
             raise RuntimeError("fa_so_controller layout differs from the ctypes mirror in cbinding.py")
-        for f in ("fa_so_control_init", "fa_so_control_step", "fa_rigid_command"):
+        for f in ("fa_so_control_init", "fa_so_control_init_effects", "fa_so_control_step", "fa_rigid_command"):
             getattr(self.lib, f).restype = ctypes.c_int
         links = LinkStatics.from_params(params)      # checks that the arm has them
         self.n = n = links.n
         self.so = _SoCtl()
         self.ctl = self.so.base        # a view into so: CController's reset and rigid command act on it
-        self._fk = FK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_fk"), ctypes.c_void_p).value)
-        self._ik = IK(ctypes.cast(getattr(self.lib, f"{identifier(name)}_ik"), ctypes.c_void_p).value)
+        ident = identifier(name)
+        fn = lambda kind, suffix: kind(ctypes.cast(getattr(self.lib, f"{ident}_{suffix}"), ctypes.c_void_p).value)
+        self.inputs = tuple(inputs)
+        self.effects = hasattr(self.lib, f"{ident}_readings")
         # the model points into these arrays: kept alive with the controller
         self._arrays = {k: _arr(getattr(links, k), getattr(links, k).size) for k in
                         ("Q", "tail_G", "beyond", "flexibility", "s", "gauge", "length")}
@@ -203,15 +209,25 @@ class CSecondOrderController(CController):
         t, tp = _arr(params.tip_weight, n)
         g, gp = _arr(params.gravity, 2)
         self._keep = (w, t, g)
-        st = self.lib.fa_so_control_init(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
-                                         _REAL(params.payload), gp, self._fk, self._ik, int(branch),
-                                         _REAL(params.reach),
-                                         _REAL(params.tolerance if tolerance is None else tolerance),
-                                         int(max_iterations))
+        tolerance = _REAL(params.tolerance if tolerance is None else tolerance)
+        if self.effects:
+            self._fx = _Fx(fn(FKX, "fk"), fn(IKX, "ik"), fn(READINGS, "readings"), fn(JOINTS, "joints"))
+            start = [float((input_values or {}).get(k, 0.0)) for k in self.inputs]
+            iv, ip = _arr(start + [0.0], len(start) + 1)
+            st = self.lib.fa_so_control_init_effects(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
+                                                     _REAL(params.payload), gp, ctypes.byref(self._fx),
+                                                     len(self.inputs), ip, int(branch), _REAL(params.reach),
+                                                     tolerance, int(max_iterations))
+        else:
+            self._fk, self._ik = fn(FK, "fk"), fn(IK, "ik")
+            st = self.lib.fa_so_control_init(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
+                                             _REAL(params.payload), gp, self._fk, self._ik, int(branch),
+                                             _REAL(params.reach), tolerance, int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_so_control_init: status {st}")
 
-    def step(self, q_meas, strains) -> Step:
+    def step(self, q_meas, strains, **inputs) -> Step:
+        self.set_inputs(**inputs)
         qm, qp = _arr(q_meas, self.n)
         s, sp = _arr(strains, 2 * self.n)
         q = np.zeros(self.n)

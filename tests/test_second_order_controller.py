@@ -364,3 +364,72 @@ def test_demo_tables_use_the_second_order_controller(tmp_path):
     assert [float(re.search(r"second-order controller ([0-9.e+-]+)", ln).group(1)) for ln in cost] == \
         [float(f"{max(e for d, e in zip(data, errors) if d['payload'] == P):.1e}") for P in (10.0, 20.0)]
     assert float(cost[1].split(":")[1].split("/")[0]) == pytest.approx(1.0e-2, rel=0.05)
+
+
+# --------------------------------------------------------------------------- with effects
+
+EFFECTS = """
+effects:
+  - {effect: joint_offset, joint: 2, value: 0.2}
+  - {effect: gauge_gain, link: 1, gauge: 2, value: 0.03}
+  - {effect: joint_compliance, joint: 1, value: 0.0002}
+  - {effect: link_length, link: 2, value: 0.05}
+  - {effect: transmission_error, joint: 1, quantity: joint_angle, expression: "0.05*sin(2*pi/180*q1)"}
+"""
+
+
+@pytest.fixture(scope="module")
+def effects_arm(tmp_path_factory):
+    """feng3 as an elastica with what a diagnosis writes into --improved (named effects and a
+    term), derived: the folder, the arm and its second-order plant with those effects."""
+    tmp = tmp_path_factory.mktemp("so_fx")
+    text = FENG3.read_text().replace("name: feng3", "name: feng3sofx") + "\nstatics: second-order\n" + EFFECTS
+    arm_file = tmp / "feng3sofx.yaml"
+    arm_file.write_text(text)
+    assert main(["derive", str(arm_file), "--out", str(tmp / "gen")]) == 0
+    arm = load_arm(arm_file)
+    return tmp / "gen" / "feng3sofx", arm, Plant(arm)
+
+
+def _effects_loop(ctrl, plant, target, payload):
+    sense = lambda q: (q, plant.solve(q, payload).strains)  # noqa: E731
+    res = ctrl.run(target, sense, ctrl.rigid_command(target, payload=payload), payload=payload)
+    return res, plant.solve(res.q, payload).pose
+
+
+@pytest.mark.parametrize("payload, point, target", TABLE, ids=[f"{p:g}lbf-pt{k}" for p, k, _ in TABLE])
+def test_second_order_controller_with_effects_reaches_tables_x_xi(effects_arm, payload, point, target):
+    """An elastica arm whose file carries effects and a term: its own second-order controller
+    (the readings' gains off the strains, the links hung at the true joint angles) reaches the
+    Tables X/XI targets on the plant with the same physics within 1e-4 in, in Python and C (same
+    commands and iterations); the second-order controller of the nominal arm misses by the effects."""
+    folder, arm, plant = effects_arm
+    ctrl = Controller.from_generated(str(folder))
+    assert type(ctrl).__name__ == "SecondOrderController" and ctrl.inputs == ("payload",)
+    res, pose = _effects_loop(ctrl, plant, np.array(target), payload)
+    err = math.hypot(*(pose - np.array(target))[:2]) + sum(arm.lengths) * abs(pose[2] - target[2])
+    assert res.status == Status.CONVERGED and err <= ACCEPT, err
+    nominal = Controller.from_generated("feng3", statics="second-order")
+    sense = lambda q: (q, plant.solve(q, payload).strains)  # noqa: E731
+    off = nominal.run(np.array(target), sense, nominal.rigid_command(np.array(target)))
+    assert math.hypot(*(plant.solve(off.q, payload).pose - np.array(target))[:2]) > 1e-2
+    if CC is None:
+        return
+    from flexarm.runtime import params as rp
+    from flexarm.runtime.cbinding import CSecondOrderController, build
+    lib = _effects_lib(folder)
+    c = CSecondOrderController(lib, "feng3sofx", rp.load(str(folder)), branch=-1, inputs=ctrl.inputs,
+                               input_values={"payload": payload})
+    cres, _ = _effects_loop(c, plant, np.array(target), payload)
+    assert cres.status == res.status and cres.iterations == res.iterations
+    np.testing.assert_allclose(cres.q, res.q, rtol=0, atol=1e-12)
+
+
+_LIBS = {}
+
+
+def _effects_lib(folder):
+    from flexarm.runtime.cbinding import build
+    if folder not in _LIBS:
+        _LIBS[folder] = build(str(folder), folder.parent / "lib")
+    return _LIBS[folder]

@@ -39,13 +39,12 @@ static fa_real larger(fa_real a, fa_real b)
     return b > a ? b : a;
 }
 
-int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
-                                const fa_real weight[], const fa_real tip_weight[], fa_real payload,
-                                const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
-                                int branch, fa_real reach, fa_real tolerance, int max_iterations)
+/* The checks and the link-statics part of both inits; the base controller is initialised by the
+ * caller (fa_control_init or fa_control_init_effects). */
+static int so_model_ok(const FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
+                       const fa_real weight[], const fa_real tip_weight[], fa_real payload)
 {
-    fa_real zero[6 * FA_MAX_LINKS] = {0}, own, acc = 0;
-    int N, i, st;
+    int N;
     if (c == 0 || model == 0 || weight == 0 || tip_weight == 0 || n < 1 || n > FA_MAX_LINKS) {
         return FA_BAD_ARGUMENT;
     }
@@ -59,10 +58,14 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
         || !isfinite(payload)) {
         return FA_BAD_ARGUMENT;
     }
-    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, reach, tolerance, max_iterations);
-    if (st != FA_CONVERGED) {
-        return st;
-    }
+    return FA_CONVERGED;
+}
+
+static void so_init_links(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
+                          const fa_real weight[], const fa_real tip_weight[], fa_real payload)
+{
+    fa_real own, acc = 0;
+    int i;
     c->model = *model;
     for (i = n - 1; i >= 0; --i) {      /* K_i = tip weight of link i + all of the links after it */
         own = weight[i] + tip_weight[i];
@@ -76,6 +79,43 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
         c->shortening[i] = 0;
         c->phi[i] = 0;
     }
+}
+
+int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
+                                const fa_real weight[], const fa_real tip_weight[], fa_real payload,
+                                const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
+                                int branch, fa_real reach, fa_real tolerance, int max_iterations)
+{
+    fa_real zero[6 * FA_MAX_LINKS] = {0};
+    int st = so_model_ok(c, n, model, weight, tip_weight, payload);
+    if (st != FA_CONVERGED) {
+        return st;
+    }
+    st = FA_NAME(fa_control_init)(&c->base, n, zero, gravity, fk, ik, branch, reach, tolerance, max_iterations);
+    if (st != FA_CONVERGED) {
+        return st;
+    }
+    so_init_links(c, n, model, weight, tip_weight, payload);
+    return FA_CONVERGED;
+}
+
+int FA_NAME(fa_so_control_init_effects)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
+                                        const fa_real weight[], const fa_real tip_weight[], fa_real payload,
+                                        const fa_real gravity[2], const FA_NAME(fa_effects_fns) *fx,
+                                        int n_inputs, const fa_real inputs[], int branch, fa_real reach,
+                                        fa_real tolerance, int max_iterations)
+{
+    fa_real zero[6 * FA_MAX_LINKS] = {0};
+    int st = so_model_ok(c, n, model, weight, tip_weight, payload);
+    if (st != FA_CONVERGED) {
+        return st;
+    }
+    st = FA_NAME(fa_control_init_effects)(&c->base, n, zero, gravity, fx, n_inputs, inputs, branch, reach,
+                                          tolerance, max_iterations);
+    if (st != FA_CONVERGED) {
+        return st;
+    }
+    so_init_links(c, n, model, weight, tip_weight, payload);
     return FA_CONVERGED;
 }
 
@@ -193,6 +233,33 @@ int FA_NAME(fa_so_link_statics)(FA_NAME(fa_so_controller) *c, const fa_real q[],
     return change <= FA_SO_TOLERANCE * scale ? FA_CONVERGED : FA_NO_CONVERGENCE;
 }
 
+/* With effects: the readings' terms and gains come off, and the links hang at the true joint
+ * angles (which depend on the torques, so on the deflections): FA_EFFECT_PASSES passes, as
+ * flexarm.runtime.second_order.SecondOrderController._effects_links. */
+static int effects_links(FA_NAME(fa_so_controller) *c, const fa_real q[], const fa_real strains[])
+{
+    fa_real eps[2 * FA_MAX_LINKS], q_true[FA_MAX_LINKS], tau[FA_MAX_LINKS] = {0};
+    const FA_NAME(fa_effects_fns) *fx = &c->base.fx;
+    int i, k, st;
+    if (fx->readings(q, strains, c->base.inputs, tau, eps) != FA_OK) {
+        return FA_NONFINITE;
+    }
+    for (i = 0; i < c->base.n; ++i) {
+        q_true[i] = q[i];
+    }
+    for (k = 0; k < FA_EFFECT_PASSES; ++k) {
+        st = FA_NAME(fa_so_link_statics)(c, q_true, eps, c->base.D, c->base.T);
+        if (st != FA_CONVERGED) {
+            return st;
+        }
+        if (fx->joints(q, c->base.D, c->base.T, c->base.inputs, q_true, tau) != FA_OK
+            || fx->readings(q, strains, c->base.inputs, tau, eps) != FA_OK) {
+            return FA_NONFINITE;
+        }
+    }
+    return FA_NAME(fa_so_link_statics)(c, q_true, eps, c->base.D, c->base.T);
+}
+
 int FA_NAME(fa_so_control_step)(FA_NAME(fa_so_controller) *c, const fa_real q_meas[], const fa_real strains[],
                                 fa_real q_cmd[])
 {
@@ -205,7 +272,8 @@ int FA_NAME(fa_so_control_step)(FA_NAME(fa_so_controller) *c, const fa_real q_me
     if (!finite_all(q_meas, c->base.n) || !finite_all(strains, 2 * c->base.n)) {
         return FA_NONFINITE;
     }
-    st = FA_NAME(fa_so_link_statics)(c, q_meas, strains, c->base.D, c->base.T);
+    st = c->base.fx.fk != 0 ? effects_links(c, q_meas, strains)
+                            : FA_NAME(fa_so_link_statics)(c, q_meas, strains, c->base.D, c->base.T);
     if (st != FA_CONVERGED) {
         return st;
     }

@@ -75,6 +75,16 @@ int FA_NAME(fa_so_control_init)(FA_NAME(fa_so_controller) *c, int n, const FA_NA
                                 const fa_real gravity[2], FA_NAME(fa_fk_fn) fk, FA_NAME(fa_ik_fn) ik,
                                 int branch, fa_real reach, fa_real tolerance, int max_iterations);
 
+/* The same for an arm derived with effects (fa_control_init_effects: fx its generated functions,
+ * n_inputs its <NAME>_N_INPUTS, inputs[] the starting values; edit base.inputs between steps).
+ * Each step then takes the readings' terms and gains off the strains and hangs the links at the
+ * true joint angles of the arm's joint map. */
+int FA_NAME(fa_so_control_init_effects)(FA_NAME(fa_so_controller) *c, int n, const FA_NAME(fa_so_model) *model,
+                                        const fa_real weight[], const fa_real tip_weight[], fa_real payload,
+                                        const fa_real gravity[2], const FA_NAME(fa_effects_fns) *fx,
+                                        int n_inputs, const fa_real inputs[], int branch, fa_real reach,
+                                        fa_real tolerance, int max_iterations);
+
 /* D, T of every link from strains[2*i], strains[2*i+1] and the joint angles q; the shortenings,
  * root angles, payload and passes in c. FA_CONVERGED, FA_NONFINITE (a result is not finite), or
  * FA_NO_CONVERGENCE (strains no elastica answers: FA_SO_MAX_PASSES passes did not settle, or a
