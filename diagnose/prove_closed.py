@@ -11,11 +11,15 @@ both), run through the whole route a user takes:
 over CLOSED_TARGETS targets spread over the workspace (a Latin hypercube over the joint ranges
 of the recordings, each target with a payload of the recordings and, where the arm has recording
 columns such as `temperature`, values of them: the controller gets them as inputs, the plant
-uses them). The same targets are run by three controllers, each derived the same way:
+uses them). The same targets are run by four controllers, each derived the same way:
 
     nominal    the arm file the recording was diagnosed with (what the user had)
     improved   the --improved arm file the diagnosis wrote
     true       the arm file with the concealed physics (what the plant is)
+    refit      the concealed physics' own structure fitted on the same recording (refit_truth):
+               what the recording resolves when the structure is known, so that a miss of the
+               improved controller reads as the search's (refit removes more) or as the
+               recording's (refit removes no more)
 
 and the number that counts is the pose error (eq. 5.1, the orientation as the arc it sweeps at the
 reach) of the pose the plant reaches, RMS over the targets, in the arm's length unit. The share removed is 1 - improved / nominal of that error beyond the loop's tolerance
@@ -94,8 +98,10 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     t0 = time.perf_counter()
     rec = _recording(seed, index, kind, what, size_scale)
     arm = rec["arm"]
-    res = diagnose(arm, parse_recording(rec["csv"], arm, path=f"closed-{index}.csv"))
+    parsed = parse_recording(rec["csv"], arm, path=f"closed-{index}.csv")
+    res = diagnose(arm, parsed)
     t_diag = time.perf_counter() - t0
+    refit = refit_truth(arm, parsed, kind, rec["truth_entries"]) if rec["truth_entries"] else []
     with tempfile.TemporaryDirectory(prefix="flexarm-closed-") as tmp:
         tmp = Path(tmp)
         write_improved(arm, res, tmp / "improved.yaml")
@@ -105,7 +111,8 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
         t1 = time.perf_counter()
         folders = {"nominal": folder_of(arm.source_bytes),
                    "improved": folder_of((tmp / "improved.yaml").read_bytes()),
-                   "true": folder_of(true_path.read_bytes())}
+                   "true": folder_of(true_path.read_bytes()),
+                   "refit": folder_of(_with_effects_yaml(arm, refit).encode())}
         t_derive = time.perf_counter() - t1
         from flexarm.sim.plant import Plant
         plant = Plant(truth)
@@ -125,9 +132,11 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
            "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}
     out["tolerance"] = tolerance
-    out["share_removed"] = share_removed(loops["nominal"]["rms"], loops["improved"]["rms"], tolerance)
-    if out["share_removed"] is not None and loops["improved"]["lost"] > loops["nominal"]["lost"]:
-        out["share_removed"] = 0.0      # targets the improved controller loses: it failed there
+    out["refit_entries"] = refit
+    for key, name in (("share_removed", "improved"), ("share_refit", "refit")):
+        out[key] = share_removed(loops["nominal"]["rms"], loops[name]["rms"], tolerance)
+        if out[key] is not None and loops[name]["lost"] > loops["nominal"]["lost"]:
+            out[key] = 0.0      # targets the controller loses: it failed there
     # nothing to remove: within a few tolerances (or, not finite, nothing the nominal controller reached)
     out["nothing_left"] = not bool(loops["nominal"]["rms"] > CLOSED_NOTHING_LEFT * tolerance)
     return out
@@ -163,6 +172,70 @@ def _recording(seed, index, kind, what, size_scale) -> dict:
             "variables": [case.variable] if case.variable else [],
             "column_ranges": {c: (float(np.min(v)), float(np.max(v))) for c, v in cols.items()},
             "recorded_payloads": sorted(set(_column(case.a.csv, "payload")))}
+
+
+# ----------------------------------------------------------------------------- the refit reference
+
+def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
+    """The concealed physics' own structure fitted on the recording: the arm-file entries of the
+    best a diagnosis could write from this recording if it knew what was concealed and where
+    (the truth's named effects, or the dictionary group of the truth's term, with the named
+    constant at its place when the term's variable is centred). It tells a miss of the search
+    (a wrong structure) from what the recording cannot resolve (the truth's own fit is off)."""
+    from flexarm.diagnose import dictionary as DI
+    from flexarm.diagnose.effects import Candidate
+    from flexarm.diagnose.fitting import Fitter
+    from flexarm.diagnose.model import RecordingModel
+    from flexarm.diagnose.open_result import signed_sum
+    model = RecordingModel(arm, parsed)
+    named, groups = [], []
+    for t in truths:
+        place = {k: t[k] for k in ("joint", "link", "gauge") if t.get(k)}
+        if "expression" not in t:
+            named.append(Candidate(t["effect"], **place))
+            continue
+        group, const = _truth_group(t)
+        groups.append((t, group))
+        if const:
+            named.append(Candidate(const, **place))
+        elif t["quantity"] == "gauge" and group != "1":
+            groups.append((t, "1"))
+    fitter = Fitter(model, named)
+    tau = model.state(model.base).tau
+    index = {(bs[0].quantity, tuple(i + 1 for i in bs[0].index), bs[0].group): bs for _, bs in DI.build(model, tau)}
+    parts = []
+    for t, group in groups:
+        where = tuple(t[k] for k in ("joint", "link", "gauge") if t.get(k))
+        bases = index.get((t["quantity"], where, group), [])
+        DI.linear_columns(fitter, bases, tau)
+        parts.append((t, bases))
+    cands = [c for c in named if c in fitter.cands] + [b.candidate() for _, bs in parts for b in bs]
+    fit = fitter.fit(cands, 1)
+    out = [{"effect": c.effect, **c.place(), "value": fit.value_of(c)} for c in named if c in fitter.cands]
+    for t, bases in parts:
+        if bases:
+            expr = signed_sum([b.expression(fit.value_of(b.candidate())) for b in bases])
+            out.append({"effect": t["effect"], **{k: t[k] for k in ("joint", "link", "gauge") if t.get(k)},
+                        "quantity": t["quantity"], "expression": expr})
+    return out
+
+
+def _truth_group(t) -> tuple[str, str | None]:
+    """(dictionary group, named constant it needs) of an open-world truth (generate_open's forms)."""
+    import re
+    e = t["expression"]
+    m = re.search(r"sin\((?:(\d+)\*)?(q\d+)\*pi/180", e)
+    if m:
+        return f"h{m.group(1) or 1}{m.group(2)}", None
+    m = re.search(r"(tau\d+)\*\*3", e)
+    if m:
+        return f"{m.group(1)}^3", None
+    for v, const in (("temperature", "link_length" if t["quantity"] == "link_length" else None),
+                     ("sample", "joint_offset")):
+        if v in e:
+            return v, const
+    m = re.search(r"(q\d+)", e)
+    return (m.group(1), None) if m else ("1", None)
 
 
 def _named_depends(e, n):
@@ -301,8 +374,10 @@ def _row(rs) -> dict:
             "nominal": _median([r["nominal"]["rms"] for r in rs]),
             "improved": _median([r["improved"]["rms"] for r in rs]),
             "true": _median([r["true"]["rms"] for r in rs]),
+            "refit": _median([r["refit"]["rms"] for r in rs]),
             "counted": len(counted), "median_share": _median(shares),
             "share_ok": sum(s is not None and s >= ACCEPT_SHARE for s in shares),
+            "refit_ok": sum(r["share_refit"] is not None and r["share_refit"] >= ACCEPT_SHARE for r in counted),
             "nothing_left": sum(r["nothing_left"] for r in rs if r["kind"] in ("named", "pair", "open")),
             "runtime_unusable": sum(bool(r["runtime_unusable"]) for r in rs),
             "no_worse": sum(_no_worse(r) for r in rs),
@@ -324,7 +399,9 @@ def summarise(results) -> dict:
            "median_share": _median(shares),
            "share_ok": sum(s >= ACCEPT_SHARE for s in shares),
            "share_ok_rate": sum(s >= ACCEPT_SHARE for s in shares) / len(shares) if shares else None,
-           "lost_targets": {k: sum(r[k].get("lost", 0) for r in results) for k in ("nominal", "improved", "true")},
+           "refit_ok": sum(r["share_refit"] is not None and r["share_refit"] >= ACCEPT_SHARE for r in counted),
+           "refit_median_share": _median([r["share_refit"] for r in counted]),
+           "lost_targets": {k: sum(r[k].get("lost", 0) for r in results) for k in ("nominal", "improved", "true", "refit")},
            "nothing_left": sum(r["nothing_left"] for r in concealed if not r["runtime_unusable"]),
            "runtime_unusable": sum(bool(r["runtime_unusable"]) for r in results),
            "nulls": len(nulls), "quiet": len(quiet), "quiet_no_worse": sum(_no_worse(r) for r in quiet),
@@ -344,8 +421,8 @@ def table(summary) -> str:
     per, tot = summary["per_family"], summary["total"]
     e = (lambda v: "-" if v is None else f"{v:.2e}")
     pc = (lambda v: "-" if v is None else f"{v:.1%}")
-    head = (f"{'family':<21}{'cases':>6}{'nominal':>10}{'improved':>10}{'true':>10}{'| counted':>9}"
-            f"{'med share':>10}{'>=90%':>6}{'| nothing':>10}{'run-time':>9}{'null ok':>8}{'true ok':>8}")
+    head = (f"{'family':<21}{'cases':>6}{'nominal':>10}{'improved':>10}{'true':>10}{'refit':>10}{'| counted':>9}"
+            f"{'med share':>10}{'>=90%':>6}{'refit':>6}{'| nothing':>10}{'run-time':>9}{'null ok':>8}{'true ok':>8}")
     lines = ["closed loop: pose error (eq. 5.1, RMS over the targets, median over the cases) of the pose the "
              "true plant reaches", head]
     for name, p in [*per.items(), ("all", None)]:
@@ -353,14 +430,16 @@ def table(summary) -> str:
             lines.append("-" * len(head))
             p = {**_row_of_total(tot)}
         lines.append(f"{name:<21}{p['cases']:>6}{e(p.get('nominal')):>10}{e(p.get('improved')):>10}"
-                     f"{e(p.get('true')):>10}{p['counted']:>9}{pc(p['median_share']):>10}{p['share_ok']:>6}"
+                     f"{e(p.get('true')):>10}{e(p.get('refit')):>10}{p['counted']:>9}{pc(p['median_share']):>10}"
+                     f"{p['share_ok']:>6}{p['refit_ok']:>6}"
                      f"{p['nothing_left']:>10}{p['runtime_unusable']:>9}{p['no_worse']:>8}"
                      f"{p['true_reaches']:>5}/{p['usable']:<2}")
     lines += [
         "",
         f"nominal / improved / true: the controller derived from the arm file the recording was diagnosed with / "
         f"from its --improved file / from the arm file with the concealed physics; {', '.join(map(str, tot['targets']))} "
-        f"targets per case over the workspace, with the recordings' payloads and columns",
+        f"targets per case over the workspace, with the recordings' payloads and columns; refit: from the "
+        f"concealed physics' own structure fitted on the recording (what the recording resolves, with the structure known)",
         f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE_REL:g} of the "
         f"reach: {', '.join(f'{t:.3g}' for t in tot['tolerances'])}), over the "
         f"counted cases; nothing: nominal already within {CLOSED_NOTHING_LEFT:g} tolerances; run-time: the truth depends "
@@ -369,14 +448,15 @@ def table(summary) -> str:
         f"median share removed, concealed cases: {pc(tot['median_share'])} of {tot['counted']}"
         f"   (acceptance >= {ACCEPT_MEDIAN_SHARE:.0%})",
         f">= {ACCEPT_SHARE:.0%} removed: {tot['share_ok']}/{tot['counted']} = {pc(tot['share_ok_rate'])}"
-        f"   (acceptance >= {ACCEPT_SHARE_CASES:.0%})",
+        f"   (acceptance >= {ACCEPT_SHARE_CASES:.0%}); with the truth's structure refitted on the same recording: "
+        f"{tot['refit_ok']}/{tot['counted']} (median {pc(tot['refit_median_share'])})",
         f"nulls and nothing-to-remove cases: improved no worse than nominal in {tot['quiet_no_worse']}/{tot['quiet']}"
         f"   (acceptance: all)",
         f"true-arm controller within the tolerance on every target: {tot['true_reaches']}/{tot['usable']}"
         f"   (acceptance: all; {tot['runtime_unusable']} case(s) with a run-time-unusable truth apart)",
-        f"targets without a rigid command (IK failed), nominal / improved / true: "
+        f"targets without a rigid command (IK failed), nominal / improved / true / refit: "
         f"{' / '.join(str(v) for v in tot['lost_targets'].values())}",
-        f"median time per case (diagnose, 3 derives, 3 x {', '.join(map(str, tot['targets']))} loops): "
+        f"median time per case (diagnose, 4 derives, 4 x {', '.join(map(str, tot['targets']))} loops): "
         f"{tot['seconds_per_case']:.3g} s, of it derive {tot['seconds_derive']:.3g} s",
         "ACCEPTED" if tot["accepted"] else "NOT ACCEPTED"]
     return "\n".join(lines)
@@ -384,7 +464,7 @@ def table(summary) -> str:
 
 def _row_of_total(tot) -> dict:
     return {"cases": tot["cases"], "counted": tot["counted"], "median_share": tot["median_share"],
-            "share_ok": tot["share_ok"], "nothing_left": tot["nothing_left"],
+            "share_ok": tot["share_ok"], "refit_ok": tot["refit_ok"], "nothing_left": tot["nothing_left"],
             "runtime_unusable": tot["runtime_unusable"], "no_worse": tot["quiet_no_worse"],
             "true_reaches": tot["true_reaches"], "usable": tot["usable"]}
 
@@ -399,14 +479,20 @@ def listing(results) -> str:
             continue
         truth = "; ".join(_entry_text(t) for t in r["truths"]) or "nothing"
         found = "; ".join(_entry_text(f) for f in r["findings"]) or "nothing"
-        lost = {k: r[k].get("lost", 0) for k in ("nominal", "improved", "true")}
+        lost = {k: r[k].get("lost", 0) for k in ("nominal", "improved", "true", "refit")}
         lines.append(f"case {r['index']} ({r['family']}, {r['arm']}): share removed {s:.1%} (nominal "
-                     f"{r['nominal']['rms']:.2e}, improved {r['improved']['rms']:.2e}, true {r['true']['rms']:.2e}"
-                     + (f"; targets without a rigid command {lost['nominal']}/{lost['improved']}/{lost['true']}"
+                     f"{r['nominal']['rms']:.2e}, improved {r['improved']['rms']:.2e}, true {r['true']['rms']:.2e}, "
+                     f"refit {r['refit']['rms']:.2e}: {_pct(r['share_refit'])} removed"
+                     + (f"; targets without a rigid command {'/'.join(str(v) for v in lost.values())}"
                         if any(lost.values()) else "") + ")")
         lines.append(f"    concealed {truth}")
         lines.append(f"    found {found}")
+        lines.append(f"    refit {'; '.join(_entry_text(f) for f in r['refit_entries']) or 'nothing'}")
     return "\n".join(lines) if lines else "every concealed case: at least 90 % of the nominal error removed"
+
+
+def _pct(v) -> str:
+    return "-" if v is None else f"{v:.1%}"
 
 
 def _entry_text(d) -> str:

@@ -75,6 +75,35 @@ def test_improved_controller_removes_a_concealed_joint_offset(offset_case):
     assert r["share_removed"] >= C.ACCEPT_SHARE
     assert r["true"]["within_tolerance"] == r["targets"]
     assert r["true"]["status"] == {"CONVERGED": r["targets"]}
+    # the truth's own structure refitted: the same effect at the same place, about the same size
+    (refit,) = r["refit_entries"]
+    assert (refit["effect"], refit["joint"]) == (truth["effect"], truth["joint"])
+    assert refit["value"] == pytest.approx(truth["value"], rel=0.05)
+    assert r["share_refit"] >= C.ACCEPT_SHARE
+
+
+@pytest.mark.parametrize("index, family", [(3, "encoder_scale"), (8, "transmission_error"), (2, "nonlinear_stiffness")])
+def test_the_refit_reference_is_the_truths_own_form(index, family):
+    """The refit column fits the concealed term's own form (the dictionary group of its variable
+    and harmonic) on the recording: evaluated over the recording's angles and torques it is the
+    truth's function up to the fit's precision, whatever the search chose."""
+    from flexarm.diagnose.model import RecordingModel
+    from flexarm.diagnose.recording import parse_recording
+    rec = C._recording(1993, index, "open", family, 1.0)
+    arm = rec["arm"]
+    parsed = parse_recording(rec["csv"], arm, path="x.csv")
+    (truth,) = rec["truth_entries"]
+    (refit,) = C.refit_truth(arm, parsed, "open", rec["truth_entries"])
+    assert {k: refit.get(k) for k in ("effect", "joint", "quantity")} == {k: truth.get(k) for k in ("effect", "joint", "quantity")}
+    model = RecordingModel(arm, parsed)
+    tau = model.state(model.base).tau
+    env = {"pi": math.pi, "sin": np.sin, "cos": np.cos,
+           **{f"q{j + 1}": np.degrees(parsed.q[:, j]) for j in range(model.n)},
+           **{f"tau{j + 1}": tau[:, j] for j in range(model.n)}}
+    # both expressions are generated here (not read from a user's file): plain arithmetic on arrays
+    f_true, f_refit = (eval(t["expression"], {"__builtins__": {}}, env) for t in (truth, refit))  # noqa: S307
+    rel = float(np.sqrt(np.mean((f_refit - f_true) ** 2)) / np.sqrt(np.mean(f_true ** 2)))
+    assert rel < 0.35, (truth["expression"], refit["expression"], rel)
 
 
 def test_a_drift_in_the_recording_order_is_counted_apart():
@@ -103,6 +132,7 @@ def _made_up(kind, nominal, improved, true_ok=True, unusable=()):
     fam = {"named": "joint_offset", "open": "drift" if unusable else "thermal_expansion"}.get(kind, kind)
     return {"kind": kind, "family": fam, "nominal": loop(nominal, nominal <= T), "tolerance": T,
             "improved": loop(improved, improved <= T), "true": loop(T / 10, true_ok),
+            "refit": loop(improved, improved <= T), "share_refit": C.share_removed(nominal, improved, T),
             "share_removed": C.share_removed(nominal, improved, T), "runtime_unusable": list(unusable),
             "nothing_left": nominal <= C.CLOSED_NOTHING_LEFT * T, "improved_left_out": [],
             "targets": 3, "seconds": 1.0, "seconds_derive": 0.5}
