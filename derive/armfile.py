@@ -22,7 +22,7 @@ from flexarm.conventions import PLANT_STATICS
 from flexarm.errors import ArmFileError, InputError, located  # noqa: F401 - ArmFileError: its home was here
 from flexarm.names import FILL_IN, NAME_RE, RESERVED_NAMES, identifier, reserved_identifier
 from flexarm.numbers import is_decimal
-from flexarm.vocabulary import QUANTITIES
+from flexarm.vocabulary import HISTORY_VARIABLE_RE, JOINT_VARIABLE_RE, QUANTITIES, TERM_VARIABLES
 from flexarm.vocabulary import REGISTRY as EFFECTS   # named effects and their places; the plant gives their physics
 from flexarm.derive import expr as E
 from flexarm.derive.positivity import first_violation
@@ -119,12 +119,13 @@ TERM_FIELDS = {"effect", "quantity", "expression", "joint", "link", "gauge", "no
 TERM_NAME_RE = re.compile(r"[a-z][a-z0-9_]*", re.ASCII)   # matched in full
 # What a recording measures is not a variable a correction may depend on.
 _MEASURED = re.compile(r"^(x|y|phi|eps\d+_\d+)$")
-JOINT_VARIABLE_RE = re.compile(r"^(q|tau)(\d+)$")
+# Per-joint variables q, tau, phi, dir: flexarm.vocabulary.TERM_VARIABLES (docs/adr/0016).
+JOINT_VARIABLES = tuple(TERM_VARIABLES)
 
 
 def term_variables(n: int) -> tuple[str, ...]:
     """The variables every term may use on an n-link arm (recording columns come on top)."""
-    return (*(f"q{i}" for i in range(1, n + 1)), *(f"tau{i}" for i in range(1, n + 1)), "payload", "sample")
+    return (*(f"{p}{i}" for p in JOINT_VARIABLES for i in range(1, n + 1)), "payload", "sample")
 
 
 @dataclass(frozen=True)
@@ -142,8 +143,13 @@ class Term:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """Variables that must come from recording columns (not q, tau, payload or sample)."""
+        """Variables that must come from recording columns (not q, tau, phi, dir, payload or sample)."""
         return tuple(v for v in self.variables if not (JOINT_VARIABLE_RE.match(v) or v in ("payload", "sample")))
+
+    @property
+    def history(self) -> tuple[str, ...]:
+        """The history variables (dir1..dirn) it uses: run-time inputs the controller sets itself."""
+        return tuple(v for v in self.variables if HISTORY_VARIABLE_RE.match(v))
 
     @functools.cached_property
     def _function(self):
@@ -617,8 +623,8 @@ def _term_names(text: str, n: int) -> list[str]:
                 continue
             if JOINT_VARIABLE_RE.match(v) or _MEASURED.match(v) or v in E.TERM_FUNCTION_NAMES or v == "l":
                 raise E.ExpressionError(
-                    f"unknown variable {v!r} (allowed: q1..q{n}, tau1..tau{n}, payload, sample, "
-                    "and the name of a recording column)")
+                    f"unknown variable {v!r} (allowed: q1..q{n}, tau1..tau{n}, phi1..phi{n}, "
+                    f"dir1..dir{n}, payload, sample, and the name of a recording column)")
             out.add(v)
     return sorted(out)
 

@@ -24,7 +24,9 @@ A term in `sample` (the recording order: a drift) has no value at run time and t
 `Effects.left_out` says so (manifest.json and params.py record it).
 
 Variables of terms are those of the plant (flexarm.sim.plant._term_values): q in degrees (encoder
-angles), tau the joint torques, payload, and recording columns, which become run-time inputs.
+angles), tau the joint torques, phi_j = q1 + ... + qj (deg, written as that sum: no input),
+payload, the history inputs dir{j} and recording columns, which become run-time inputs
+(docs/adr/0016).
 """
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ import sympy as sp
 
 from flexarm import tolerances as tol
 from flexarm.errors import InputError
-from flexarm.vocabulary import REGISTRY
+from flexarm.vocabulary import REGISTRY, history_joint
 from flexarm.derive import kinematics as K
 from flexarm.derive.ir import Assign, Barrier, Function, Guard, Wrap
 
@@ -81,6 +83,7 @@ class Effects:
     left_out: tuple = ()
     columns: tuple = ()           # recording columns the carried terms use, sorted
     payload_needed: bool = False
+    history: tuple = ()           # history inputs dir{j} the carried terms use, by joint
 
     @property
     def any(self) -> bool:
@@ -88,8 +91,9 @@ class Effects:
 
     @property
     def inputs(self) -> tuple:
-        """Run-time inputs of the generated functions, in their order (C `in[]`)."""
-        return (("payload",) if self.payload_needed else ()) + self.columns
+        """Run-time inputs of the generated functions, in their order (C `in[]`): payload, the
+        history inputs dir{j} (which a controller sets from its own moves), recording columns."""
+        return (("payload",) if self.payload_needed else ()) + self.history + self.columns
 
     def joint_terms(self):
         return [t for t in self.terms if t.quantity == "joint_angle"]
@@ -164,7 +168,7 @@ def effects_of(arm) -> Effects:
             raise InputError(f"{arm.path}: effect {e.effect}: flexarm derive does not know how "
                              "it enters the kinematics")
         carried.append(rec)
-    columns = set()
+    columns, history = set(), set()
     payload = any(comp) or any(bl) or any(shear)
     for t in arm.terms:
         rec = {"effect": t.effect, "quantity": t.quantity, **_place(t), "expression": t.expression}
@@ -183,17 +187,28 @@ def effects_of(arm) -> Effects:
                              f"{clash[0]!r} and another differ only in case: the C header names "
                              "each input in upper case; rename one")
         columns |= set(t.columns)
+        history |= set(t.history)
         payload = payload or "payload" in t.variables or any(v.startswith("tau") for v in t.variables)
         idx = ((t.joint - 1,) if t.quantity == "joint_angle" else (t.link - 1,)
                if t.quantity == "link_length" else (t.link - 1, t.gauge - 1))
-        # pi as the double the plant's numpy uses (the backends print numbers, not symbols)
-        terms.append(TermIn(t.quantity, idx, t.expr.xreplace({sp.pi: sp.Float(math.pi, 53)}), rec))
+        # pi as the double the plant's numpy uses (the backends print numbers, not symbols);
+        # phi_j as the sum of the encoder angles it is (deg), so that every dependence on q
+        # (the IK's Newton Jacobian, the repeated closed form) sees it
+        expr = t.expr.xreplace({sp.pi: sp.Float(math.pi, 53), **_absolute_angles(n)})
+        terms.append(TermIn(t.quantity, idx, expr, rec))
         carried.append(rec)
     eff = Effects(n, tuple(offset), tuple(comp), tuple(bl), tuple(dl), tuple(shear),
                   tuple(tuple(g) for g in gain), tuple(tipw), tilt, tuple(terms), tuple(carried),
-                  tuple(left_out), tuple(sorted(columns)), False)
+                  tuple(left_out), tuple(sorted(columns)), False,
+                  tuple(sorted(history, key=history_joint)))
     needs_p = payload or eff.needs_tau
     return Effects(**{**eff.__dict__, "payload_needed": bool(needs_p)})
+
+
+def _absolute_angles(n: int) -> dict:
+    """phi_j -> q1 + ... + qj (deg, encoder angles: flexarm.conventions.absolute_angles_deg)."""
+    q = [sp.Symbol(f"q{j + 1}", real=True) for j in range(n)]
+    return {sp.Symbol(f"phi{j + 1}", real=True): sp.Add(*q[:j + 1]) for j in range(n)}
 
 
 def tilted(gravity, tilt: float):
@@ -314,6 +329,8 @@ class _Vars:
         self.n = n
         self.base = {sp.Symbol(f"q{j + 1}", real=True): q_enc[j] * _PER_DEG for j in range(n)}
         self.base[sp.Symbol("payload", real=True)] = P
+        for j in range(n):       # history inputs (only those a carried term uses reach the code)
+            self.base[sp.Symbol(f"dir{j + 1}", real=True)] = input_symbol(f"dir{j + 1}")
         for cname in columns:
             self.base[sp.Symbol(cname, real=True)] = input_symbol(cname)
 

@@ -65,3 +65,35 @@ def transverse_share(gravity, phi):
     g = np.asarray(gravity, dtype=float)
     n = link_normal(phi)
     return n[..., 0] * g[0] + n[..., 1] * g[1]
+
+
+# Variables of the term grammar beyond the joints' own (arm-file terms, docs/adr/0016):
+# `phi1..phin`, the absolute orientation of each link, and `dir1..dirn`, the direction each joint
+# last moved in. Both are defined here once: the plant, the generated code, the recording reader
+# and the controllers compute them alike.
+
+def absolute_angles_deg(q_deg):
+    """phi_j = q_1 + ... + q_j (deg) of the encoder angles, WITHOUT the deflections' tip rotations
+    (the root angle of link j as the encoders give it; conventions.md's phi_j adds
+    -(dth_1 + ... + dth_{j-1}), ~1e-3 rad, which a term's form does not resolve): a function of
+    q alone, so a term in phi needs no new run-time input."""
+    return np.cumsum(np.asarray(q_deg, dtype=float), axis=-1)
+
+
+def history_directions(q, initial=None, deadband: float = 0.0):
+    """dir_j per row of a sequence of joint angles in the order they were taken (rows along the
+    first axis): the sign (+1 counter-clockwise, -1 clockwise) of the last change of q_j larger
+    than `deadband` (same unit as q); a row whose q_j did not change keeps the direction it had.
+    The first row takes `initial` (default 0: unknown). Shape (N, n) in, (N, n) out."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2:
+        raise ValueError(f"history_directions: expected rows of joint angles (N, n), got shape {q.shape}")
+    out = np.zeros(q.shape)
+    if q.shape[0] == 0:
+        return out
+    out[0] = 0.0 if initial is None else np.sign(np.asarray(initial, dtype=float))
+    step = np.diff(q, axis=0)
+    for k in range(1, q.shape[0]):
+        moved = np.abs(step[k - 1]) > deadband
+        out[k] = np.where(moved, np.sign(step[k - 1]), out[k - 1])
+    return out

@@ -60,6 +60,9 @@ IK_EFFECT_NEWTON_STEPS = 5     # IK: Newton steps on the encoder angles where a 
 IK_EFFECT_TOL = 1e-13          # last pass's change or Newton step above this (rad; lengths relative to the span) is NO_CONVERGENCE: |FK(IK(x)) - x| <= 1e-12 relative
 IK_EFFECT_TOL_FLOAT = 1e-4     # the same in the C float variant
 CONTROL_EFFECT_PASSES = 3      # controller with effects: deflections <-> true joint angles (their root angles) passes; each changes D by ~1e-6 of the last
+# controller with history inputs (dir{j}, docs/adr/0016): IK passes choosing the direction each
+# joint moves in (the last one, then the move's, then once more); C: FA_HISTORY_PASSES
+CONTROL_HISTORY_PASSES = 3
 
 # Embedded builds (embedded/build.py): the same C on ARM (under qemu) and on the host
 EMBEDDED_DOUBLE_ABS = 1e-12    # double results, ARM Linux vs host: both libms are within an ulp or two

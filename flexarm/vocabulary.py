@@ -15,12 +15,14 @@ A new effect is one entry here (`register`) plus its physics in the plant
 
 Beside the effects it declares the other words the layers share: a `Place` (joint, link, gauge),
 the `QUANTITIES` a term (arm-file spec *Terms*) corrects, with their places, unit and the size
-the diagnosis' dictionary scales them to, and the residual `BLOCKS` of the diagnosis (position,
+the diagnosis' dictionary scales them to, the per-joint `TERM_VARIABLES` a term's expression may
+use (q, tau, phi, dir: what each means and how the generated code gets it), and the residual `BLOCKS` of the diagnosis (position,
 orientation, strain: the channel a finding is reported in, the report's name and unit).
 """
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Callable
 
@@ -72,6 +74,37 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     Quantity("link_length", ("link",), "{L}", lambda span: 1e-3 * span),
     Quantity("gauge", ("link", "gauge"), "microstrain", lambda span: 1.0),
 )}
+
+
+@dataclass(frozen=True)
+class TermVariable:
+    """A per-joint (per-link) variable of the term grammar: `{prefix}{j}`, j = 1..n."""
+    prefix: str
+    unit: str
+    meaning: str
+    run_time: str                     # how the generated code and the controller get its value
+
+
+# The order is the grammar's (arm-file spec *Terms*, docs/adr/0016); flexarm.conventions computes
+# phi and dir from the encoder angles and their history.
+TERM_VARIABLES: dict[str, TermVariable] = {v.prefix: v for v in (
+    TermVariable("q", "deg", "joint j's encoder angle", "the encoder angle (an argument)"),
+    TermVariable("tau", "{F}*{L}", "joint j's torque (conventions.md, clockwise positive)",
+                 "computed from the weight model at the pose"),
+    TermVariable("phi", "deg", "absolute orientation of link j, q1 + ... + qj of the encoder "
+                 "angles (without the deflections)", "computed from the encoder angles"),
+    TermVariable("dir", "-", "the sign of joint j's last move (+1 counter-clockwise, -1 clockwise, "
+                 "0 unknown): the side it approached its pose from",
+                 "a run-time input (`dir{j}`), which the controller sets from its own commands"),
+)}
+JOINT_VARIABLE_RE = re.compile(r"^(" + "|".join(TERM_VARIABLES) + r")(\d+)$")
+HISTORY_VARIABLE_RE = re.compile(r"^dir([1-9][0-9]*)$")
+
+
+def history_joint(name: str) -> int | None:
+    """j of a history variable or input `dir{j}`, else None."""
+    m = HISTORY_VARIABLE_RE.match(name)
+    return int(m.group(1)) if m else None
 
 
 def _identity(v):

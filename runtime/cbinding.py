@@ -14,6 +14,7 @@ import subprocess
 import numpy as np
 
 from flexarm.names import identifier
+from flexarm.vocabulary import history_joint
 from flexarm.runtime.controller import Result, Status, Step, run_loop
 from flexarm.runtime.kinematics import NonFinite, Unreachable
 
@@ -50,7 +51,8 @@ class _Ctl(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("Z", (_REAL * 6) * MAX_LINKS), ("gravity", _REAL * 2),
                 ("branch", ctypes.c_int), ("orientation", ctypes.c_int), ("reach", _REAL), ("tolerance", _REAL),
                 ("max_iterations", ctypes.c_int), ("fk", FK), ("ik", IK), ("fx", _Fx),
-                ("n_inputs", ctypes.c_int), ("inputs", _REAL * MAX_INPUTS), ("target", _REAL * 3),
+                ("n_inputs", ctypes.c_int), ("inputs", _REAL * MAX_INPUTS),
+                ("history", ctypes.c_int * MAX_LINKS), ("target", _REAL * 3),
                 ("iterations", ctypes.c_int), ("error", _REAL), ("D", _REAL * MAX_LINKS),
                 ("T", _REAL * MAX_LINKS), ("pose", _REAL * 3)]
 
@@ -111,7 +113,8 @@ class CController:
         self.lib.fa_sizeof_controller.restype = ctypes.c_size_t
         if self.lib.fa_sizeof_controller() != ctypes.sizeof(_Ctl):
             raise RuntimeError("fa_controller layout differs from the ctypes mirror in cbinding.py")
-        for f in ("fa_control_init", "fa_control_init_effects", "fa_control_step", "fa_rigid_command"):
+        for f in ("fa_control_init", "fa_control_init_effects", "fa_control_step", "fa_rigid_command",
+                  "fa_control_history"):
             getattr(self.lib, f).restype = ctypes.c_int
         self.n = n
         self.ctl = _Ctl()
@@ -134,6 +137,13 @@ class CController:
                                           int(branch), _REAL(reach), _REAL(tolerance), int(max_iterations))
         if st != 0:
             raise ValueError(f"fa_control_init: status {st}")
+        # history inputs dir{j} (docs/adr/0016): the C controller keeps them from its own moves
+        at = {history_joint(k): i for i, k in enumerate(self.inputs) if history_joint(k)}
+        if at:
+            index = (ctypes.c_int * n)(*(at.get(j, -1) for j in range(1, n + 1)))
+            st = self.lib.fa_control_history(ctypes.byref(self.ctl), index)
+            if st != 0:
+                raise ValueError(f"fa_control_history: status {st}")
 
     @property
     def iterations(self) -> int:

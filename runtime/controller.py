@@ -25,6 +25,7 @@ from flexarm import conventions as cv
 from flexarm import tolerances as tol
 from flexarm.runtime.kinematics import Kinematics, NoConvergence, NonFinite, Unreachable
 from flexarm.status import Status   # the one enumeration (C: fa_status), named here too
+from flexarm.vocabulary import history_joint
 
 
 def deflections(Z, strains, q, gravity):
@@ -103,6 +104,10 @@ class Controller:
         # step/run as keywords; payload defaults to the arm file's (docs/adr/0014).
         self.inputs = kinematics.inputs
         self.input_values = {"payload": kinematics.default_payload} if "payload" in self.inputs else {}
+        # History inputs dir{j} (docs/adr/0016): the direction of the controller's own last move
+        # of joint j, which it keeps itself (0: unknown until it moves; set_inputs may give it)
+        self.history = tuple((k, history_joint(k) - 1) for k in self.inputs if history_joint(k))
+        self.input_values.update({k: 0.0 for k, _ in self.history})
 
     @classmethod
     def from_generated(cls, name, predictive: bool = False, **kw) -> "Controller":
@@ -222,17 +227,52 @@ class Controller:
             return Step(Status.CONVERGED, q_meas, err, pose, D, dth)
         if self.iterations >= self.max_iterations:
             return Step(Status.NO_CONVERGENCE, q_meas, err, pose, D, dth)
-        try:
+
+        def solve(v):
             if self.predictor is None:
-                q_new = self.kin.ik(aim, D, dth, self.branch, seed=q_meas, **values)
-            else:
-                q_new = self.predictor.command(self, q_meas, strains, D, dth)
+                return self.kin.ik(aim, D, dth, self.branch, seed=q_meas, **v)
+            return self.predictor.command(self, q_meas, strains, D, dth, v)
+        try:
+            q_new, moved = self._directed(solve, q_meas, values)
         except (Unreachable, NoConvergence):     # no command: as the C controller's ik_status
             return Step(Status.UNREACHABLE, q_meas, err, pose, D, dth)
         except NonFinite:
             return Step(Status.NONFINITE, q_meas, err, pose, D, dth)
+        self.input_values.update(moved)
         self.iterations += 1
         return Step(Status.MOVE, q_new, err, pose, D, dth)
+
+    def _directed(self, solve, q_meas, values):
+        """The command, and the direction each history joint moves in to it (docs/adr/0016).
+
+        A term in dir{j} makes the joint map depend on the side the joint comes from, which
+        depends on the command: the IK is solved with the last direction, and again with the
+        move's where that contradicts it (CONTROL_HISTORY_PASSES in all). Where neither side is
+        consistent (the target lies within the term's band, a term whose step leads the motion)
+        the command retreats beyond it by the band's width, to approach it from the side the
+        last solve assumed in the next step. C: directed_ik in controller.c."""
+        if not self.history:
+            return solve(values), {}
+        d = {k: values[k] for k, _ in self.history}
+        solves = []
+        for _ in range(tol.CONTROL_HISTORY_PASSES):
+            q = solve({**values, **d})
+            move = {k: float(np.sign(q[j] - q_meas[j])) for k, j in self.history}
+            wrong = [k for k, _ in self.history if move[k] != 0 and move[k] != d[k]]
+            if not wrong:
+                return q, {k: move[k] if move[k] != 0 else d[k] for k, _ in self.history}
+            solves.append((q, dict(d)))
+            for k in wrong:
+                d[k] = move[k]
+        # a dead band: the last solve (directions `last`) lies against them; the one before it
+        # assumed the other side, and their difference is the band
+        (q, last), (other, _) = solves[-1], solves[-2]
+        q_r = np.array(q, dtype=float)
+        for k, j in self.history:
+            if k in wrong:
+                q_r[j] = q[j] - last[k] * abs(q[j] - other[j])
+        moved = {k: float(np.sign(q_r[j] - q_meas[j])) for k, j in self.history}
+        return q_r, {k: m if m != 0 else last[k] for k, m in moved.items()}
 
     def run(self, target, sense, q_start, **inputs) -> Result:
         """`inputs`: the arm's run-time inputs for the whole run (see run_loop for per-step ones)."""
@@ -242,6 +282,7 @@ class Controller:
 def run_loop(ctrl, target, sense, q_start, **inputs) -> Result:
     """Command q_start, then step until the loop ends; `sense(q) -> (q_measured, strains)`, or
     `(q_measured, strains, {input: value})` for run-time inputs that change from step to step.
+    A history input dir{j} among `inputs` is the side q_start was approached from (first step).
     `ctrl`: anything with reset/step/iterations (this Controller, or the C one via ctypes)."""
     ctrl.reset(target)
     q_cmd = np.asarray(q_start, dtype=float)
@@ -250,6 +291,9 @@ def run_loop(ctrl, target, sense, q_start, **inputs) -> Result:
         sensed = sense(q_cmd)
         q_meas, strains = sensed[:2]
         now = {**inputs, **(sensed[2] if len(sensed) > 2 else {})}
+        # a history input (dir{j}) given to run is where the start came from: the controller
+        # keeps it from its own moves after the first step
+        inputs = {k: v for k, v in inputs.items() if not history_joint(k)}
         s = ctrl.step(q_meas, strains, **now)
         history.append(s)
         if s.status != Status.MOVE:
@@ -290,11 +334,11 @@ class Predictor:
             P += float(a @ r / (a @ a))
         return P
 
-    def command(self, ctrl: Controller, q_meas, strains, D, dth):
+    def command(self, ctrl: Controller, q_meas, strains, D, dth, inputs=None):
         P = self.estimate_payload(q_meas, strains, dth)
         self.payload = P
         here = self._equilibrium(self.model, q_meas, P)
-        inputs = ctrl._inputs()
+        inputs = ctrl._inputs() if inputs is None else inputs
         q = ctrl.kin.ik(ctrl.target, D, dth, ctrl.branch, seed=q_meas, **inputs)
         for _ in range(self.inner_iterations):
             there = self._equilibrium(self.model, q, P)

@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm.errors import InputError
-from flexarm.conventions import MICRO, PLANT_STATICS
+from flexarm.conventions import MICRO, PLANT_STATICS, absolute_angles_deg, history_directions
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY
 from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
@@ -281,8 +281,10 @@ class Plant:
         return self.with_physics(Physics.from_effects(effects, self.n))
 
     def solve(self, q_encoder, payload=None, variables: dict | None = None) -> State:
-        """`variables`: per-pose arrays of what terms may use besides q, tau and payload
-        (`sample`, recording columns); `sample` defaults to 1, 2, ... along the first axis."""
+        """`variables`: per-pose arrays of what terms may use besides q, tau, phi and payload
+        (`sample`, `dir1..dirn`, recording columns); `sample` defaults to 1, 2, ... along the
+        first axis, and `dir{j}` to the direction of joint j's last change along it (0 for the
+        first pose, and for a single pose: flexarm.conventions.history_directions)."""
         payload = self.arm.payload if payload is None else payload
         model, gauge_terms, values = self.model, [], None
         if self.physics.terms:
@@ -312,7 +314,14 @@ class Plant:
 
 def _term_values(q, payload, variables) -> dict:
     lead = q.shape[:-1]
-    out = {f"q{j + 1}": np.degrees(q[..., j]) for j in range(q.shape[-1])}
+    q_deg = np.degrees(q)
+    out = {f"q{j + 1}": q_deg[..., j] for j in range(q.shape[-1])}
+    phi = absolute_angles_deg(q_deg)
+    out.update({f"phi{j + 1}": phi[..., j] for j in range(q.shape[-1])})
+    # dir: the recording order along the first axis, unless given (a recording's own history)
+    dirs = (history_directions(q_deg.reshape(lead[0], -1)).reshape(q.shape) if lead
+            else np.zeros(q.shape))
+    out.update({f"dir{j + 1}": dirs[..., j] for j in range(q.shape[-1])})
     out["payload"] = np.broadcast_to(np.asarray(payload, dtype=float), lead)
     if lead:     # recording order along the first axis of the poses
         order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1))

@@ -7,12 +7,14 @@
 #define R_SIN sinf
 #define R_COS cosf
 #define R_SQRT sqrtf
+#define R_FABS fabsf
 #define R_REMAINDER remainderf
 #define R_PI 3.14159265358979323846f
 #else
 #define R_SIN sin
 #define R_COS cos
 #define R_SQRT sqrt
+#define R_FABS fabs
 #define R_REMAINDER remainder
 #define R_PI 3.14159265358979323846
 #endif
@@ -100,6 +102,9 @@ static int init_common(FA_NAME(fa_controller) *c, int n, const fa_real *Z, const
     for (k = 0; k < FA_MAX_INPUTS; ++k) {
         c->inputs[k] = 0;
     }
+    for (i = 0; i < FA_MAX_LINKS; ++i) {
+        c->history[i] = -1;
+    }
     for (k = 0; k < 3; ++k) {
         c->target[k] = 0;
         c->pose[k] = 0;
@@ -132,7 +137,28 @@ static int config_ok(const FA_NAME(fa_controller) *c)
 {
     int fns = c->fx.fk != 0 ? c->fx.ik != 0 && c->fx.readings != 0 && c->fx.joints != 0
                             : c->fk != 0 && c->ik != 0;
-    return c->n >= 1 && c->n <= FA_MAX_LINKS && fns && c->n_inputs >= 0 && c->n_inputs <= FA_MAX_INPUTS;
+    int j, ok = c->n >= 1 && c->n <= FA_MAX_LINKS && fns && c->n_inputs >= 0 && c->n_inputs <= FA_MAX_INPUTS;
+    for (j = 0; ok && j < c->n; ++j) {
+        ok = c->history[j] >= -1 && c->history[j] < c->n_inputs;
+    }
+    return ok;
+}
+
+int FA_NAME(fa_control_history)(FA_NAME(fa_controller) *c, const int index[])
+{
+    int j;
+    if (c == 0 || index == 0 || !config_ok(c)) {
+        return FA_BAD_ARGUMENT;
+    }
+    for (j = 0; j < c->n; ++j) {
+        if (index[j] < -1 || index[j] >= c->n_inputs) {
+            return FA_BAD_ARGUMENT;
+        }
+    }
+    for (j = 0; j < c->n; ++j) {
+        c->history[j] = index[j];
+    }
+    return FA_CONVERGED;
 }
 
 /* The IK's status as the loop's: its codes are the loop's (one enumeration), except that a
@@ -237,6 +263,74 @@ int FA_NAME(fa_control_step)(FA_NAME(fa_controller) *c, const fa_real q_meas[], 
     return FA_NAME(fa_control_command)(c, q_meas, 0, q_cmd);
 }
 
+static int solve_ik(const FA_NAME(fa_controller) *c, const fa_real target[3], const fa_real q_meas[],
+                    const fa_real in[], fa_real q[])
+{
+    copy(q, q_meas, c->n);          /* the seed of a redundant arm's IK: least change from here */
+    return ik_status(c->fx.ik != 0 ? c->fx.ik(target, c->D, c->T, in, c->branch, q)
+                     : c->ik(target, c->D, c->T, c->branch, q));
+}
+
+static fa_real sign_of(fa_real v)
+{
+    return v > 0 ? (fa_real)1 : v < 0 ? (fa_real)-1 : (fa_real)0;
+}
+
+/* The command with the direction each history joint moves in (controller.py _directed): the
+ * IK with the last directions, again with the move's where that contradicts one; where neither
+ * side is consistent, a retreat beyond the target by the band (the two solves' difference).
+ * On FA_OK the history inputs hold the move's directions. */
+static int directed_ik(FA_NAME(fa_controller) *c, const fa_real target[3], const fa_real q_meas[], fa_real q[])
+{
+    fa_real in[FA_MAX_INPUTS], last[FA_MAX_INPUTS], other[FA_MAX_LINKS];
+    int bad[FA_MAX_LINKS];
+    int pass, j, st, any = 0, wrong = 0;
+    for (j = 0; j < c->n; ++j) {
+        any |= c->history[j] >= 0;
+    }
+    if (!any) {
+        return solve_ik(c, target, q_meas, c->inputs, q);
+    }
+    copy(in, c->inputs, c->n_inputs);
+    copy(other, q_meas, c->n);
+    for (pass = 0; pass < FA_HISTORY_PASSES; ++pass) {
+        if (pass > 0) {
+            copy(other, q, c->n);
+        }
+        copy(last, in, c->n_inputs);
+        st = solve_ik(c, target, q_meas, in, q);
+        if (st != FA_OK) {
+            return st;
+        }
+        wrong = 0;
+        for (j = 0; j < c->n; ++j) {
+            fa_real m = sign_of(q[j] - q_meas[j]);
+            int k = c->history[j];
+            bad[j] = k >= 0 && m != 0 && m != in[k];
+            if (bad[j]) {
+                in[k] = m;
+                wrong = 1;
+            }
+        }
+        if (!wrong) {
+            break;
+        }
+    }
+    for (j = 0; j < c->n; ++j) {
+        int k = c->history[j];
+        fa_real m;
+        if (k < 0) {
+            continue;
+        }
+        if (wrong && bad[j]) {
+            q[j] = q[j] - last[k] * R_FABS(q[j] - other[j]);
+        }
+        m = sign_of(q[j] - q_meas[j]);
+        c->inputs[k] = m != 0 ? m : last[k];
+    }
+    return FA_OK;
+}
+
 int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[], const fa_real shift[2],
                                 fa_real q_cmd[])
 {
@@ -270,9 +364,7 @@ int FA_NAME(fa_control_command)(FA_NAME(fa_controller) *c, const fa_real q_meas[
     if (c->iterations >= c->max_iterations) {
         return FA_NO_CONVERGENCE;
     }
-    copy(q_new, q_meas, c->n);      /* the seed of a redundant arm's IK: least change from here */
-    st = ik_status(c->fx.ik != 0 ? c->fx.ik(target, c->D, c->T, c->inputs, c->branch, q_new)
-                   : c->ik(target, c->D, c->T, c->branch, q_new));
+    st = directed_ik(c, target, q_meas, q_new);
     if (st != FA_CONVERGED) {
         return st;
     }

@@ -23,6 +23,7 @@ extern "C" {
 #define FA_MAX_LINKS 6
 #define FA_MAX_INPUTS 8         /* run-time inputs of an arm derived with effects (payload, columns) */
 #define FA_EFFECT_PASSES 3      /* deflections <-> true joint angles passes (tolerances.CONTROL_EFFECT_PASSES) */
+#define FA_HISTORY_PASSES 3     /* IK passes choosing each joint's direction (tolerances.CONTROL_HISTORY_PASSES) */
 
 #ifdef FA_FLOAT
 typedef float fa_real;
@@ -79,6 +80,10 @@ typedef struct {
     FA_NAME(fa_effects_fns) fx;
     int n_inputs;
     fa_real inputs[FA_MAX_INPUTS];
+    /* history inputs (docs/adr/0016): history[j] is the index in inputs[] of dir{j+1} (the
+     * generated <NAME>_IN_DIR<j+1>), -1 where joint j has none (fa_control_history sets them).
+     * The controller keeps inputs[history[j]] itself: the sign of its own last move of joint j. */
+    int history[FA_MAX_LINKS];
     /* state */
     fa_real target[3];
     int iterations;             /* compensating commands issued since fa_control_reset */
@@ -101,6 +106,13 @@ int FA_NAME(fa_control_init_effects)(FA_NAME(fa_controller) *c, int n, const fa_
                                      const FA_NAME(fa_effects_fns) *fx, int n_inputs, const fa_real inputs[],
                                      int branch, fa_real reach, fa_real tolerance, int max_iterations);
 void FA_NAME(fa_control_reset)(FA_NAME(fa_controller) *c, const fa_real target[3]);
+
+/* An arm whose terms use dir{j} (<NAME>_IN_HISTORY lists index[] for every joint, -1 where none):
+ * the IK is then solved with the direction each joint moves in (the last one, else the move's),
+ * a target inside a term's band is approached from beyond it, and each FA_MOVE sets
+ * inputs[history[j]] to the sign of that move. Set the starting side in inputs[] (0: unknown).
+ * FA_BAD_ARGUMENT for an index outside -1..n_inputs-1. */
+int FA_NAME(fa_control_history)(FA_NAME(fa_controller) *c, const int index[]);
 
 /* Rigid-body command (zero deflections) for the current target: the thesis' uncompensated one. */
 int FA_NAME(fa_rigid_command)(const FA_NAME(fa_controller) *c, fa_real q_cmd[]);

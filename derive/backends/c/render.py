@@ -8,6 +8,7 @@ import numpy as np
 import sympy as sp
 
 from flexarm.names import identifier
+from flexarm.vocabulary import history_joint
 from flexarm.derive import ir
 from flexarm.derive import kinematics as K
 from flexarm.derive import link_statics
@@ -168,6 +169,12 @@ def _second_order(so) -> dict:
     return out
 
 
+def _history_indices(n: int, inputs) -> list[int]:
+    """Per joint, the index of its history input dir{j} in inputs[] (-1: none); [] when none."""
+    at = {history_joint(name): k for k, name in enumerate(inputs) if history_joint(name)}
+    return [at.get(j, -1) for j in range(1, n + 1)] if at else []
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     ident = c_ident(mod.name)
@@ -205,6 +212,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "effects": bool(mod.effects.get("carried")),
         "base_frame": mod.base_frame,
         "inputs": [(identifier(i).upper(), k) for k, i in enumerate(mod.inputs)],
+        "history": _history_indices(mod.n, mod.inputs),
         "effects_text": comment_lines(_effects_text(mod.effects), " *"),
         "params": {k: _format(v) for k, v in mod.params.items() if k not in SECOND_ORDER_KEYS},
         "params_f": {k: _format(v, "float") for k, v in mod.params.items() if k not in SECOND_ORDER_KEYS},

@@ -5,6 +5,7 @@ import math
 from pathlib import Path
 
 from flexarm import tolerances as tol
+from flexarm.vocabulary import history_joint
 from flexarm.derive import ir
 from flexarm.derive.backends.python.printer import KinematicsPrinter
 from flexarm.derive.backends.templating import comment_lines, environment
@@ -65,6 +66,14 @@ def _second_order(so) -> list:
     return [(repr(k), repr(v) if isinstance(v, str) else _literal(v)) for k, v in so.items()]
 
 
+def _keyword(name: str) -> str:
+    """An input as a keyword parameter: payload defaults to the arm file's, a history input
+    dir{j} to 0 (the direction unknown: no history), a recording column has no default."""
+    if name == "payload":
+        return "payload=PAYLOAD"
+    return f"{name}=0.0" if history_joint(name) else name
+
+
 def render(mod: ir.Module) -> dict[str, str]:
     env = environment(HERE)
     pr = KinematicsPrinter(mod.constants)
@@ -80,13 +89,12 @@ def render(mod: ir.Module) -> dict[str, str]:
         "name_literal": repr(mod.name), "arm_sha256_literal": repr(mod.arm_sha256),
         "max_gauges": len(mod.params["gauge_at"][0]) if mod.params["gauge_at"] else 0,
         "inputs": list(mod.inputs),
+        "history": any(history_joint(i) for i in mod.inputs),
         "payload": repr(float(mod.params.get("payload", 0.0))),
         "effects": bool(mod.effects.get("carried")),
         "base_frame": mod.base_frame,
-        "kwsig_inner": "*, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
-                       if mod.inputs else "",
-        "kwsig": ", *, " + ", ".join("payload=PAYLOAD" if i == "payload" else i for i in mod.inputs)
-                 if mod.inputs else "",
+        "kwsig_inner": "*, " + ", ".join(_keyword(i) for i in mod.inputs) if mod.inputs else "",
+        "kwsig": ", *, " + ", ".join(_keyword(i) for i in mod.inputs) if mod.inputs else "",
         "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
         "readings_need_tau": any(set(syms) & ir.used_symbols(f) for f in mod.functions
                                  if f.name == "readings" for g, syms in f.inputs if g == "tau"),
