@@ -1,1 +1,1 @@
-"""flexarm.diagnose: recordings, the effect registry, the model, fits, selection, search, evidence, reports and the proof."""
+"""flexarm.diagnose: recordings, the effect registry, the model, fits, selection, search, evidence and reports; the proofs in flexarm.diagnose.proofs."""

@@ -21,7 +21,7 @@ COMMANDS = {
     "import-urdf": ("flexarm.derive.urdf_import_cmd", "an arm file from a planar serial chain in URDF (lengths, weights; EI to fill)"),
     "simulate": ("flexarm.sim.simulate_cmd", "drive the quasi-static plant: rigid vs compensated poses"),
     "diagnose": ("flexarm.diagnose.command", "find, name and fit the physics a recording shows the model left out"),
-    "prove": ("flexarm.diagnose.prove_cmd", "concealed-effect demonstration of the diagnosis"),
+    "prove": ("flexarm.diagnose.proofs.prove_cmd", "concealed-effect demonstration of the diagnosis"),
     "arms": ("flexarm.derive.arms_cmd", "the shipped arms, whose names stand for an arm file in every command"),
     "demo": ("flexarm.sim.demo", "the thesis reproduced: Tables X/XI, Fig. 16, the two-link experiment"),
 }

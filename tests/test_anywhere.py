@@ -110,12 +110,12 @@ def test_load_of_nothing_says_so(tmp_path, monkeypatch):
 @pytest.mark.skipif(multiprocessing.get_start_method() != "fork",
                     reason="the failing arm set is patched in the parent and inherited by fork")
 def test_prove_workers_give_the_same_one_line_error(monkeypatch, capsys):
-    from flexarm.diagnose import generate as G
+    from flexarm.diagnose.proofs import generate as G
 
     def broken():
         raise ArmFileError("bad.yaml", 3, "links[0].EI", "not a number")
     monkeypatch.setattr(G, "arms", broken)
-    monkeypatch.setattr("flexarm.diagnose.prove._ARMS", None)
+    monkeypatch.setattr("flexarm.diagnose.proofs.prove._ARMS", None)
     argv = ["prove", "--cases", "2", "--nulls", "0", "--corrupted", "0", "--pairs", "0",
             "--aliased", "0", "--quiet"]
     errs = []

@@ -229,7 +229,7 @@ def test_pose_only_examples_check_the_weight_model():
 # column. The diagnosis must name the effect and its size.
 
 def _recording(arm, q_deg, pay, pose, eps, seed):
-    from flexarm.diagnose.generate import csv_text
+    from flexarm.diagnose.proofs.generate import csv_text
     rng = np.random.default_rng(seed)
     N = len(q_deg)
     x = pose[:, 0] + rng.normal(0, 0.005, N)

@@ -14,8 +14,8 @@ import yaml
 
 from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
-from flexarm.diagnose import generate as G
-from flexarm.diagnose import prove as P
+from flexarm.diagnose.proofs import generate as G
+from flexarm.diagnose.proofs import prove as P
 from flexarm.diagnose import selector as SR
 from flexarm.diagnose.diagnosis import CONFIDENT, diagnose, result_of
 from flexarm.diagnose.effects import Candidate

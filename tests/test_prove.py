@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from tests._imports import imported_names
-from flexarm.diagnose import generate as G
-from flexarm.diagnose import prove as P
+from flexarm.diagnose.proofs import generate as G
+from flexarm.diagnose.proofs import prove as P
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_generator_does_not_use_the_diagnosis():
     """Non-circular: effects go in as the plant's physics, never through the effect library."""
-    imported = imported_names(ROOT / "diagnose" / "generate.py")
+    imported = imported_names(ROOT / "diagnose" / "proofs" / "generate.py")
     ours = {m for m in imported if m.startswith("flexarm")}
     assert ours, imported
     # The plant, the arm-file reader and the declared vocabulary only: nothing of the diagnosis.

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from flexarm import tolerances as tol
-from flexarm.diagnose import generate as G
-from flexarm.diagnose import generate_open as GO
-from flexarm.diagnose import prove_closed as C
+from flexarm.diagnose.proofs import generate as G
+from flexarm.diagnose.proofs import generate_open as GO
+from flexarm.diagnose.proofs import prove_closed as C
 from flexarm.runtime.controller import pose_error
 from flexarm.runtime.kinematics import load
 from flexarm.sim.derived import folder_of

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from tests._imports import imported_names
-from flexarm.diagnose import generate_open as G
-from flexarm.diagnose import prove_open as P
+from flexarm.diagnose.proofs import generate_open as G
+from flexarm.diagnose.proofs import prove_open as P
 from flexarm.sim.plant import Plant
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -30,7 +30,7 @@ def cases(arm_set):
 
 
 def test_open_generator_does_not_use_the_diagnosis():
-    imported = imported_names(ROOT / "diagnose" / "generate_open.py")
+    imported = imported_names(ROOT / "diagnose" / "proofs" / "generate_open.py")
     ours = {m for m in imported if m.startswith("flexarm")}
     assert ours, imported
     assert all(m.startswith(("flexarm.sim.plant", "flexarm.derive.armfile", "flexarm.vocabulary")) for m in ours), ours
@@ -39,7 +39,7 @@ def test_open_generator_does_not_use_the_diagnosis():
 
 
 def test_the_two_link_arm_is_the_closed_proofs(arm_set):
-    from flexarm.diagnose import generate as closed
+    from flexarm.diagnose.proofs import generate as closed
     assert arm_set["bench2"].links == closed.arms()["bench2"].links
 
 
@@ -188,7 +188,7 @@ def test_sindy_anchor_on_a_stub_dictionary(arm_set, monkeypatch):
 def test_small_open_prove_gives_the_table():
     cases = P.plan(1, 2)
     assert [c[1] for c in cases] == [*G.FAMILIES, None, None] and [c[2] for c in cases[-2:]] == [True, False]
-    from flexarm.diagnose.prove import run_all
+    from flexarm.diagnose.proofs.prove import run_all
     results = run_all(2027, cases, 2, False, 1.0, P.run_case)
     summary = P.summarise(results)
     json.dumps(summary)

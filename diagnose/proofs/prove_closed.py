@@ -1,8 +1,8 @@
 """`flexarm prove --closed-loop`: what the diagnosis finds, measured where it matters, at the
 end-effector after compensation.
 
-Each case is a recording with physics concealed (flexarm.diagnose.generate for the named effects,
-one or two at once, flexarm.diagnose.generate_open for physics outside the vocabulary; nulls from
+Each case is a recording with physics concealed (flexarm.diagnose.proofs.generate for the named effects,
+one or two at once, flexarm.diagnose.proofs.generate_open for physics outside the vocabulary; nulls from
 both), run through the whole route a user takes:
 
     recording (CSV text) -> diagnose -> --improved arm file -> flexarm derive (a temporary folder)
@@ -41,8 +41,8 @@ import numpy as np
 import yaml
 
 from flexarm import tolerances as tol
-from flexarm.diagnose import generate as G
-from flexarm.diagnose import generate_open as GO
+from flexarm.diagnose.proofs import generate as G
+from flexarm.diagnose.proofs import generate_open as GO
 from flexarm.sim.derived import folder_of
 
 CLOSED_TARGETS = 24              # targets per case (the issue asks for 20 or more)
@@ -70,8 +70,8 @@ def plan(per_family: int, n_pairs: int, n_null: int):
     Indices are those of `flexarm prove`'s and `--open-world`'s plans (at their default counts)
     for the same kind: a case diagnoses a recording those proofs diagnose too."""
     E, F = G.EFFECTS, tuple(GO.FAMILIES)
-    from flexarm.diagnose import prove as P
-    from flexarm.diagnose import prove_open as PO
+    from flexarm.diagnose.proofs import prove as P
+    from flexarm.diagnose.proofs import prove_open as PO
     # the other proofs' default counts place their pairs and nulls after their singles
     singles, nulls, corrupted, open_per_family = 216, 60, 20, 15
     out = [(i, "named", (E[i % len(E)],)) for i in range(per_family * len(E))]
@@ -200,7 +200,7 @@ def share_removed(nominal: float, improved: float, tolerance: float) -> float | 
 def _with_effects_yaml(arm, entries) -> str:
     data = yaml.safe_load(arm.source_bytes.decode("utf-8")) if arm.source_bytes else {}
     data["effects"] = list(data.get("effects") or []) + [dict(e) for e in entries]
-    return "# the true arm of a closed-loop case (flexarm.diagnose.prove_closed)\n" + yaml.safe_dump(data, sort_keys=False)
+    return "# the true arm of a closed-loop case (flexarm.diagnose.proofs.prove_closed)\n" + yaml.safe_dump(data, sort_keys=False)
 
 
 # ----------------------------------------------------------------------------- the loop

@@ -1,7 +1,7 @@
 """`flexarm prove --open-world`: physics outside the vocabulary, detected, localised, checked on
 a recording the diagnosis never saw.
 
-Each case (flexarm.diagnose.generate_open: a term of the arm-file grammar put into the plant,
+Each case (flexarm.diagnose.proofs.generate_open: a term of the arm-file grammar put into the plant,
 realistic noise, half with a declared `# noise:` line) is diagnosed blind from its CSV text, as a
 user's recording would be:
 - detected: the result is not "explained" with nothing found;
@@ -14,7 +14,7 @@ user's recording would be:
   tentative finding, below strong evidence, is not a repair and is counted apart); separately for
   recordings with and without a noise line;
 - beyond the truth: a finding away from the truth's place, by its evidence grade
-  (flexarm.diagnose.prove.beyond_truth; `--verbose` lists them).
+  (flexarm.diagnose.proofs.prove.beyond_truth; `--verbose` lists them).
 The anchor beside it is PySINDy's sequentially thresholded least squares (STLSQ) on the same
 weighted residuals and the same dictionary as the search (flexarm.diagnose.open_search
 `linear_dictionary`), its terms written into a copy of the arm file and checked on B the same way.
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm.diagnose import generate_open as G
+from flexarm.diagnose.proofs import generate_open as G
 
 ACCEPT_DETECTED = 0.95
 ACCEPT_LOCALISED = 0.85
@@ -117,7 +117,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
 
 def beyond(findings, case) -> list[dict]:
     """Findings away from the truth's place (on a null: every finding), as prove's extras."""
-    from flexarm.diagnose.prove import finding_label
+    from flexarm.diagnose.proofs.prove import finding_label
     return [{"finding": finding_label(f), "value": f.get("value"), "unit": f.get("unit", ""),
              "expression": f.get("expression"), "strength": f["strength"], "tentative": bool(f.get("tentative")),
              "delta_ebic": f["delta_ebic"]}
@@ -263,7 +263,7 @@ def summarise(results) -> dict:
                            and R["held_out"] >= ACCEPT_HELD_OUT
                            and all(R[f"false_alarms_{k}"] is None or R[f"false_alarms_{k}"] <= ACCEPT_FALSE_ALARMS
                                    for k in ("declared", "undeclared")))
-    from flexarm.diagnose.prove import beyond_truth
+    from flexarm.diagnose.proofs.prove import beyond_truth
     return {"per_family": per, "total": tot, "beyond_truth": beyond_truth(results)}
 
 
@@ -318,7 +318,7 @@ def table(summary) -> str:
     else:
         lines.append(f"SINDy anchor (pysindy STLSQ, threshold {STLSQ_FACTOR:g} sqrt(2 ln p) on unit-norm columns, same "
                      f"residuals and dictionary): localised {pct(R['sindy_localised'])}, held-out {pct(R['sindy_held_out'])}")
-    from flexarm.diagnose.prove import beyond_table
+    from flexarm.diagnose.proofs.prove import beyond_table
     lines += beyond_table(summary["beyond_truth"])
     lines.append(f"mean time per case (two diagnoses and the anchor): {f(tot['seconds_per_case'], '.3g')} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")

@@ -32,7 +32,6 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import yaml
@@ -49,7 +48,7 @@ T0 = 20.0                      # reference temperature of the thermal families
 TEMPERATURES = (12.0, 42.0)    # a recording's temperatures are uniform in this range
 VISIBLE = (3.0, 10.0)          # largest effect / noise of its channel, log-uniform
 
-# The second arm of the concealed-effect proof (flexarm.diagnose.generate.TWO_LINK; a test checks
+# The second arm of the concealed-effect proof (flexarm.diagnose.proofs.generate.TWO_LINK; a test checks
 # that both are the same arm): a stiff aluminium link and a soft composite tube.
 TWO_LINK = """
 name: bench2
@@ -109,9 +108,8 @@ class OpenCase:
 
 
 def arms():
-    root = Path(__file__).resolve().parents[1]
-    return {"feng3": load_arm(root / "arms" / "feng3.yaml"),
-            "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.generate_open)")}
+    return {"feng3": load_arm("feng3"),
+            "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.proofs.generate_open)")}
 
 
 def with_terms(arm, entries, path="<generated truth>"):
@@ -257,7 +255,7 @@ def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which) -> R
     sample = var["sample"][ok]
     extra = {k: var[k][ok] for k in columns}
     out = io.StringIO()
-    out.write(f"# synthetic recording {which}: flexarm.diagnose.generate_open (physics outside the vocabulary)\n")
+    out.write(f"# synthetic recording {which}: flexarm.diagnose.proofs.generate_open (physics outside the vocabulary)\n")
     if declared:
         out.write(f"# noise: x={NOISE_POSE:g}, y={NOISE_POSE:g}, phi={NOISE_PHI_DEG:g}"
                   + (f", eps={NOISE_STRAIN_UE:g}" if strains else "") + "\n")

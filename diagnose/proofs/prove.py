@@ -1,6 +1,6 @@
 """`flexarm prove`: the concealed-effect demonstration of the diagnosis.
 
-Each case is a synthetic recording (flexarm.diagnose.generate: the effect as physics in the plant,
+Each case is a synthetic recording (flexarm.diagnose.proofs.generate: the effect as physics in the plant,
 realistic noise, encoder quantisation) diagnosed blind, through the same CSV reader and the same
 `diagnose` as a user's recording. The table gives, per effect, how often the right effect at
 the right place came first, how often the truth was named as an alias of the first finding
@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from flexarm.diagnose import generate as G
+from flexarm.diagnose.proofs import generate as G
 from flexarm.diagnose.diagnosis import CONFIDENT, GRADES
 from flexarm.vocabulary import Place
 

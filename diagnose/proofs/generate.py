@@ -68,7 +68,7 @@ class Case:
 
 
 def arms():
-    return {"feng3": load_arm("feng3"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.generate)")}
+    return {"feng3": load_arm("feng3"), "bench2": loads_arm(TWO_LINK, "bench2 (flexarm.diagnose.proofs.generate)")}
 
 
 def _poses(rng, n_links, count, widen=None):
@@ -209,7 +209,7 @@ def _corrupt(rng, corrupt, n, strains, x, y, q_rec, e) -> None:
 def csv_text(q, eps, pay, x, y, phi) -> str:
     N, n = q.shape
     out = io.StringIO()
-    out.write("# synthetic recording: flexarm.diagnose.generate (effect concealed)\n")
+    out.write("# synthetic recording: flexarm.diagnose.proofs.generate (effect concealed)\n")
     cols = ["sample"] + [f"q{i + 1}" for i in range(n)]
     if eps is not None:
         cols += [f"eps{i + 1}_{g + 1}" for i in range(n) for g in range(2)]

@@ -1,7 +1,7 @@
-"""`flexarm prove`: run the concealed-effect demonstration (flexarm.diagnose.prove) and print its table;
-with `--open-world`, the demonstration on physics outside the vocabulary (flexarm.diagnose.prove_open);
+"""`flexarm prove`: run the concealed-effect demonstration (flexarm.diagnose.proofs.prove) and print its table;
+with `--open-world`, the demonstration on physics outside the vocabulary (flexarm.diagnose.proofs.prove_open);
 with `--closed-loop`, what the diagnosis' improved arm file does to the compensated pose
-(flexarm.diagnose.prove_closed)."""
+(flexarm.diagnose.proofs.prove_closed)."""
 from __future__ import annotations
 
 import json
@@ -34,7 +34,7 @@ def add_arguments(p):
     p.add_argument("--verbose", action="store_true",
                    help="list every recording with a finding beyond the concealed effects")
     p.add_argument("--open-world", action="store_true",
-                   help="physics outside the vocabulary instead (flexarm.diagnose.generate_open), each case "
+                   help="physics outside the vocabulary instead (flexarm.diagnose.proofs.generate_open), each case "
                         "with a held-out second recording, and the PySINDy anchor")
     p.add_argument("--per-family", type=option_int, default=None,
                    help="with --open-world: cases per family of physics (default 15); with --closed-loop: "
@@ -42,7 +42,7 @@ def add_arguments(p):
     p.add_argument("--closed-loop", action="store_true",
                    help="each case through diagnose, --improved, derive and the compensation loop on the true "
                         "plant: the pose error of the nominal, improved and true controllers "
-                        "(flexarm.diagnose.prove_closed)")
+                        "(flexarm.diagnose.proofs.prove_closed)")
 
 
 def run(args) -> int:
@@ -62,9 +62,9 @@ def run(args) -> int:
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
     t0 = time.perf_counter()
-    from flexarm.diagnose.prove import jsonable, listing, plan, run_all, summarise, table
+    from flexarm.diagnose.proofs.prove import jsonable, listing, plan, run_all, summarise, table
     if args.closed_loop:
-        from flexarm.diagnose import prove_closed as O
+        from flexarm.diagnose.proofs import prove_closed as O
         cases = O.plan(args.per_family, args.pairs, args.nulls)
         results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
         summary = O.summarise(results)
@@ -72,7 +72,7 @@ def run(args) -> int:
         if args.verbose:
             print(O.listing(results))
     elif args.open_world:
-        from flexarm.diagnose import prove_open as O
+        from flexarm.diagnose.proofs import prove_open as O
         cases = O.plan(args.per_family, args.nulls)
         results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
         summary = O.summarise(results)
