@@ -7,7 +7,10 @@ Per place the dictionary holds: harmonics 1..3 of every joint's angle, every joi
 itself (an encoder scale at its own joint, a coupling elsewhere), powers of its own torque
 (the linear power is the named joint_compliance, the sign the named backlash), the other
 joints' torques, the payload, the recording order, and every extra numeric column; gauges also
-a constant. Variables with an arbitrary zero (the recording order, extra columns) enter centred
+a constant. A joint also has harmonics 1..2 of the absolute orientation phi_i of every link
+beyond the first (phi_1 is q_1; the first harmonic is the link's cos/sin against gravity: a
+cable or hose along the arm, a counterweight) and its own history (docs/adr/0016): the step
+dir_j and its product with the own torque (play, hysteresis). Variables with an arbitrary zero (the recording order, extra columns) enter centred
 on the recording's mean, so the constant part stays with the named effects, and is folded back
 into the term's expression when both are found (flexarm.diagnose.open_search).
 
@@ -22,10 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm.conventions import absolute_angles_deg
 from flexarm.diagnose.effects import Candidate
 from flexarm.vocabulary import QUANTITIES, EffectKind, Place
 
 HARMONICS = (1, 2, 3)
+PHI_HARMONICS = (1, 2)
 PLACE_KEYS = {name: q.where for name, q in QUANTITIES.items()}
 
 
@@ -33,7 +38,8 @@ PLACE_KEYS = {name: q.where for name, q in QUANTITIES.items()}
 class Basis:
     quantity: str
     index: tuple                  # 0-based place: (joint,), (link,), (link, gauge)
-    family: str                   # harmonic | angle | torque_power | torque_other | payload | drift | column | constant
+    family: str                   # harmonic (of q or phi) | angle | history | history_torque | torque_power
+                                  # | torque_other | payload | drift | column | constant
     form: str                     # the function in the term grammar, before scaling
     variables: tuple[str, ...]
     group: str
@@ -90,7 +96,8 @@ class Basis:
     def expression(self, coef: float) -> str:
         """coef * the scaled basis, in the term grammar (numbers to 6 significant digits)."""
         a = coef * self.norm
-        inner = self.form if not self.center else f"({self.form} - {self.center:.6g})"
+        c = self.center
+        inner = self.form if not c else f"({self.form} {'-' if c > 0 else '+'} {abs(c):.6g})"
         return f"{a:.6g}*{inner}"
 
 
@@ -112,6 +119,18 @@ def _funcs(n: int, quantity: str, idx: tuple, names: list[str]):
                             (lambda v, i=i, k=k: np.cos(k * _deg(v[f"q{i}"]))), False))
         for i in range(1, n + 1):
             out.append(("angle", f"q{i}", f"q{i}", (f"q{i}",), (lambda v, i=i: v[f"q{i}"]), False))
+        for i in range(2, n + 1):
+            for k in PHI_HARMONICS:
+                g = f"h{k}phi{i}"
+                out.append(("harmonic", g, f"sin({k}*pi/180*phi{i})", (f"phi{i}",),
+                            (lambda v, i=i, k=k: np.sin(k * _deg(v[f"phi{i}"]))), False))
+                out.append(("harmonic", g, f"cos({k}*pi/180*phi{i})", (f"phi{i}",),
+                            (lambda v, i=i, k=k: np.cos(k * _deg(v[f"phi{i}"]))), False))
+        # the side joint j came from: a step (centred: its mean is an offset) and the step times
+        # the torque (the band of a friction hysteresis grows with the load)
+        out.append(("history", f"dir{j}", f"dir{j}", (f"dir{j}",), (lambda v: v[f"dir{j}"]), True))
+        out.append(("history_torque", f"dir{j}*tau{j}", f"dir{j}*tau{j}", (f"dir{j}", f"tau{j}"),
+                    (lambda v: v[f"dir{j}"] * v[f"tau{j}"]), False))
         out.append(("torque_power", f"tau{j}^3", f"tau{j}**3", (f"tau{j}",), (lambda v: v[f"tau{j}"] ** 3), False))
         out.append(("torque_power", f"tau{j}|tau{j}|", f"tau{j}*abs(tau{j})", (f"tau{j}",),
                     (lambda v: v[f"tau{j}"] * np.abs(v[f"tau{j}"])), False))
@@ -130,9 +149,13 @@ def _funcs(n: int, quantity: str, idx: tuple, names: list[str]):
 
 
 def basis_values(model, tau: np.ndarray) -> dict:
-    """Per pose, every variable a basis may use: q (deg), tau, sample, payload, extra columns."""
+    """Per pose, every variable a basis may use: q and phi (deg), tau, dir, sample, payload, extra
+    columns."""
     rec, n = model.rec, model.n
     values = {f"q{j + 1}": np.degrees(rec.q[:, j]) for j in range(n)}
+    phi = absolute_angles_deg(np.degrees(rec.q))
+    values.update({f"phi{j + 1}": phi[:, j] for j in range(n)})
+    values.update(rec.history)
     values.update({f"tau{j + 1}": tau[:, j] for j in range(n)})
     values["sample"] = np.asarray(rec.sample, dtype=float)
     values["payload"] = model.payload

@@ -27,6 +27,23 @@ RULES = [
      "routed across joint {other}, or a misaligned axis)"),
     ("encoder_scale", lambda q, f, v, p: q == "joint_angle" and f == "angle" and _var_joint(v, "q") == p.get("joint"),
      "joint {joint}'s error grows in proportion to its own angle: an encoder scale or gear-ratio error"),
+    ("cable_along_arm", lambda q, f, v, p: q == "joint_angle" and f == "harmonic" and (_var_joint(v, "phi") or 0) > (p.get("joint") or 0),
+     "joint {joint}'s angle error follows the orientation of link {link_of} to gravity ({var}): a cable or hose "
+     "hanging along the arm beyond the joint, or a gravity-loaded cable drive"),
+    ("counterweight", lambda q, f, v, p: q == "joint_angle" and f == "harmonic" and _var_joint(v, "phi") == p.get("joint"),
+     "joint {joint}'s angle error follows the orientation of its own link to gravity ({var}): a counterweight or "
+     "balancing spring on link {link_of}, or a cable hanging from it"),
+    ("orientation_load", lambda q, f, v, p: q == "joint_angle" and f == "harmonic" and _var_joint(v, "phi") is not None,
+     "joint {joint}'s angle error follows the orientation of link {link_of} to gravity ({var}): a load hanging "
+     "from link {link_of} (a cable, hose or counterweight) that acts across joint {joint}"),
+    ("encoder_play", lambda q, f, v, p: q == "joint_angle" and f == "history",
+     "joint {joint}'s angle depends on the side it approached its pose from ({var}): encoder-side play or a "
+     "friction hysteresis, a step of one size whatever the load (torque-side backlash follows the sign of "
+     "the torque instead: the named joint_backlash)"),
+    ("friction_hysteresis", lambda q, f, v, p: q == "joint_angle" and f == "history_torque",
+     "joint {joint}'s angle depends on the side it approached its pose from, more under a larger torque "
+     "({var}): a friction hysteresis in a compliant transmission (the belt or gear settles differently "
+     "going up than going down)"),
     ("nonlinear_stiffness", lambda q, f, v, p: q == "joint_angle" and f == "torque_power",
      "joint {joint} yields more than in proportion to its torque: a nonlinear (softening or stiffening) joint stiffness"),
     ("torque_coupling", lambda q, f, v, p: q == "joint_angle" and f == "torque_other",
@@ -52,6 +69,7 @@ WHAT = {"joint_angle": "angle of joint {joint}", "link_length": "length of link 
 def interpret(quantity: str, family: str, variable: str, place: dict, k: int | None = None) -> tuple[str, str]:
     """(effect name, one sentence) for a term of this form."""
     fields = {**place, "var": variable, "k": k or "", "other": _var_joint(variable, "q") or _var_joint(variable, "tau") or "",
+              "link_of": _var_joint(variable, "phi") or "",
               "what": WHAT[quantity].format(**{**{"joint": "", "link": "", "gauge": ""}, **place})}
     for name, match, sentence in RULES:
         if match(quantity, family, variable, place):

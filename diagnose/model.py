@@ -59,8 +59,10 @@ class RecordingModel:
         self.gauged = np.array(self.plant.has_gauges, dtype=bool)
         self.has_strain_channel = bool(rec.has_strain and np.any(self.strain_rows) and np.any(self.gauged))
         self.moment = np.array([b.moment for b in self.plant.beams])
-        # What terms may use besides q, tau and payload: the recording order and its extra columns.
-        self.term_values = {"sample": rec.sample, **rec.extra}
+        # What terms may use besides q, tau, phi and payload: the recording order, the history
+        # it gives (dir1..dirn, from the whole recording: a held-out fold keeps its rows') and
+        # the extra columns.
+        self.term_values = {"sample": rec.sample, **rec.history, **rec.extra}
         if not checked:
             check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
             self._check_in_range()
@@ -89,7 +91,9 @@ class RecordingModel:
     def _refuse_a_term_not_finite_on(self, i: int):
         """A term of the arm file that has no finite value on row i (`1/(sample-1)` on sample
         1) is the reason the row cannot be predicted: named with its place in the arm file."""
+        phi = cv.absolute_angles_deg(np.degrees(self.rec.q[i:i + 1]))
         values = {**{f"q{j + 1}": np.degrees(self.rec.q[i:i + 1, j]) for j in range(self.n)},
+                  **{f"phi{j + 1}": phi[:, j] for j in range(self.n)},
                   **{f"tau{j + 1}": np.zeros(1) for j in range(self.n)},
                   "payload": self.payload[i:i + 1],
                   **{k: np.asarray(v, dtype=float)[i:i + 1] for k, v in self.term_values.items()}}

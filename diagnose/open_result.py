@@ -14,6 +14,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from flexarm.conventions import absolute_angles_deg
 from flexarm.vocabulary import QUANTITIES
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_search as OS
@@ -25,7 +26,9 @@ _CONSTANT_OF = {"joint_angle": "joint_offset", "link_length": "link_length"}
 
 
 def _values(model, fit) -> dict:
-    return OS.test_variables(model, fit) | {"payload": model.payload}
+    phi = absolute_angles_deg(np.degrees(model.rec.q))
+    return (OS.test_variables(model, fit) | {"payload": model.payload} | model.rec.history
+            | {f"phi{j + 1}": phi[:, j] for j in range(model.n)})
 
 
 def _expression(parts) -> tuple[str, str, int | None]:
@@ -82,7 +85,8 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
                 a = parts[0][1] * b0.norm
                 d = fit.value_of(const)
                 if a != 0:
-                    expr = f"{a:.6g}*({b0.form} - {b0.center - d / a:.6g})"
+                    c = b0.center - d / a
+                    expr = f"{a:.6g}*({b0.form} {'-' if c >= 0 else '+'} {abs(c):.6g})"
                     size = size + d
                     folded.add(const)
         var = b0.variables[0] if b0.variables else ""

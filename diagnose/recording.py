@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import tolerances as tol
-from flexarm.conventions import MICRO
+from flexarm.conventions import MICRO, history_directions
 from flexarm.errors import InputError, located
 from flexarm.numbers import is_decimal, parse_decimal
 
@@ -25,8 +25,10 @@ from flexarm.numbers import is_decimal, parse_decimal
 _Q = re.compile(r"q([1-9][0-9]*)", re.ASCII)
 _QCMD = re.compile(r"q([1-9][0-9]*)_cmd", re.ASCII)
 _EPS = re.compile(r"eps([1-9][0-9]*)_([1-9][0-9]*)", re.ASCII)
+# the side joint j came to the row's pose from (-1, 0, +1): overrides what the order gives
+_DIR = re.compile(r"dir([1-9][0-9]*)", re.ASCII)
 # what a known column looks like once case, width and leading zeros are forgiven
-_NEAR = re.compile(r"(q\d+(_cmd)?|eps\d+_\d+|x|y|phi|payload|sample)")
+_NEAR = re.compile(r"(q\d+(_cmd)?|eps\d+_\d+|dir\d+|x|y|phi|payload|sample)")
 _SCALARS = {"x", "y", "phi", "payload", "sample"}
 # Optional columns whose empty fields mean "not measured in this row" rather than an error.
 _MAY_BE_EMPTY = {"phi", "payload"}
@@ -57,6 +59,10 @@ class Recording:
     noise: dict | None = None
     noise_line: int | None = None
     extra: dict = field(default_factory=dict)    # other numeric columns: name -> (N,)
+    # (N, n) dir{j} of each row (docs/adr/0016): the sign of joint j's last change up to it in
+    # the order of `sample`, of q{j}_cmd where recorded, else of the encoder angles; 0 for the
+    # first pose; a dir{j} column gives it instead
+    directions: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -73,7 +79,15 @@ class Recording:
         return Recording(self.path, self.q[rows], self.x[rows], self.y[rows], pick(self.phi),
                          pick(self.eps), pick(self.payload), self.sample[rows], pick(self.q_cmd),
                          self.lines[rows], list(self.notes), self.ignored_columns, self.noise,
-                         self.noise_line, {k: v[rows] for k, v in self.extra.items()})
+                         self.noise_line, {k: v[rows] for k, v in self.extra.items()}, pick(self.directions))
+
+    @property
+    def history(self) -> dict:
+        """dir1..dirn per pose, the term grammar's history variables (computed on the whole
+        recording, so a subset keeps each row's own)."""
+        if self.directions is None:
+            return {}
+        return {f"dir{j + 1}": self.directions[:, j] for j in range(self.directions.shape[1])}
 
 
 def load_recording(path, arm, *, min_rows: int = tol.RECORDING_MIN_ROWS) -> Recording:
@@ -138,13 +152,31 @@ def parse_recording(raw: bytes | str, arm, *, path="<recording>", min_rows: int 
         i = int(np.argmax(np.nan_to_num(payload, nan=0.0) < 0))
         raise RecordingError(path, rows[i][0], "payload", f"a weight cannot be negative ({payload[i]:g})")
 
+    directions = _directions(q_cmd if q_cmd is not None else q, sample, cols, col, rows, n, path)
     extra, non_numeric = _extra_columns(unknown, header, header_line, rows, path)
     notes = _notes(noise, noise_line, comments, blanks, empty_counts, unknown, data, cols, N, extra, non_numeric)
     notes[1 if noise is not None else 0:0] = absent_notes
     declared = None if noise is None else {k: v for k, v in noise.items() if k != "as_given"}
     return Recording(str(path), q, col("x"), col("y"), col("phi") * deg if "phi" in cols else None,
                      eps, payload, sample, q_cmd, np.array([r[0] for r in rows]), notes, tuple(non_numeric),
-                     declared, noise_line, extra)
+                     declared, noise_line, extra, directions)
+
+
+def _directions(seq, sample, cols, col, rows, n, path) -> np.ndarray:
+    """dir{j} per row: the history in the recording's order (flexarm.conventions), or the column."""
+    order = np.argsort(sample, kind="stable")
+    out = np.empty_like(seq)
+    out[order] = history_directions(seq[order])
+    for j in range(1, n + 1):
+        name = f"dir{j}"
+        if name in cols:
+            v = col(name)
+            bad = ~np.isin(v, (-1.0, 0.0, 1.0))
+            if np.any(bad):
+                i = int(np.argmax(bad))
+                raise RecordingError(path, rows[i][0], name, f"a direction is -1, 0 or 1, got {v[i]:g}")
+            out[:, j - 1] = v
+    return out
 
 
 def _lines(text: str, path, n: int):
@@ -290,7 +322,7 @@ def _usable_name(name: str, line, path) -> bool:
     from flexarm.derive.expr import TERM_FUNCTION_NAMES
     if name in ("pi", "l") or name in TERM_FUNCTION_NAMES or JOINT_VARIABLE_RE.fullmatch(name) or keyword.iskeyword(name):
         raise RecordingError(path, line, name, f"{name!r} is a name of the term grammar (pi, l, "
-                             "functions, q1.., tau1..): a term in it would read back as that; rename the column")
+                             "functions, q1.., tau1.., phi1..): a term in it would read back as that; rename the column")
     return TERM_NAME_RE.fullmatch(name) is not None
 
 
@@ -364,6 +396,12 @@ def _columns(header, line, n, arm, path) -> dict[str, int]:
         if m:
             i = int(m.group(1))
             if not 1 <= i <= n:
+                raise RecordingError(path, line, name, f"the arm has {n} joint(s)")
+            cols[name] = k
+            continue
+        m = _DIR.fullmatch(name)
+        if m:
+            if not 1 <= int(m.group(1)) <= n:
                 raise RecordingError(path, line, name, f"the arm has {n} joint(s)")
             cols[name] = k
             continue

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from tests._imports import imported_names
+from flexarm.conventions import history_directions
 from flexarm.diagnose.proofs import generate_open as G
 from flexarm.diagnose.proofs import prove_open as P
 from flexarm.sim.plant import Plant
@@ -26,7 +27,7 @@ def arm_set():
 
 @pytest.fixture(scope="module")
 def cases(arm_set):
-    return {f: G.make_case(i, SEED, f, arm_set=arm_set) for i, f in enumerate(G.FAMILIES)}
+    return {f: G.make_case(i, SEED, f, arm_set=arm_set) for i, f in enumerate(G.ALL_FAMILIES)}
 
 
 def test_open_generator_does_not_use_the_diagnosis():
@@ -89,7 +90,7 @@ def _smoother_r2(v, d, w, k=4):
     return 1.0 - np.sum(w * (d - pred) ** 2) / np.sum(w * (d - mean) ** 2), pred
 
 
-@pytest.mark.parametrize("family", list(G.FAMILIES))
+@pytest.mark.parametrize("family", list(G.ALL_FAMILIES))
 def test_each_family_is_in_the_recording_and_follows_its_variable(family, cases, arm_set):
     """The nominal plant's residual, read back through the plant's own named physics (a joint
     offset or a link length as the probe), is several times the noise and follows the truth's
@@ -102,7 +103,7 @@ def test_each_family_is_in_the_recording_and_follows_its_variable(family, cases,
     q = np.radians(np.stack([col[f"q{j + 1}"] for j in range(n)], axis=1))
     plant = Plant(arm)
     st = plant.solve(q, col["payload"])
-    where = G.FAMILIES[family][0]
+    where = G.ALL_FAMILIES[family][0]
     if where == "gauge":
         i, g = case.place["link"] - 1, case.place["gauge"] - 1
         d = col[f"eps{i + 1}_{g + 1}"] - st.strains[:, i, g] * 1e6
@@ -123,6 +124,9 @@ def test_each_family_is_in_the_recording_and_follows_its_variable(family, cases,
         return
     var = {"sample": col["sample"], **{k: col[k] for k in case.columns},
            **{f"q{j + 1}": col[f"q{j + 1}"] for j in range(n)}, **{f"tau{j + 1}": st.tau[:, j] for j in range(n)}}
+    qd = np.stack([col[f"q{j + 1}"] for j in range(n)], axis=1)       # rows in the order of `sample`
+    var.update({f"phi{j + 1}": np.cumsum(qd, axis=1)[:, j] for j in range(n)})
+    var.update({f"dir{j + 1}": history_directions(qd)[:, j] for j in range(n)})
     v = var[case.variable]
     r2, smooth = _smoother_r2(v, d, w)
     r2_shuffled, _ = _smoother_r2(np.random.default_rng(0).permutation(v), d, w)
@@ -187,15 +191,19 @@ def test_sindy_anchor_on_a_stub_dictionary(arm_set, monkeypatch):
 
 def test_small_open_prove_gives_the_table():
     cases = P.plan(1, 2)
-    assert [c[1] for c in cases] == [*G.FAMILIES, None, None] and [c[2] for c in cases[-2:]] == [True, False]
+    assert [c[1] for c in cases] == [*G.FAMILIES, None, None, *G.ROUND_TWO]
+    assert [c[2] for c in cases[len(G.FAMILIES):][:2]] == [True, False]
+    # issue 22's families come after the nulls: the cases before them are those of before
+    assert [c[0] for c in cases[:len(G.FAMILIES) + 2]] == list(range(len(G.FAMILIES) + 2))
+    assert P.plan(1, 2, ["hysteresis"]) == [c for c in cases if c[1] in (None, "hysteresis")]
     from flexarm.diagnose.proofs.prove import run_all
     results = run_all(2027, cases, 2, False, 1.0, P.run_case)
     summary = P.summarise(results)
     json.dumps(summary)
     json.dumps(results)
     tot = summary["total"]
-    assert set(summary["per_family"]) == set(G.FAMILIES)
-    assert tot["cases"] == len(G.FAMILIES) and (tot["nulls_declared"], tot["nulls_undeclared"]) == (1, 1)
+    assert set(summary["per_family"]) == set(G.ALL_FAMILIES)
+    assert tot["cases"] == len(G.ALL_FAMILIES) and (tot["nulls_declared"], tot["nulls_undeclared"]) == (1, 1)
     for r in results:
         assert {"detected", "held_out_ratio", "nominal_ratio", "false_alarm", "sindy"} <= set(r)
         assert r["held_out_ratio"] > 0 and (r["family"] is None) == ("localised" not in r)
@@ -204,7 +212,7 @@ def test_small_open_prove_gives_the_table():
                  "false alarms on nulls with a noise line", "false alarms on nulls without a noise line",
                  "SINDy"):
         assert line in text
-    assert all(f in text for f in G.FAMILIES) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
+    assert all(f in text for f in G.ALL_FAMILIES) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
 
 
 def test_open_prove_bad_arguments_exit_2():

@@ -15,6 +15,12 @@ diagnosis (a test checks the imports): the truth is the plant's, never the searc
     drift                joint_angle   joint j   d*(sample - s0)                      sample
     gauge_thermal_drift  gauge         (i, g)    b*(temperature - T0) microstrain     temperature
     gauge_zero_offset    gauge         (i, g)    constant microstrain                 (none)
+    absolute_angle       joint_angle   joint j   A*sin(phi_i*pi/180 + ph), i >= j, 2  phi_i
+    hysteresis           joint_angle   joint j   -h*dir_j (the link trails the motor) dir_j
+
+The last two (issue 22, docs/adr/0016: a cable along the arm or a counterweight; encoder-side play
+or friction hysteresis) are `ROUND_TWO` families: their cases come after the nulls, so the cases
+of the families before them are the same as without them.
 
 Sizes: a joint or link family's largest tool-point displacement over the recording's poses is
 3-10x the pose noise (log-uniform, like the concealed-effect proof); a gauge family's largest
@@ -77,6 +83,11 @@ FAMILIES = {
     "gauge_thermal_drift": ("gauge", "gauge", True, True),
     "gauge_zero_offset": ("gauge", "gauge", True, False),
 }
+ROUND_TWO = {
+    "absolute_angle": ("joint", "joint_angle", False, False),
+    "hysteresis": ("joint", "joint_angle", False, False),
+}
+ALL_FAMILIES = {**FAMILIES, **ROUND_TWO}
 
 
 @dataclass
@@ -145,11 +156,17 @@ def _expression(rng, family, place, n, N):
         return f"C*(temperature - {T0:g})", "temperature"
     if family == "gauge_zero_offset":
         return "C", None
+    if family == "absolute_angle":
+        j = place["joint"]
+        i = int(rng.integers(max(2, j), n + 1))
+        return f"C*sin(phi{i}*pi/180 + {rng.uniform(0, 2 * math.pi):.3f})", f"phi{i}"
+    if family == "hysteresis":
+        return f"-C*dir{place['joint']}", f"dir{place['joint']}"
     raise ValueError(family)
 
 
 def _place(rng, family, n, gauged):
-    where = FAMILIES[family][0]
+    where = ALL_FAMILIES[family][0]
     if where == "joint":
         return {"joint": int(rng.integers(1, n + 1))}
     if where == "link":
@@ -179,7 +196,7 @@ def _conditions(rng, n, count, payloads, temperature, humidity):
 
 def _visible(family, nominal_state, state):
     """Largest change the term makes, over the noise of the channel it shows in."""
-    if FAMILIES[family][0] == "gauge":
+    if ALL_FAMILIES[family][0] == "gauge":
         d = (state.strains - nominal_state.strains) * 1e6
         return float(np.nanmax(np.abs(d))) / NOISE_STRAIN_UE
     d = np.hypot(*(state.pose[:, :2] - nominal_state.pose[:, :2]).T)
@@ -197,7 +214,7 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     arm = arm_set[name]
     n = len(arm.links)
     nominal = Plant(arm)
-    needs_strain, needs_temp = (FAMILIES[family][2], FAMILIES[family][3]) if family else (False, False)
+    needs_strain, needs_temp = (ALL_FAMILIES[family][2], ALL_FAMILIES[family][3]) if family else (False, False)
     strains = needs_strain or rng.random() < 0.75
     declared = bool(rng.random() < 0.5) if declared is None else bool(declared)
     temperature = needs_temp or rng.random() < 0.25
@@ -211,12 +228,12 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     truth_plant = nominal
     if family:
         place = _place(rng, family, n, nominal.has_gauges)
-        quantity = FAMILIES[family][1]
+        quantity = ALL_FAMILIES[family][1]
         template, variable = _expression(rng, family, place, n, count_a)
         # Size it: the visible size of a unit coefficient on A, scaled to the drawn visibility
         # (one correction step for the torque-dependent term, which is not linear in C).
         target = size_scale * math.exp(rng.uniform(*np.log(VISIBLE)))
-        sign = 1.0 if family == "nonlinear_stiffness" else float(rng.choice([-1.0, 1.0]))
+        sign = 1.0 if family in ("nonlinear_stiffness", "hysteresis") else float(rng.choice([-1.0, 1.0]))
         st0 = _solve(nominal, qa, pa, va)
         coef = sign * _unit(family)
         for _ in range(3):

@@ -39,6 +39,9 @@ def add_arguments(p):
     p.add_argument("--per-family", type=option_int, default=None,
                    help="with --open-world: cases per family of physics (default 15); with --closed-loop: "
                         "per named effect and per open-world family (default 2)")
+    p.add_argument("--families", metavar="NAMES",
+                   help="with --open-world: only these families (comma-separated) and the nulls, the "
+                        "same cases as in the whole run")
     p.add_argument("--closed-loop", action="store_true",
                    help="each case through diagnose, --improved, derive and the compensation loop on the true "
                         "plant: the pose error of the nominal, improved and true controllers "
@@ -61,6 +64,9 @@ def run(args) -> int:
         outpaths.check_file("--json", args.json)
     if not args.scale > 0:
         raise InputError("--scale: must be positive")
+    families = [f.strip() for f in args.families.split(",") if f.strip()] if args.families else None
+    if families is not None and not args.open_world:
+        raise InputError("--families: only with --open-world")
     t0 = time.perf_counter()
     from flexarm.diagnose.proofs.prove import jsonable, listing, plan, run_all, summarise, table
     if args.closed_loop:
@@ -73,7 +79,10 @@ def run(args) -> int:
             print(O.listing(results))
     elif args.open_world:
         from flexarm.diagnose.proofs import prove_open as O
-        cases = O.plan(args.per_family, args.nulls)
+        try:
+            cases = O.plan(args.per_family, args.nulls, families)
+        except ValueError as exc:
+            raise InputError(f"--families: {exc}") from None
         results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
         summary = O.summarise(results)
         print(O.table(summary))

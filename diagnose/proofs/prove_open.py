@@ -56,11 +56,20 @@ def _arm_set():
 
 def plan(per_family: int, n_null: int, families=None):
     """(index, family, declared) of every case; each family's cases and the nulls alternate
-    between a declared noise line and none."""
-    families = tuple(families or G.FAMILIES)
-    out = [(k * len(families) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(families)]
-    base = per_family * len(families)
+    between a declared noise line and none. Issue 22's families (ROUND_TWO) come after the
+    nulls, so the cases before them keep their indices (and draws). `families`: only those
+    (and the nulls), the same cases as in the whole run."""
+    old, later = tuple(G.FAMILIES), tuple(G.ROUND_TWO)
+    out = [(k * len(old) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(old)]
+    base = per_family * len(old)
     out += [(base + k, None, k % 2 == 0) for k in range(n_null)]
+    base += n_null
+    out += [(base + k * len(later) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(later)]
+    if families:
+        unknown = sorted(set(families) - set(G.ALL_FAMILIES))
+        if unknown:
+            raise ValueError(f"unknown family {unknown[0]!r} (known: {', '.join(G.ALL_FAMILIES)})")
+        out = [c for c in out if c[1] is None or c[1] in families]
     return out
 
 
@@ -238,7 +247,7 @@ def summarise(results) -> dict:
     concealed = [r for r in results if r["family"]]
     nulls = [r for r in results if not r["family"]]
     per = {}
-    for fam in G.FAMILIES:
+    for fam in G.ALL_FAMILIES:
         rs = [r for r in concealed if r["family"] == fam]
         if rs:
             per[fam] = _row(rs)
