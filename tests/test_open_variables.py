@@ -311,3 +311,99 @@ def test_a_leading_step_is_approached_from_beyond_or_said(tmp_path):
             if cctl is not None:
                 assert results[0].status == results[1].status and np.array_equal(results[0].q, results[1].q)
     assert converged >= 3
+
+
+# ------------------------------------------------------------------------------ recordings
+
+_CSV = """sample,q1,q2,q3,x,y{extra}
+{rows}"""
+
+
+def _recording(rows, extra=""):
+    from flexarm.derive.armfile import load_arm
+    from flexarm.diagnose.recording import parse_recording
+    arm = load_arm("feng3")
+    body = "\n".join(rows)
+    return parse_recording(_CSV.format(extra=extra, rows=body), arm, path="r.csv", min_rows=3)
+
+
+def test_a_recording_carries_its_history_in_its_order():
+    """dir of a row: the sign of the joint's last change in the order of `sample` (rows may come
+    in another order), of the commands where the recording has them; a dir column gives it."""
+    rows = ["3,12,5,1,40,10", "1,10,5,0,41,10", "2,11,6,0,42,10", "4,11,4,1,43,10"]
+    rec = _recording(rows)
+    # in sample order: (10,5,0) (11,6,0) (12,5,1) (11,4,1); rows as in the file: 3, 1, 2, 4
+    assert rec.directions.tolist() == [[1, -1, 1], [0, 0, 0], [1, 1, 0], [-1, -1, 1]]
+    assert rec.subset([3, 0]).history["dir2"].tolist() == [-1, -1]
+    cmd = ["3,12,5,1,40,10,12,5,1", "1,10,5,0,41,10,10,5,0", "2,11,6,0,42,10,11,6,2", "4,11,4,1,43,10,11,4,1"]
+    rec = _recording(cmd, ",q1_cmd,q2_cmd,q3_cmd")
+    assert rec.directions[:, 2].tolist() == [-1, 0, 1, -1]        # the commands' 0 -> 2 -> 1 -> 1
+    rec = _recording([r + ",1" for r in rows], ",dir2")
+    assert rec.directions[:, 1].tolist() == [1, 1, 1, 1]
+    from flexarm.diagnose.recording import RecordingError
+    with pytest.raises(RecordingError, match="dir2.*-1, 0 or 1"):
+        _recording([r + ",0.5" for r in rows], ",dir2")
+    with pytest.raises(RecordingError, match="dir4.*3 joint"):
+        _recording([r + ",1" for r in rows], ",dir4")
+    with pytest.raises(RecordingError, match="phi2.*term grammar"):
+        _recording([r + ",1" for r in rows], ",phi2")
+
+
+# ------------------------------------------------------------------------------ found, then compensated
+
+def _found_case(family, seed=1993):
+    """The first case of `family` on feng3 in the open-world proof's generator (its A recording)."""
+    from flexarm.diagnose.proofs import generate_open as GO
+    arms = GO.arms()
+    for index in range(40):
+        case = GO.make_case(index, seed, family, declared=True, arm_set=arms)
+        if case.arm_name == "feng3":
+            return arms["feng3"], case
+    raise AssertionError("no feng3 case")
+
+
+def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp_path):
+    """Issue 22's acceptance: a recording of feng3 with encoder-side play concealed (the link
+    trails the motor by h at one joint); the diagnosis finds the term in dir; the --improved
+    file, derived, gives a controller that reaches targets on the true plant approaching from
+    below and from above, removing most of what the nominal controller leaves."""
+    from flexarm.derive.armfile import load_arm
+    from flexarm.diagnose.diagnosis import diagnose
+    from flexarm.diagnose.improved import write_improved
+    from flexarm.diagnose.proofs import generate_open as GO
+    from flexarm.diagnose.recording import parse_recording
+    from flexarm.sim.plant import Plant
+    arm, case = _found_case("hysteresis")
+    j = case.place["joint"]
+    res = diagnose(arm, parse_recording(case.a.csv, arm, path="a.csv"))
+    found = [f for f in res.findings if f.get("joint") == j and f"dir{j}" in (f.get("depends_on") or ())]
+    assert found and found[0]["effect"] == "encoder_play" and not found[0]["tentative"], res.findings
+    improved = tmp_path / "improved.yaml"
+    write_improved(arm, res, improved)
+    gen = tmp_path / "g"
+    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(improved), "--out", str(gen)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    ctrl = Controller.from_generated(str(gen / arm.name))
+    assert f"dir{j}" in ctrl.inputs
+    nominal = Controller.from_generated("feng3")
+    truth = Plant(GO.with_terms(arm, [case.term]))
+    tolerance = rp.load(gen / arm.name).tolerance
+    rng = np.random.default_rng(3)
+    errors = {"improved": [], "nominal": []}
+    for _ in range(4):
+        qt = np.radians([rng.uniform(10, 80), rng.uniform(-120, -30), rng.uniform(-60, 60)])
+        target = truth.solve(qt, 0.0, {f"dir{k}": 1.0 for k in (1, 2, 3)}).pose
+        for side in (1.0, -1.0):
+            q0 = qt + side * rng.uniform(0.005, 0.1, 3)
+            for name, c in (("improved", ctrl), ("nominal", nominal)):
+                a = _Arm(truth, q0, [side] * 3)
+                kw = {k: v for k, v in (("payload", P), (f"dir{j}", side)) if k in c.inputs}
+                r = c.run(target, a.sense, q0, **kw)
+                assert r.status == Status.CONVERGED
+                errors[name].append(math.hypot(*(truth.solve(r.q, P, a.variables()).pose - target)[:2]))
+    imp, nom = np.array(errors["improved"]), np.array(errors["nominal"])
+    # the play is 3-10x the pose noise at the tool: the nominal loop keeps it, the improved one
+    # keeps only what the fit missed (a few per cent of the step)
+    assert np.median(nom) > 10 * tolerance
+    assert np.all(imp <= tolerance + 0.2 * (nom - tolerance)), (imp, nom)
