@@ -64,7 +64,7 @@ def run(args) -> int:
     else:
         sys.stdout.write(report_text(res))
         if args.improved:
-            skipped = [f for f in res.findings if f["tentative"]] if not args.improved_tentative else []
+            skipped = [f for f in res.findings if f.tentative] if not args.improved_tentative else []
             sys.stdout.write(f"improved model written to {args.improved}"
                              + (f" without the {len(skipped)} tentative finding(s) (--improved-tentative writes them)"
                                 if skipped else "") + "\n")

@@ -3,14 +3,15 @@
 Compares a recording with the model of the arm file, finds where they disagree, names the
 physics left out, fits it on the full model and shows the fit improve
 (../shared/spec/diagnosis.md). The search itself is flexarm.diagnose.search; this module runs it
-(twice when rows with gross errors had to be flagged) and builds the `Result` that the report
-(flexarm.diagnose.report), the summary prose (.summary), the plot (.plot) and the improved arm
-file (.improved) read; the command is flexarm.diagnose.command.
+(twice when rows with gross errors had to be flagged) and builds the `Diagnosis`
+(flexarm.diagnose.result: typed findings, frozen) that the report (flexarm.diagnose.report), the
+summary prose (.summary), the plot (.plot) and the improved arm file (.improved) read; the
+command is flexarm.diagnose.command.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import replace
 
 import numpy as np
 
@@ -23,53 +24,12 @@ from flexarm.diagnose import selector as SL
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import depends_on, unit
 from flexarm.diagnose.model import RecordingModel
+from flexarm.diagnose.result import CONFIDENT, Diagnosis, Entered, NamedFinding, strength
 from flexarm.diagnose.summary import summary_text
 from flexarm.vocabulary import BLOCKS
 
 
-@dataclass
-class Result:
-    search: SL.Search
-    findings: list[dict]
-    explained: bool
-    rms_before: dict
-    rms_after: dict
-    held_out: dict
-    noise: dict
-    summary: str
-    located: list[dict]
-    flagged_lines: list[int] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    evidence: list[dict] = field(default_factory=list)
-    remaining: list = field(default_factory=list)
-    screening: list = field(default_factory=list)   # (score, Candidate): the best few at the nominal model
-
-    def as_json(self) -> dict:
-        out = {"explained": self.explained, "findings": self.findings,
-               "residual_rms_before": self.rms_before, "residual_rms_after": self.rms_after,
-               "held_out_rms_after": self.held_out, "noise_estimate": self.noise,
-               "summary": self.summary}
-        fit = self.search.final
-        out["identifiability"] = {"rank": fit.ident["rank"], "condition": _finite(fit.ident["condition"]),
-                                  "parameters": fit.ident["columns"]}
-        out["where"] = [{"coordinate": d["coordinate"], "rms_before": display_rms(d), "follows": d["follows"],
-                         "r": _finite(d["r"])} for d in self.located]
-        out["flagged_rows"] = {"lines": self.flagged_lines, "why": f"residual above {tol.OUTLIER_Z:g} robust sigmas"}
-        out["not_identifiable"] = [c.label for c in self.search.unidentifiable]
-        out["notes"] = self.notes
-        return out
-
-
-def display_rms(d) -> float:
-    """A located coordinate's RMS in the report's units (length, deg, microstrain)."""
-    return BLOCKS[d["block"]].display(d["rms"])
-
-
-def _finite(v):
-    return v if isinstance(v, (int, float)) and math.isfinite(v) else None
-
-
-def diagnose(arm, rec) -> Result:
+def diagnose(arm, rec) -> Diagnosis:
     """The pipeline: the recording's model, the named search (again without rows with gross
     errors), what it leaves, the search beyond the vocabulary, the result."""
     model = RecordingModel(arm, rec)
@@ -82,7 +42,7 @@ def diagnose(arm, rec) -> Result:
     osr = _beyond_vocabulary(search, left, notes)
     res = result_of(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
     if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
-        _stability(search, res)
+        res = _stability(search, res)
     return res
 
 
@@ -142,7 +102,7 @@ def _beyond_vocabulary(search, left, notes):
     return osr
 
 
-def _stability(search: SL.Search, res: Result) -> None:
+def _stability(search: SL.Search, res: Diagnosis) -> Diagnosis:
     """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
     model = search.model
     N = model.rec.n
@@ -151,14 +111,13 @@ def _stability(search: SL.Search, res: Result) -> None:
         sub = RecordingModel(model.arm, model.rec.subset(np.delete(np.arange(N), i)), plant=model.plant)
         for c in SR.run(sub).final.cands:
             seen[c] = seen.get(c, 0) + 1
-    for f, c in zip(res.findings, search.final.cands):
-        f["leave_one_out"] = f"{seen.get(c, 0)}/{N}"
+    findings = [replace(f, leave_one_out=f"{seen.get(c, 0)}/{N}") for f, c in zip(res.findings, search.final.cands)]
     others = sorted(((k, c) for c, k in seen.items() if c not in search.final.cands), key=lambda t: -t[0])
-    text = "; ".join(f"{c.label} {f['leave_one_out']}" for f, c in zip(res.findings, search.final.cands))
-    res.summary += f" Leaving one pose out, the search finds {text}"
+    text = "; ".join(f"{c.label} {f.leave_one_out}" for f, c in zip(findings, search.final.cands))
+    summary = res.summary + f" Leaving one pose out, the search finds {text}"
     if others:
-        res.summary += " (also picked: " + ", ".join(f"{c.label} {k}/{N}" for k, c in others[:3]) + ")"
-    res.summary += "."
+        summary += " (also picked: " + ", ".join(f"{c.label} {k}/{N}" for k, c in others[:3]) + ")"
+    return replace(res, findings=tuple(findings) + res.findings[len(findings):], summary=summary + ".")
 
 
 def _rms(blocks) -> dict:
@@ -182,7 +141,7 @@ def _noise(fit) -> dict:
     return out
 
 
-def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Result:
+def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Diagnosis:
     """The result of a finished named search and, when it ran, the search beyond the vocabulary."""
     findings, evid = _named_findings(search)
     fin = search.final
@@ -196,10 +155,6 @@ def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> R
         held_blocks = osr.cv_final["blocks"]
     elif left is not None and left["left"] and not remaining:
         remaining = [(0.0, w, "", 0.0) for w in left["why"]]
-    explained = not remaining
-    rms_before, rms_after = _rms(search.nominal.blocks), _rms(fin.blocks)
-    held = _rms(held_blocks)
-    noise = _noise(fin)
     if left is not None:
         if left.get("weak"):
             notes.append(left["weak"])
@@ -207,44 +162,56 @@ def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> R
             if d["suspicious"]:
                 notes.append(f"the {d['block']} residual is only {d['ratio']:.2f} times the declared noise: "
                              "the declaration looks too large")
-    located = EV.locate(search)
+    model, named = search.model, search.final
+    res = Diagnosis(
+        findings=tuple(findings), explained=not remaining, rms_before=_rms(search.nominal.blocks),
+        rms_after=_rms(fin.blocks), held_out=_rms(held_blocks), noise=_noise(fin), summary="",
+        located=tuple(EV.locate(search)), flagged_lines=tuple(flagged_lines), notes=tuple(notes),
+        evidence=tuple(evid), remaining=tuple(remaining),
+        screening=tuple((score, c.label) for score, c, _ in search.fitter.screen(search.nominal, search.fitter.cands)[:6]),
+        identifiability=dict(named.ident), not_identifiable=tuple(c.label for c in search.unidentifiable),
+        rejected=tuple((c.label, why) for c, why in search.rejected), recording=model.rec.path,
+        poses=model.rec.n, arm=str(model.arm.path or model.arm.name), units=dict(model.arm.units),
+        rigid_links=tuple(model.rigid_links), strains=bool(model.rec.has_strain), parameters=len(named.cands),
+        search=search)
     declared = {d["block"]: d["ratio"] for d in (left or {}).get("declared", ())}
-    summary = summary_text(search, findings, remaining, rms_before, rms_after, held, noise, located, declared)
-    screening = [(score, c) for score, c, _ in search.fitter.screen(search.nominal, search.fitter.cands)[:6]]
-    return Result(search, findings, explained, rms_before, rms_after, held, noise, summary, located,
-                  flagged_lines, notes, evid, remaining, screening)
+    return replace(res, summary=summary_text(res, declared))
 
 
 def _named_findings(search: SL.Search):
-    """A finding and its evidence per step of the named search, valued by the final joint fit."""
-    arm = search.model.arm
+    """A finding and its evidence per step of the named search, valued by the final joint fit
+    (values of earlier findings move when later ones join)."""
+    arm, fin = search.model.arm, search.final
     findings, evid = [], []
-    for step in search.steps:
+    for i, step in enumerate(search.steps):
         c = step.cand
         ev = EV.evidence(search, step)
         evid.append(ev)
-        k = step.fit.cands.index(c)
-        f = {"effect": c.effect, **c.place(), "value": float(step.fit.values[k]),
-             "unit": unit(c.effect, arm.units), "stderr": float(step.fit.stderr[k]),
-             "depends_on": depends_on(c, search.model.n),
-             "delta_bic": float(step.fit.bic - step.prev.bic), "delta_ebic": float(step.fit.crit - step.prev.crit),
-             "channel": ev["channel"], "coordinate": ev["coordinate"], "where": ev["where"],
-             "variable": ev["variable"],
-             # A rival chosen later as an effect of its own is no longer an alternative.
-             "aliases": [a.label for a, _ in step.aliases if a not in search.final.cands],
-             "alias_reasons": [why for a, why in step.aliases if a not in search.final.cands],
-             "delta_ebic_final": float(-step.earned) if step.earned is not None else None,
-             "evidence": ev["text"], "strength": strength(_graded(step)),
-             "delta_ebic_graded": float(_graded(step))}      # the number the strength is read from
-        # Below "strong" the data only lean towards the effect: a repair to check, not to make.
-        f["tentative"] = f["strength"] not in CONFIDENT
-        findings.append(f)
-    # Values of earlier findings move when later ones join: report the final joint fit.
-    fin = search.final
-    for f, c in zip(findings, fin.cands):
-        k = fin.cands.index(c)
-        f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
+        # the final fit lists the steps' effects in their order
+        at, k = (fin, i) if i < len(fin.cands) else (step.fit, step.fit.cands.index(c))
+        graded = _graded(step)
+        grade = strength(graded)
+        entered = Entered(coordinate=ev["coordinate"], where=ev["where"], variable=ev["variable"],
+                          delta_ebic_final=float(-step.earned) if step.earned is not None else None,
+                          delta_ebic_graded=float(graded), held_out=(step.cv_prev, step.cv_new),
+                          rivals=tuple((a.label, why) for a, why in step.aliases))
+        # A rival chosen later as an effect of its own is no longer an alternative.
+        rivals = [(a, why) for a, why in step.aliases if a not in fin.cands]
+        findings.append(NamedFinding(
+            effect=c.effect, place=c.where, value=float(at.values[k]), unit=unit(c.effect, arm.units),
+            stderr=float(at.stderr[k]), depends_on=tuple(depends_on(c, search.model.n)),
+            delta_bic=float(step.fit.bic - step.prev.bic), delta_ebic=float(step.fit.crit - step.prev.crit),
+            channel=ev["channel"], evidence=ev["text"], strength=grade,
+            # Below "strong" the data only lean towards the effect: a repair to check, not to make.
+            tentative=grade not in CONFIDENT,
+            aliases=tuple(a.label for a, _ in rivals), alias_reasons=tuple(why for _, why in rivals),
+            entered=entered))
     return findings, evid
+
+
+# A named effect the search beyond the vocabulary added beside its terms has no step of its own
+# to be graded on: it is reported as positive evidence (tentative), "chosen with the terms".
+WITH_TERMS = "positive"
 
 
 def _with_terms(search: SL.Search, osr, findings, evid, notes):
@@ -257,8 +224,7 @@ def _with_terms(search: SL.Search, osr, findings, evid, notes):
     for f, c, ev in zip(findings, search.final.cands, evid):
         if c in fin.cands and c not in folded:
             k = fin.cands.index(c)
-            f["value"], f["stderr"] = float(fin.values[k]), float(fin.stderr[k])
-            kept.append((f, ev))
+            kept.append((replace(f, value=float(fin.values[k]), stderr=float(fin.stderr[k])), ev))
         elif c in folded:
             notes.append(f"{c.label} is folded into the term at its place (a centred variable's constant)")
         else:
@@ -266,23 +232,12 @@ def _with_terms(search: SL.Search, osr, findings, evid, notes):
     for c in fin.cands:       # named effects the open search added
         if c.term is None and c not in search.final.cands and c not in folded:
             k = fin.cands.index(c)
-            kept.append(({"effect": c.effect, **c.place(), "value": float(fin.values[k]),
-                          "unit": unit(c.effect, arm.units), "stderr": float(fin.stderr[k]),
-                          "depends_on": depends_on(c, search.model.n), "channel": "pose",
-                          "aliases": [], "alias_reasons": [], "evidence": "chosen with the terms",
-                          "strength": "positive", "delta_bic": 0.0, "delta_ebic": 0.0}, None))
-    findings = [f for f, _ in kept] + terms
-    evid = [e for _, e in kept] + tevid
-    for f in terms:
-        f["strength"] = strength(f["delta_ebic"])
-    for f in findings:
-        f.setdefault("tentative", f["strength"] not in CONFIDENT)
-        f["tentative"] = f["tentative"] or f["strength"] not in CONFIDENT
-    return findings, evid
-
-
-GRADES = ("very strong", "strong", "positive", "weak")
-CONFIDENT = GRADES[:2]
+            kept.append((NamedFinding(
+                effect=c.effect, place=c.where, value=float(fin.values[k]), unit=unit(c.effect, arm.units),
+                stderr=float(fin.stderr[k]), depends_on=tuple(depends_on(c, search.model.n)), delta_bic=0.0,
+                delta_ebic=0.0, channel="pose", evidence="chosen with the terms", strength=WITH_TERMS,
+                tentative=WITH_TERMS not in CONFIDENT), None))
+    return [f for f, _ in kept] + terms, [e for _, e in kept] + tevid
 
 
 def _graded(step) -> float:
@@ -290,9 +245,3 @@ def _graded(step) -> float:
     whole final model (flexarm.diagnose.prune), as an EBIC change."""
     fwd = step.fit.crit - step.prev.crit
     return fwd if step.earned is None else max(fwd, -step.earned)
-
-
-def strength(delta: float) -> str:
-    """Kass & Raftery's (1995) reading of a BIC difference, applied to the extended BIC."""
-    d = -delta
-    return ("very strong" if d > 10 else "strong" if d > 6 else "positive" if d > 2 else "weak")

@@ -14,11 +14,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flexarm.vocabulary import QUANTITIES
+from flexarm.vocabulary import QUANTITIES, Place
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_search as OS
 from flexarm.diagnose.dictionary import Basis, PLACE_KEYS
 from flexarm.diagnose.interpretations import interpret
+from flexarm.diagnose.result import CONFIDENT, TermFinding, strength
 from flexarm.diagnose.selector import moves
 
 _CONSTANT_OF = {"joint_angle": "joint_offset", "link_length": "link_length"}
@@ -50,7 +51,7 @@ def signed_sum(terms) -> str:
     return out
 
 
-def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set]:
+def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dict], set]:
     """(findings, evidence, named candidates folded into a term) of the open search's final fit."""
     model, fit = search.model, osr.final
     values = _values(model, fit)
@@ -92,16 +93,16 @@ def term_findings(search, osr, units: dict) -> tuple[list[dict], list[dict], set
         unit = QUANTITIES[b0.quantity].unit_in(units)
         se = float(np.sqrt(np.sum([fit.stderr[fit.cands.index(c)] ** 2 for c in cs])))
         channel = "strain" if (b0.quantity == "gauge" and model.has_strain_channel) else "pose"
-        f = {"effect": name, **place, "quantity": b0.quantity, "expression": expr,
-             "depends_on": list(b0.variables), "interpretation": sentence,
-             "value": float(np.max(np.abs(size))), "unit": unit, "stderr": se,
-             "delta_bic": float(st.fit.crit - st.prev.crit) if st else 0.0,
-             "delta_ebic": float(st.fit.crit - st.prev.crit) if st else 0.0,
-             "channel": channel, "variable": var, "aliases": [], "alias_reasons": [],
-             "evidence": f"the {b0.quantity.replace('_', ' ')} correction follows {var or 'nothing'}: "
-                         f"the term removes {gain:.0%} of the squared residual, in declared or estimated "
-                         f"noise units, that the named effects left",
-             "term_group": b0.group}
+        delta = float(st.fit.crit - st.prev.crit) if st else 0.0
+        grade = strength(delta)
+        f = TermFinding(
+            effect=name, place=Place(**place), quantity=b0.quantity, expression=expr,
+            depends_on=tuple(b0.variables), interpretation=sentence, value=float(np.max(np.abs(size))),
+            unit=unit, stderr=se, delta_ebic=delta, channel=channel, variable=var,
+            evidence=f"the {b0.quantity.replace('_', ' ')} correction follows {var or 'nothing'}: "
+                     f"the term removes {gain:.0%} of the squared residual, in declared or estimated "
+                     f"noise units, that the named effects left",
+            term_group=b0.group, strength=grade, tentative=grade not in CONFIDENT)
         findings.append((cs, f))
         evid.append(_evidence(search, osr, b0, var, values, st))
     # A constant term folded into a centred variable's expression is in that expression: its own

@@ -5,9 +5,8 @@ import re
 
 import numpy as np
 
-from flexarm.diagnose.diagnosis import Result
+from flexarm.diagnose.result import Diagnosis
 from flexarm.sim.figures import save
-from flexarm.vocabulary import Place
 
 
 def axis_label(var: str, units: dict) -> str:
@@ -28,7 +27,7 @@ def axis_label(var: str, units: dict) -> str:
     return f"{var} [{unit}]" if unit else var
 
 
-def plot(res: Result, path) -> None:
+def plot(res: Diagnosis, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -40,7 +39,7 @@ def plot(res: Result, path) -> None:
         d = max(res.located, key=lambda d: abs(d["z"]))
         var = d["x"] if d["follows"] else np.arange(d["residual"].size)
         ax.plot(var, d["residual"], ".", color="0.4")
-        ax.set_xlabel(axis_label(d["follows"], res.search.model.arm.units) if d["follows"] else "pose")
+        ax.set_xlabel(axis_label(d["follows"], res.units) if d["follows"] else "pose")
         ax.set_ylabel(f"{d['coordinate']} residual")
         ax.set_title("no finding: largest residual coordinate")
     for ax, ev, f in zip(axes[0], evid, res.findings):
@@ -48,10 +47,9 @@ def plot(res: Result, path) -> None:
         ax.plot(ev["x"][ok], ev["before"][ok], "o", ms=4, color="tab:red", alpha=0.7, label="before")
         ax.plot(ev["x"][ok], ev["after"][ok], "o", ms=4, color="tab:blue", alpha=0.7, label="after")
         ax.axhline(0.0, color="0.5", lw=0.8)
-        ax.set_xlabel(axis_label(ev["variable"], res.search.model.arm.units))
+        ax.set_xlabel(axis_label(ev["variable"], res.units))
         ax.set_ylabel(f"{ev['shown_as']} [{ev['unit']}]")
-        where = Place.of(f).words()
-        ax.set_title(f"{f['effect']} {where}: {f['value']:.3g} {f['unit']}", fontsize=9)
+        ax.set_title(f"{f.effect} {f.place.words()}: {f.value:.3g} {f.unit}", fontsize=9)
         ax.legend(fontsize=8)
     fig.tight_layout()
     save(fig, path, 110)

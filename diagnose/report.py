@@ -1,14 +1,12 @@
-"""The human report of `flexarm diagnose` (without --json)."""
+"""The human report of `flexarm diagnose` (without --json), read from the `Diagnosis` alone."""
 from __future__ import annotations
 
-from flexarm.diagnose.diagnosis import Result, display_rms
-from flexarm.vocabulary import Place
+from flexarm.diagnose.result import Diagnosis, NamedFinding, TermFinding, display_rms
 
 
-def report_text(res: Result) -> str:
-    s = res.search
+def report_text(res: Diagnosis) -> str:
     lines = [res.summary, ""]
-    lines.append(f"recording: {s.model.rec.path} ({s.model.rec.n} poses used), arm: {s.model.arm.path or s.model.arm.name}")
+    lines.append(f"recording: {res.recording} ({res.poses} poses used), arm: {res.arm}")
     for n in res.notes:
         lines.append(f"note: {n}")
     lines.append("")
@@ -17,11 +15,8 @@ def report_text(res: Result) -> str:
     for d in res.located:
         lines.append(f"  {d['coordinate']:<12} {display_rms(d):>11.4g}  {d['follows']} ({d['r']:+.2f})")
     lines.append("")
-    steps = {(st.cand.effect, tuple(sorted(st.cand.place().items()))): st for st in s.steps}
-    pairs = [(f, steps.get((f["effect"], tuple(sorted(Place.of(f).items())))))
-             for f in res.findings]
-    sure = [(f, st) for f, st in pairs if not f["tentative"]]
-    maybe = [(f, st) for f, st in pairs if f["tentative"]]
+    sure = [f for f in res.findings if not f.tentative]
+    maybe = [f for f in res.findings if f.tentative]
     if sure:
         lines.append("Findings (most important first):")
         lines += _listed(sure)
@@ -31,45 +26,49 @@ def report_text(res: Result) -> str:
         lines += _listed(maybe)
     if not res.findings:
         lines.append("Findings: none.")
-    for c, why in s.rejected:
-        lines.append(f"  considered, not taken: {c.label}: {why}")
-    if s.unidentifiable:
+    for label, why in res.rejected:
+        lines.append(f"  considered, not taken: {label}: {why}")
+    if res.not_identifiable:
         lines.append("  not identifiable from this recording (no signature at all): "
-                     + ", ".join(c.label for c in s.unidentifiable))
-    ident = s.final.ident
+                     + ", ".join(res.not_identifiable))
+    ident = res.identifiability
     lines.append(f"Identifiability of the final model: rank {ident['rank']} of {ident['columns']}, "
                  f"condition {ident['condition']:.3g}")
     lines.append("")
     lines.append("Top candidates at the nominal model (linearised chi-square drop):")
-    for score, c in res.screening:
-        lines.append(f"  {c.label:<34} {score:10.1f}")
+    for score, label in res.screening:
+        lines.append(f"  {label:<34} {score:10.1f}")
     return "\n".join(lines) + "\n"
 
 
-def _grade(f) -> str:
+def _grade(f: NamedFinding | TermFinding) -> str:
     """The strength beside the number it was read from (spec diagnosis.md): the EBIC change the
     finding is graded on, and the change when it entered the search where that differs."""
-    graded = f.get("delta_ebic_graded", f["delta_ebic"])
-    entered = "" if abs(graded - f["delta_ebic"]) < 0.05 else f"; {f['delta_ebic']:.1f} when it entered"
-    return f"delta EBIC {graded:.1f} ({f['strength']}{entered})"
+    entered = f.entered if isinstance(f, NamedFinding) else None
+    graded = entered.delta_ebic_graded if entered is not None else f.delta_ebic
+    when = "" if abs(graded - f.delta_ebic) < 0.05 else f"; {f.delta_ebic:.1f} when it entered"
+    return f"delta EBIC {graded:.1f} ({f.strength}{when})"
 
 
-def _listed(pairs) -> list[str]:
+def _listed(findings) -> list[str]:
     lines = []
-    for f, st in pairs:
-        where = Place.of(f).words()
-        if "quantity" in f or st is None:       # a term, or a named effect the open search added
-            lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}"
-                         + (f": {f['quantity']} + {f['expression']} {f['unit']}, depends on "
-                            f"{', '.join(f['depends_on']) or 'nothing'}" if "quantity" in f else
-                            f": {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}")
-                         + f"   {_grade(f)}")
-            lines.append(f"      {f.get('interpretation', f['evidence'])}")
+    for f in findings:
+        where = f.place.words()
+        at = f" ({where})" if where else ""
+        if isinstance(f, TermFinding):
+            lines.append(f"  {f.effect}{at}: {f.quantity} + {f.expression} {f.unit}, depends on "
+                         f"{', '.join(f.depends_on) or 'nothing'}   {_grade(f)}")
+            lines.append(f"      {f.interpretation}")
             continue
-        lines.append(f"  {f['effect']}{' (' + where + ')' if where else ''}: {f['value']:.5g} +- {f['stderr']:.2g} {f['unit']}"
-                     f"   delta BIC {f['delta_bic']:.1f}, {_grade(f)}, held-out -2logL "
-                     f"{st.cv_prev:.1f} -> {st.cv_new:.1f}")
-        lines.append(f"      {f['channel']} channel, {f['coordinate']} most; {f['evidence']}; {f['where']}")
-        for a, why in st.aliases:
-            lines.append(f"      alias: {a.label}: {why}")
+        e = f.entered
+        if e is None:       # a named effect the search beyond the vocabulary added with its terms
+            lines.append(f"  {f.effect}{at}: {f.value:.5g} +- {f.stderr:.2g} {f.unit}   {_grade(f)}")
+            lines.append(f"      {f.evidence}")
+            continue
+        lines.append(f"  {f.effect}{at}: {f.value:.5g} +- {f.stderr:.2g} {f.unit}"
+                     f"   delta BIC {f.delta_bic:.1f}, {_grade(f)}, held-out -2logL "
+                     f"{e.held_out[0]:.1f} -> {e.held_out[1]:.1f}")
+        lines.append(f"      {f.channel} channel, {e.coordinate} most; {f.evidence}; {e.where}")
+        for label, why in e.rivals:
+            lines.append(f"      alias: {label}: {why}")
     return lines

@@ -44,7 +44,7 @@ def jc_case():
 
 def test_null_example_has_no_findings(null_case):
     _, _, res = null_case
-    assert res.findings == []
+    assert res.findings == ()
     assert res.explained
     # The noise the README states: gauges about 2 microstrain, pose 0.005 in, phi 0.02 deg.
     assert res.noise["strain"] == pytest.approx(2.0, rel=0.25)
@@ -56,10 +56,10 @@ def test_joint_compliance_example_is_found(jc_case):
     _, _, res = jc_case
     assert len(res.findings) == 1
     f = res.findings[0]
-    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
-    assert f["value"] == pytest.approx(JC_TRUE, rel=0.02)
-    assert abs(f["value"] - JC_TRUE) < 4 * f["stderr"]
-    assert f["channel"] == "pose" and "tau_1" in f["evidence"]
+    assert (f.effect, f.place.joint) == ("joint_compliance", 1)
+    assert f.value == pytest.approx(JC_TRUE, rel=0.02)
+    assert abs(f.value - JC_TRUE) < 4 * f.stderr
+    assert f.channel == "pose" and "tau_1" in f.evidence
     assert res.rms_after["pose"] < 0.1 * res.rms_before["pose"]
     assert res.held_out["pose"] < 1.3 * res.rms_after["pose"]
     assert res.explained
@@ -74,7 +74,7 @@ def test_improved_model_closes_the_loop(jc_case, tmp_path):
     assert [(e.effect, e.joint) for e in better.effects] == [("joint_compliance", 1)]
     Plant(better)                                   # simulate can use it
     again = diagnose(better, rec)
-    assert again.findings == []
+    assert again.findings == ()
     assert again.rms_before["pose"] == pytest.approx(res.rms_after["pose"], rel=1e-6)
 
 
@@ -94,7 +94,7 @@ def test_corrupted_rows_give_no_confident_wrong_finding():
     text = _corrupt(EXAMPLES / "example_null.recording.csv",
                     [(5, "x", lambda v: v + 1.5), (17, "q2", lambda v: v - 6.0), (40, "eps1_2", lambda v: -v - 300)])
     res = diagnose(arm, parse_recording(text, arm, path="corrupt.csv"))
-    assert res.findings == []
+    assert res.findings == ()
     assert set(res.flagged_lines) == {6, 18, 41}
 
 
@@ -104,8 +104,8 @@ def test_corrupted_rows_do_not_hide_the_effect():
                     [(3, "y", lambda v: v - 2.0), (30, "q1", lambda v: v + 4.0)])
     res = diagnose(arm, parse_recording(text, arm, path="corrupt.csv"))
     f = res.findings[0]
-    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
-    assert f["value"] == pytest.approx(JC_TRUE, rel=0.03)
+    assert (f.effect, f.place.joint) == ("joint_compliance", 1)
+    assert f.value == pytest.approx(JC_TRUE, rel=0.03)
     assert {4, 31} <= set(res.flagged_lines)
 
 
@@ -214,12 +214,12 @@ def test_pose_only_examples_check_the_weight_model():
     simulator's null recording must then still be noise, and its joint spring still found."""
     arm, rec = _without_strains("null")
     res = diagnose(arm, rec)
-    assert res.findings == [] and res.rms_before["pose"] < 1.3 * 0.005
+    assert res.findings == () and res.rms_before["pose"] < 1.3 * 0.005
     arm, rec = _without_strains("joint_compliance")
     res = diagnose(arm, rec)
     f = res.findings[0]
-    assert (f["effect"], f["joint"]) == ("joint_compliance", 1)
-    assert f["value"] == pytest.approx(JC_TRUE, rel=0.02)
+    assert (f.effect, f.place.joint) == ("joint_compliance", 1)
+    assert f.value == pytest.approx(JC_TRUE, rel=0.02)
 
 
 # --------------------------------------------------------------------------- effects by equivalent physics
@@ -251,7 +251,7 @@ def feng3_poses():
 
 def _first(res):
     f = res.findings[0]
-    return f["effect"], f.get("joint") or f.get("link"), f["value"]
+    return f.effect, f.place.joint or f.place.link, f.value
 
 
 def test_tip_weight_as_a_heavier_payload(feng3_poses):
@@ -275,7 +275,7 @@ def test_gravity_tilt_as_a_rotated_arm(feng3_poses):
     eff, _, v = _first(res)
     # Only the strains see a tilt (the pose path takes its deflections from them), so its size is
     # the least certain of the library: judged by its own standard error.
-    assert eff == "gravity_tilt" and abs(v - a) < 4 * res.findings[0]["stderr"]
+    assert eff == "gravity_tilt" and abs(v - a) < 4 * res.findings[0].stderr
     assert v == pytest.approx(a, rel=0.15)
 
 
@@ -302,8 +302,8 @@ def test_gauge_gain_as_a_rescaled_column(feng3_poses):
     eps[:, 1, 0] *= 1.06                                   # gauge 1 of link 2 reads 6 % high
     res = diagnose(arm, _recording(arm, q, pay, st.pose, eps, 4))
     f = res.findings[0]
-    assert (f["effect"], f["link"], f["gauge"]) == ("gauge_gain", 2, 1)
-    assert f["value"] == pytest.approx(0.06, rel=0.1)
+    assert (f.effect, f.place.link, f.place.gauge) == ("gauge_gain", 2, 1)
+    assert f.value == pytest.approx(0.06, rel=0.1)
 
 
 # --------------------------------------------------------------------------- the effect registry
@@ -355,5 +355,5 @@ def test_a_new_effect_is_one_registry_entry_plus_its_physics(monkeypatch, tmp_pa
                                                      y + rng.normal(0, 0.003), np.degrees(ph))))
     rec = parse_recording("\n".join(rows) + "\n", nominal, path="soft.csv")
     res = diagnose(nominal, rec)
-    assert res.findings and res.findings[0]["effect"] == "link_softness" and res.findings[0]["link"] == 2
-    assert res.findings[0]["value"] == pytest.approx(0.15, rel=0.1)
+    assert res.findings and res.findings[0].effect == "link_softness" and res.findings[0].place.link == 2
+    assert res.findings[0].value == pytest.approx(0.15, rel=0.1)

@@ -113,3 +113,21 @@ def test_the_named_search_does_not_import_the_open_world_search():
     for name in ("search", "prune", "selector", "fitting", "selection", "model", "effects"):
         used = _diagnose_modules_used(DIAGNOSE / f"{name}.py")
         assert not used & {"open_search", "open_result", "dictionary"}, (name, used)
+
+
+PRESENTATION = ("summary", "report", "plot", "improved")
+
+
+def test_the_presentation_reads_only_the_diagnosis():
+    """Summary, report, plot and the --improved writer read the frozen Diagnosis
+    (flexarm.diagnose.result) alone: no module of the search, no `.search` of the result, and no
+    finding told apart by which keys it has (`"quantity" in f`): its type says what it is."""
+    for name in PRESENTATION:
+        path = DIAGNOSE / f"{name}.py"
+        used = _diagnose_modules_used(path)
+        assert used <= {"result"}, f"{name}.py imports {sorted(used - {'result'})}"
+        for node in ast.walk(ast.parse(path.read_text())):
+            assert not (isinstance(node, ast.Attribute) and node.attr == "search"), f"{name}.py:{node.lineno} .search"
+            if isinstance(node, ast.Compare) and isinstance(node.left, ast.Constant) and isinstance(node.left.value, str):
+                assert not any(isinstance(op, (ast.In, ast.NotIn)) for op in node.ops), \
+                    f"{name}.py:{node.lineno} tells something apart by a key"

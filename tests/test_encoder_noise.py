@@ -63,7 +63,7 @@ def test_encoder_covariance_is_the_kinematics_jacobian():
 
 
 def _alarm(res) -> bool:
-    return (not res.explained) or any(not f["tentative"] for f in res.findings)
+    return (not res.explained) or any(not f.tentative for f in res.findings)
 
 
 @pytest.mark.parametrize("strains", [False, True], ids=["weights", "strains"])
@@ -99,8 +99,8 @@ def test_a_joint_offset_under_encoder_noise_is_confident():
     res = diagnose(arm, parse_recording(_recording(truth, 7), arm, path="off.csv"))
     assert res.explained
     f = res.findings
-    assert [(x["effect"], x.get("joint")) for x in f] == [("joint_offset", 2)]
-    assert not f[0]["tentative"] and f[0]["value"] == pytest.approx(0.3, abs=0.03)
+    assert [(x.effect, x.place.joint) for x in f] == [("joint_offset", 2)]
+    assert not f[0].tentative and f[0].value == pytest.approx(0.3, abs=0.03)
 
 
 def test_times_the_declared_noise_is_printed_once():

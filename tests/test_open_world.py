@@ -15,6 +15,7 @@ from flexarm.diagnose import structure as ST
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import parse_recording
+from flexarm.diagnose.result import NamedFinding, TermFinding
 from flexarm.sim.plant import Plant
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -73,12 +74,12 @@ def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recordi
     arm = load_arm(FENG3)
     res = diagnose(arm, parse_recording(_recording(truth, 1), arm, path="a.csv"))
     assert res.explained
-    terms = [f for f in res.findings if "quantity" in f]
+    terms = [f for f in res.findings if isinstance(f, TermFinding)]
     assert len(terms) == 1 and len(res.findings) == 1
     f = terms[0]
-    assert (f["effect"], f["joint"], f["quantity"], f["depends_on"]) == ("transmission_error", 2, "joint_angle", ["q2"])
-    amp = float(f["expression"].split("*")[0])
-    assert amp == pytest.approx(0.3, rel=0.05) and "3*pi/180*q2" in f["expression"]
+    assert (f.effect, f.place.joint, f.quantity, f.depends_on) == ("transmission_error", 2, "joint_angle", ("q2",))
+    amp = float(f.expression.split("*")[0])
+    assert amp == pytest.approx(0.3, rel=0.05) and "3*pi/180*q2" in f.expression
     assert res.rms_after["pose"] < 0.0065 < res.rms_before["pose"] / 5
     # The plot draws the term's evidence against the variable it depends on.
     from flexarm.diagnose.plot import plot
@@ -91,7 +92,7 @@ def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recordi
     arm2 = load_arm(improved)
     assert len(arm2.terms) == 1 and arm2.terms[0].variables == ("q2",)
     res2 = diagnose(arm2, parse_recording(_recording(truth, 2), arm2, path="b.csv"))
-    assert res2.rms_before["pose"] < 1.5 * 0.0055 and not [g for g in res2.findings if g.get("quantity")]
+    assert res2.rms_before["pose"] < 1.5 * 0.0055 and not [g for g in res2.findings if isinstance(g, TermFinding)]
     assert any("part of the nominal model" in n for n in res2.notes)
 
 
@@ -99,9 +100,9 @@ def test_thermal_expansion_follows_an_extra_column():
     truth = _truth('{effect: th, link: 1, quantity: link_length, expression: "0.004*(temperature - 20)"}')
     arm = load_arm(FENG3)
     res = diagnose(arm, parse_recording(_recording(truth, 3, declared=True), arm, path="a.csv"))
-    f = [f for f in res.findings if "quantity" in f]
-    assert f and (f[0]["effect"], f[0]["link"], f[0]["depends_on"]) == ("thermal_expansion", 1, ["temperature"])
-    slope, ref = f[0]["expression"].split("*(temperature - ")
+    f = [f for f in res.findings if isinstance(f, TermFinding)]
+    assert f and (f[0].effect, f[0].place.link, f[0].depends_on) == ("thermal_expansion", 1, ("temperature",))
+    slope, ref = f[0].expression.split("*(temperature - ")
     assert float(slope) == pytest.approx(0.004, rel=0.15) and float(ref.rstrip(")")) == pytest.approx(20, abs=2.0)
 
 
@@ -110,8 +111,8 @@ def test_a_named_effect_stays_named():
     truth = loads_arm(FENG3.read_text() + "effects:\n  - {effect: joint_offset, joint: 2, value: 0.3}\n", "t")
     arm = load_arm(FENG3)
     res = diagnose(arm, parse_recording(_recording(truth, 4), arm, path="a.csv"))
-    assert [(f["effect"], f.get("joint")) for f in res.findings] == [("joint_offset", 2)]
-    assert res.findings[0]["depends_on"] == []
+    assert [(f.effect, f.place.joint) for f in res.findings] == [("joint_offset", 2)]
+    assert isinstance(res.findings[0], NamedFinding) and res.findings[0].depends_on == ()
 
 
 def test_nulls_raise_no_alarm_with_or_without_a_noise_line():
@@ -128,7 +129,7 @@ def test_few_poses_propose_no_term():
     truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
     arm = load_arm(FENG3)
     res = diagnose(arm, parse_recording(_recording(truth, 7, N=12), arm, path="s.csv"))
-    assert not [f for f in res.findings if "quantity" in f]
+    assert not [f for f in res.findings if isinstance(f, TermFinding)]
     assert any("too few" in n for n in res.notes)
 
 

@@ -4,7 +4,7 @@ Backward elimination takes out an effect the data do not need, wherever the forw
 it; a finding below "strong" evidence is tentative and stays out of --improved unless asked; the
 proof counts findings beyond the concealed effects per kind of case; sparse recordings have the
 poses and the noise they claim (checked against the plant, not the diagnosis)."""
-import copy
+from dataclasses import replace
 import subprocess
 import sys
 
@@ -17,7 +17,8 @@ from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.proofs import generate as G
 from flexarm.diagnose.proofs import prove as P
 from flexarm.diagnose import selector as SR
-from flexarm.diagnose.diagnosis import CONFIDENT, diagnose, result_of
+from flexarm.diagnose.diagnosis import diagnose, result_of
+from flexarm.diagnose.result import CONFIDENT
 from flexarm.diagnose.effects import Candidate
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.prune import prune
@@ -70,9 +71,8 @@ def test_backward_elimination_takes_out_what_the_data_do_not_need(jc, order):
 def test_a_finding_below_strong_is_tentative_and_not_written_unless_asked(jc, tmp_path):
     arm, _, res = jc
     f = res.findings[0]
-    assert f["strength"] in CONFIDENT and f["tentative"] is False and f["delta_ebic_final"] < -10
-    weak = copy.copy(res)
-    weak.findings = [dict(f, strength="positive", tentative=True)]
+    assert f.strength in CONFIDENT and f.tentative is False and f.entered.delta_ebic_final < -10
+    weak = replace(res, findings=(replace(f, strength="positive", tentative=True),))
     write_improved(arm, weak, tmp_path / "a.yaml")
     assert load_arm(tmp_path / "a.yaml").effects == ()
     write_improved(arm, weak, tmp_path / "b.yaml", tentative=True)
@@ -87,7 +87,7 @@ def test_tentative_findings_are_reported_apart(jc):
     # Grade the kept finding as if it had only just passed: the report and summary must say so.
     s.steps[0].earned = 3.0
     weak = result_of(s, [], [])
-    assert weak.findings[0]["strength"] == "positive" and weak.findings[0]["tentative"] is True
+    assert weak.findings[0].strength == "positive" and weak.findings[0].tentative is True
     text = report_text(weak)
     assert "Tentative findings" in text and "Findings (most important first)" not in text
     assert weak.summary.startswith("The model may leave out")

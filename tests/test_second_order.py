@@ -256,5 +256,5 @@ def test_diagnosis_names_second_order_statics_a_linear_model_left_out():
     arm = load_arm(FENG3)
     rec = parse_recording(_recording(arm.with_statics("second-order"), 1), arm, path="so.csv")
     res = diagnose(arm, rec)
-    assert [f["effect"] for f in res.findings] == ["second_order"]
-    assert 0.7 < res.findings[0]["value"] < 1.4 and res.explained
+    assert [f.effect for f in res.findings] == ["second_order"]
+    assert 0.7 < res.findings[0].value < 1.4 and res.explained

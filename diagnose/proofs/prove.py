@@ -19,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from flexarm.diagnose.proofs import generate as G
-from flexarm.diagnose.diagnosis import CONFIDENT, GRADES
+from flexarm.diagnose.result import CONFIDENT, GRADES
 from flexarm.vocabulary import Place
 
 ACCEPT_RECOVERY = 0.90
@@ -70,38 +70,39 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
     rec = parse_recording(case.csv, arm, path=f"case-{index}.csv")
     res = diagnose(arm, rec)
     t = time.perf_counter() - t0
-    found = [(f["effect"], _place_of(f)) for f in res.findings]
+    findings = [f.as_json() for f in res.findings]      # scored as the spec's JSON says them
+    found = [(f["effect"], _place_of(f)) for f in findings]
     truths = [(e.effect, _place(e)) for e in case.truths]
     out = {"index": index, "kind": kind, "arm": case.arm_name, "poses": case.n_poses, "strains": case.strains,
            "corrupted": corrupt, "truths": [(e.effect, _place(e), e.value) for e in case.truths],
            "effect": case.truth.effect if case.truth else None,
            "place": _place(case.truth) if case.truth else None,
-           "findings": [(f["effect"], _place_of(f), f["value"]) for f in res.findings],
-           "extras": _extras(res.findings, case.truths),
-           "aliases_first": res.findings[0]["aliases"] if res.findings else [],
+           "findings": [(f["effect"], _place_of(f), f["value"]) for f in findings],
+           "extras": _extras(findings, case.truths),
+           "aliases_first": findings[0]["aliases"] if findings else [],
            "rms_before": res.rms_before, "rms_after": res.rms_after, "flagged": len(res.flagged_lines),
            "explained": res.explained, "seconds": t}
     first = found[0] if found else None
     if kind in ("single", "corrupted", "sparse") and case.truth:
         truth = case.truth
         out["right_first"] = first == truths[0]
-        out["as_alias"] = bool(found) and not out["right_first"] and _label(truth) in res.findings[0]["aliases"]
+        out["as_alias"] = bool(found) and not out["right_first"] and _label(truth) in findings[0]["aliases"]
         if out["right_first"]:
-            f0 = res.findings[0]
+            f0 = findings[0]
             out["size_error"] = abs(f0["value"] - truth.value) / abs(truth.value)
             out["z"] = (f0["value"] - truth.value) / f0["stderr"] if f0["stderr"] > 0 else None
     elif kind == "pair":
         errs = []
         for e, key in zip(case.truths, truths):
             if key in found:
-                errs.append(abs(res.findings[found.index(key)]["value"] - e.value) / abs(e.value))
+                errs.append(abs(findings[found.index(key)]["value"] - e.value) / abs(e.value))
         out["both_found"] = len(errs) == 2
         out["size_errors"] = errs
     elif kind == "aliased":
         j = case.truth.joint
         pair = {("joint_backlash", (("joint", j),)), ("joint_offset", (("joint", j),))}
         other = {"joint_backlash": f"joint_offset at joint {j}", "joint_offset": f"joint_backlash at joint {j}"}
-        out["alias_named"] = bool(first in pair and other[first[0]] in res.findings[0]["aliases"])
+        out["alias_named"] = bool(first in pair and other[first[0]] in findings[0]["aliases"])
     return out
 
 

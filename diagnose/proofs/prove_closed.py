@@ -120,7 +120,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
            "target_poses": targets.tolist(), "payloads": payloads.tolist(), "inputs": inputs,
            "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
-           "findings": [_finding(f) for f in res.findings], "explained": bool(res.explained),
+           "findings": [_finding(f.as_json()) for f in res.findings], "explained": bool(res.explained),
            "runtime_unusable": unusable, "improved_left_out": left_out,
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
            "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}

@@ -87,13 +87,14 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
     arm = arms[case.arm_name]
     rec_a = parse_recording(case.a.csv, arm, path=f"open-{index}-A.csv")
     res = diagnose(arm, rec_a)
+    spec = [f.as_json() for f in res.findings]       # scored as the spec's JSON says them
     findings = [{k: f[k] for k in ("effect", "joint", "link", "gauge", "quantity", "expression", "depends_on",
-                                   "strength", "tentative") if k in f} for f in res.findings]
+                                   "strength", "tentative") if k in f} for f in spec]
     out = {"index": index, "family": family, "declared": declared, "arm": case.arm_name,
            "place": case.place, "variable": case.variable, "truth": case.term, "visible": case.visible,
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
            "explained": bool(res.explained), "findings": findings,
-           "kind": "open world" if family else "open null", "extras": beyond(res.findings, case),
+           "kind": "open world" if family else "open null", "extras": beyond(spec, case),
            "detected": (not res.explained) or bool(res.findings)}
     with tempfile.TemporaryDirectory(prefix="flexarm-open-") as tmp:
         ratio, explained_b = held_out_with_improved(arm, res, case, Path(tmp) / "improved.yaml")
@@ -102,13 +103,13 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
         if not case.null:
             truth = G.with_terms(arm, [case.term])
             out["truth_ratio"] = pose_rms_on_b(truth, case) / G.NOISE_POSE
-            out["localised"] = localised_by(res.findings, case)
-            out["terms_found"] = sum("expression" in f for f in res.findings)
+            out["localised"] = localised_by(spec, case)
+            out["terms_found"] = sum("expression" in f for f in spec)
         out["sindy"] = sindy_anchor(arm, res, case, Path(tmp) / "sindy.yaml")
     # A false alarm says something must be repaired: "not explained", or a confident finding. A
     # tentative finding (issue 16: evidence below strong, not written by --improved) is counted
     # apart, as what it is: a lean of the data to check on another recording.
-    out["confident_alarm"] = case.null and any(not f.get("tentative") for f in res.findings)
+    out["confident_alarm"] = case.null and any(not f.get("tentative") for f in spec)
     out["false_alarm"] = case.null and (not res.explained or out["confident_alarm"])
     out["tentative_alarm"] = case.null and not out["false_alarm"] and bool(res.findings)
     out["seconds"] = time.perf_counter() - t0
