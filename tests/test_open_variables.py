@@ -376,8 +376,8 @@ def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp
     arm, case = _found_case("hysteresis")
     j = case.place["joint"]
     res = diagnose(arm, parse_recording(case.a.csv, arm, path="a.csv"))
-    found = [f for f in res.findings if f.get("joint") == j and f"dir{j}" in (f.get("depends_on") or ())]
-    assert found and found[0]["effect"] == "encoder_play" and not found[0]["tentative"], res.findings
+    found = [f for f in res.findings if f.place.joint == j and f"dir{j}" in f.depends_on]
+    assert found and found[0].effect == "encoder_play" and not found[0].tentative, res.findings
     improved = tmp_path / "improved.yaml"
     write_improved(arm, res, improved)
     gen = tmp_path / "g"
