@@ -17,6 +17,7 @@ import numpy as np
 
 from flexarm import tolerances as tol
 from flexarm.diagnose import evidence as EV
+from flexarm.diagnose import grading as GR
 from flexarm.diagnose import open_result as OR
 from flexarm.diagnose import open_search as OS
 from flexarm.diagnose import search as SR
@@ -155,6 +156,7 @@ def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> D
         held_blocks = osr.cv_final["blocks"]
     elif left is not None and left["left"] and not remaining:
         remaining = [(0.0, w, "", 0.0) for w in left["why"]]
+    findings = GR.regrade(findings, search, osr)
     if left is not None:
         if left.get("weak"):
             notes.append(left["weak"])
