@@ -99,7 +99,7 @@ def resolved(f, cs, fitter, fit, rec, step_deg) -> bool:
     size = _angle_size(f)
     if size is not None and step_deg > 0 and size < step_deg:
         return False
-    noise = _noise(fit, rec)
+    noise = block_noise(fit, rec)
     largest = 0.0
     for b, sigma in noise.items():
         d = 0.0
@@ -121,7 +121,7 @@ def _angle_size(f) -> float | None:
     return None
 
 
-def _noise(fit, rec) -> dict:
+def block_noise(fit, rec) -> dict:
     """The noise of each residual block: declared where the recording declares it, else the fit's."""
     declared = rec.noise or {}
     out = {}
