@@ -43,19 +43,23 @@ def regrade(findings, search, osr) -> tuple:
     out = []
     for f in findings:
         cs = _move_of(f, final)
-        grade = f.strength
+        num = f.delta_ebic_graded
         if cs is not None and cs in earned:
-            grade = _weaker(grade, strength(-earned[cs]))
             st = step.get(cs[0])
             if isinstance(f, NamedFinding) and f.entered is None and st is not None:
-                # an effect the search beyond the vocabulary added: graded by its own step too
-                grade = _weaker(strength(st.fit.crit - st.prev.crit), strength(-earned[cs]))
-        unresolved = cs is not None and not resolved(f, cs, fitter, final, search.model.rec, step_enc)
-        if unresolved:
+                # an effect the search beyond the vocabulary added: its own step there is its entry
+                num = float(st.fit.crit - st.prev.crit)
+            num = max(num, -earned[cs])
+        grade = strength(num)
+        why = unresolved_why(f, cs, fitter, final, search.model.rec, step_enc) if cs is not None else ""
+        if why:
             grade = _weaker(grade, UNRESOLVED_GRADE)
-        tentative = f.tentative or grade not in CONFIDENT or unresolved
-        out.append(f if (grade, tentative) == (f.strength, f.tentative)
-                   else replace(f, strength=grade, tentative=tentative))
+        tentative = f.tentative or grade not in CONFIDENT or bool(why)
+        graded_on = None if abs(num - f.delta_ebic_graded) < 1e-12 else num
+        if (grade, tentative, graded_on, why) != (f.strength, f.tentative, None, ""):
+            f = replace(f, strength=grade, tentative=tentative, unresolved=why,
+                        graded_on=graded_on if graded_on is not None else f.graded_on)
+        out.append(f)
     return tuple(out)
 
 
@@ -96,20 +100,28 @@ def _earned(fitter, fit, K) -> dict:
 
 def resolved(f, cs, fitter, fit, rec, step_deg) -> bool:
     """Whether the recording resolves finding `f` (candidates `cs` of `fit`) by its size."""
+    return not unresolved_why(f, cs, fitter, fit, rec, step_deg)
+
+
+def unresolved_why(f, cs, fitter, fit, rec, step_deg) -> str:
+    """Why the recording does not resolve finding `f` by its size ("" when it does)."""
     size = _angle_size(f)
     if size is not None and step_deg > 0 and size < step_deg:
-        return False
-    noise = block_noise(fit, rec)
-    largest = 0.0
-    for b, sigma in noise.items():
+        return f"its {size:.3g} deg is below the encoders' resolution ({step_deg:.3g} deg)"
+    largest, where = 0.0, ""
+    for b, sigma in block_noise(fit, rec).items():
         d = 0.0
         for c in cs:
             col = fitter.raw_column(c).get(b)
             if col is not None:
                 d = d + np.nan_to_num(col) * (fit.value_of(c) / fitter.scales[c])
-        if sigma > 0:
-            largest = max(largest, float(np.max(np.abs(d))) / sigma)
-    return largest >= RESOLVED_NOISE_RATIO
+        ratio = float(np.max(np.abs(d))) / sigma if sigma > 0 else 0.0
+        if ratio > largest:
+            largest, where = ratio, b
+    if largest < RESOLVED_NOISE_RATIO:
+        return (f"its largest effect is {largest:.2f} times the noise of the {where or 'pose'} residual: "
+                "below what the recording resolves")
+    return ""
 
 
 def _angle_size(f) -> float | None:

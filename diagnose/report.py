@@ -44,10 +44,10 @@ def report_text(res: Diagnosis) -> str:
 def _grade(f: NamedFinding | TermFinding) -> str:
     """The strength beside the number it was read from (spec diagnosis.md): the EBIC change the
     finding is graded on, and the change when it entered the search where that differs."""
-    entered = f.entered if isinstance(f, NamedFinding) else None
-    graded = entered.delta_ebic_graded if entered is not None else f.delta_ebic
+    graded = f.delta_ebic_graded
     when = "" if abs(graded - f.delta_ebic) < 0.05 else f"; {f.delta_ebic:.1f} when it entered"
-    return f"delta EBIC {graded:.1f} ({f.strength}{when})"
+    why = f"; {f.unresolved}" if f.unresolved else ""
+    return f"delta EBIC {graded:.1f} ({f.strength}{when}{why})"
 
 
 def _listed(findings) -> list[str]:

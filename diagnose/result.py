@@ -65,6 +65,16 @@ class NamedFinding:
     alias_reasons: tuple[str, ...] = ()
     entered: Entered | None = None
     leave_one_out: str | None = None   # "k/N": found again in k of the N searches leaving one pose out
+    graded_on: float | None = None     # the EBIC change the grade was read from, where not delta_ebic
+                                       # (or entered's): what it earns in the final model
+    unresolved: str = ""               # why the recording does not resolve its size (then tentative)
+
+    @property
+    def delta_ebic_graded(self) -> float:
+        """The EBIC change its strength was read from (the report prints it beside the grade)."""
+        if self.graded_on is not None:
+            return self.graded_on
+        return self.entered.delta_ebic_graded if self.entered is not None else self.delta_ebic
 
     @property
     def label(self) -> str:
@@ -79,15 +89,15 @@ class NamedFinding:
                     "alias_reasons": list(self.alias_reasons), "evidence": self.evidence,
                     "strength": self.strength, "delta_bic": self.delta_bic, "delta_ebic": self.delta_ebic,
                     "tentative": self.tentative}
-            return out
+            return _grading_keys(self, out)
         out |= {"delta_bic": self.delta_bic, "delta_ebic": self.delta_ebic, "channel": self.channel,
                 "coordinate": e.coordinate, "where": e.where, "variable": e.variable,
                 "aliases": list(self.aliases), "alias_reasons": list(self.alias_reasons),
                 "delta_ebic_final": e.delta_ebic_final, "evidence": self.evidence, "strength": self.strength,
-                "delta_ebic_graded": e.delta_ebic_graded, "tentative": self.tentative}
+                "delta_ebic_graded": self.delta_ebic_graded, "tentative": self.tentative}
         if self.leave_one_out is not None:
             out["leave_one_out"] = self.leave_one_out
-        return out
+        return _grading_keys(self, out)
 
 
 @dataclass(frozen=True)
@@ -108,10 +118,16 @@ class TermFinding:
     term_group: str
     strength: str
     tentative: bool
+    graded_on: float | None = None     # as NamedFinding's
+    unresolved: str = ""
 
     @property
     def label(self) -> str:
         return self.place.label(self.effect)
+
+    @property
+    def delta_ebic_graded(self) -> float:
+        return self.delta_ebic if self.graded_on is None else self.graded_on
 
     def as_json(self) -> dict:
         return {"effect": self.effect, **self.place.as_dict(), "quantity": self.quantity,
@@ -120,10 +136,20 @@ class TermFinding:
                 "stderr": self.stderr, "delta_bic": self.delta_ebic, "delta_ebic": self.delta_ebic,
                 "channel": self.channel, "variable": self.variable, "aliases": [], "alias_reasons": [],
                 "evidence": self.evidence, "term_group": self.term_group, "strength": self.strength,
-                "tentative": self.tentative}
+                "tentative": self.tentative} | _grading_keys(self, {})
 
 
 Finding = NamedFinding | TermFinding
+
+
+def _grading_keys(f, out: dict) -> dict:
+    """The keys a last grading adds (flexarm.diagnose.grading): only where it changed the grade's
+    number or found the size unresolved, so that other findings read as they always have."""
+    if f.graded_on is not None and "delta_ebic_graded" not in out:
+        out["delta_ebic_graded"] = f.graded_on
+    if f.unresolved:
+        out["unresolved"] = f.unresolved
+    return out
 
 
 def display_rms(d) -> float:
