@@ -30,7 +30,7 @@ def offset_case():
 def test_plan_covers_every_family_once_per_round():
     cases = C.plan(1, 2, 3)
     kinds = [k for _, k, _ in cases]
-    assert kinds.count("named") == len(G.EFFECTS) and kinds.count("open") == len(GO.FAMILIES)
+    assert kinds.count("named") == len(G.EFFECTS) and kinds.count("open") == len(GO.ALL_FAMILIES)
     assert kinds.count("pair") == 2 and kinds.count("null") == 2 and kinds.count("open null") == 1
     assert {w[0] for _, k, w in cases if k == "named"} == set(G.EFFECTS)
     assert all(len(w) == 2 and w[0] != w[1] for _, k, w in cases if k == "pair")

@@ -82,6 +82,10 @@ def plan(per_family: int, n_pairs: int, n_null: int):
     out += [(i, "pair", effects) for i, kind, effects, _ in P.plan(singles, nulls, corrupted, n_pairs)
             if kind == "pair"]
     out += [(i, "open", fam) for i, fam, _ in PO.plan(per_family, 0, F)]
+    # issue 22's families (history, absolute orientation): their first cases of --open-world
+    open_nulls, R = 40, tuple(GO.ROUND_TWO)
+    out += [(open_per_family * len(F) + open_nulls + k * len(R) + i, "open", fam)
+            for k in range(per_family) for i, fam in enumerate(R)]
     out += [(singles + k, "null", ()) for k in range((n_null + 1) // 2)]
     base = max(per_family, open_per_family) * len(F)
     out += [(base + k, "open null", None) for k in range(n_null // 2)]
@@ -307,21 +311,42 @@ def _loop(folder, plant, targets, payloads, inputs, tolerance, reach) -> dict:
     rigid command, per target: the pose error the plant reaches, commands, status. The controller
     gets the run-time inputs its generated code asks for (`Controller.inputs`): the payload of the
     target (what the user commanding the arm knows it carries) and the columns' values; never
-    `sample`, which only the plant has."""
+    `sample`, which only the plant has.
+
+    The arm goes from target to target, and its history (dir{j}, docs/adr/0016) is that of the
+    commands: the plant solves every pose with it; a controller whose terms use it is told the
+    side of the rigid command it starts from (what it commanded) and keeps it from its own moves."""
+    from flexarm.conventions import history_directions
     from flexarm.runtime.controller import Controller, pose_error
     from flexarm.runtime.kinematics import NoConvergence, NonFinite, Unreachable
+    from flexarm.vocabulary import history_joint
     ctrl = Controller.from_generated(str(folder), tolerance=tolerance)
     wanted = tuple(getattr(ctrl, "inputs", ()))
     errs, its, status, qs = [], [], {}, []
+    n = len(plant.arm.links)
+    arm_state = {"q": np.zeros(n), "dir": np.zeros(n)}         # the arm starts at zero, no history
+
+    def history():
+        return {f"dir{j + 1}": float(arm_state["dir"][j]) for j in range(n)}
+
+    def move(q):
+        q = np.asarray(q, dtype=float)
+        arm_state["dir"] = history_directions(np.stack([arm_state["q"], q]), initial=arm_state["dir"])[1]
+        arm_state["q"] = q.copy()
     for target, P, var in zip(targets, payloads, inputs):
-        given = {k: (float(P) if k == "payload" else var[k]) for k in wanted}
+        given = {k: float(P) for k in wanted if k == "payload"}
+        given.update({k: var[k] for k in wanted if k != "payload" and not history_joint(k)})
 
         def sense(q, P=P, var=var):
-            return np.asarray(q, dtype=float), plant.solve(q, P, var).strains
+            move(q)
+            return np.asarray(q, dtype=float), plant.solve(q, P, {**var, **history()}).strains
         try:
             if given:
                 ctrl.set_inputs(**given)
-            res = ctrl.run(target, sense, ctrl.rigid_command(target), **given)
+            start = ctrl.rigid_command(target)
+            side = history_directions(np.stack([arm_state["q"], start]), initial=arm_state["dir"])[1]
+            given.update({k: float(side[history_joint(k) - 1]) for k in wanted if history_joint(k)})
+            res = ctrl.run(target, sense, start, **given)
         except (Unreachable, NonFinite, NoConvergence) as exc:     # no rigid command
             name = {Unreachable: "UNREACHABLE", NonFinite: "NONFINITE"}.get(type(exc), "NO_CONVERGENCE")
             status[name] = status.get(name, 0) + 1
@@ -329,7 +354,7 @@ def _loop(folder, plant, targets, payloads, inputs, tolerance, reach) -> dict:
             its.append(0)
             qs.append(None)
             continue
-        final = plant.solve(res.q, P, var)
+        final = plant.solve(res.q, P, {**var, **history()})
         errs.append(pose_error(final.pose, target, ctrl.kin.orientation, reach))
         its.append(res.iterations)
         qs.append([float(v) for v in res.q])
@@ -386,7 +411,7 @@ def _row(rs) -> dict:
 
 
 def summarise(results) -> dict:
-    fams = list(dict.fromkeys([*G.EFFECTS, "pair", *GO.FAMILIES, "null", "open null"]))
+    fams = list(dict.fromkeys([*G.EFFECTS, "pair", *GO.ALL_FAMILIES, "null", "open null"]))
     per = {f: _row([r for r in results if r["family"] == f]) for f in fams
            if any(r["family"] == f for r in results)}
     concealed = [r for r in results if r["kind"] in ("named", "pair", "open")]
