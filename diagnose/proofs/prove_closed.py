@@ -228,9 +228,12 @@ def _truth_group(t) -> tuple[str, str | None]:
     """(dictionary group, named constant it needs) of an open-world truth (generate_open's forms)."""
     import re
     e = t["expression"]
-    m = re.search(r"sin\((?:(\d+)\*)?(q\d+)\*pi/180", e)
+    m = re.search(r"sin\((?:(\d+)\*)?(q\d+|phi\d+)\*pi/180", e)
     if m:
         return f"h{m.group(1) or 1}{m.group(2)}", None
+    m = re.search(r"(dir\d+)", e)
+    if m:                       # the step, centred in the dictionary: its constant is an offset
+        return m.group(1), "joint_offset"
     m = re.search(r"(tau\d+)\*\*3", e)
     if m:
         return f"{m.group(1)}^3", None
