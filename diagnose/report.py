@@ -41,7 +41,7 @@ def report_text(res: Diagnosis) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _grade(f: NamedFinding | TermFinding) -> str:
+def grade_text(f: NamedFinding | TermFinding) -> str:
     """The strength beside the number it was read from (spec diagnosis.md): the EBIC change the
     finding is graded on, and the change when it entered the search where that differs."""
     entered = f.entered if isinstance(f, NamedFinding) else None
@@ -57,16 +57,16 @@ def _listed(findings) -> list[str]:
         at = f" ({where})" if where else ""
         if isinstance(f, TermFinding):
             lines.append(f"  {f.effect}{at}: {f.quantity} + {f.expression} {f.unit}, depends on "
-                         f"{', '.join(f.depends_on) or 'nothing'}   {_grade(f)}")
+                         f"{', '.join(f.depends_on) or 'nothing'}   {grade_text(f)}")
             lines.append(f"      {f.interpretation}")
             continue
         e = f.entered
         if e is None:       # a named effect the search beyond the vocabulary added with its terms
-            lines.append(f"  {f.effect}{at}: {f.value:.5g} +- {f.stderr:.2g} {f.unit}   {_grade(f)}")
+            lines.append(f"  {f.effect}{at}: {f.value:.5g} +- {f.stderr:.2g} {f.unit}   {grade_text(f)}")
             lines.append(f"      {f.evidence}")
             continue
         lines.append(f"  {f.effect}{at}: {f.value:.5g} +- {f.stderr:.2g} {f.unit}"
-                     f"   delta BIC {f.delta_bic:.1f}, {_grade(f)}, held-out -2logL "
+                     f"   delta BIC {f.delta_bic:.1f}, {grade_text(f)}, held-out -2logL "
                      f"{e.held_out[0]:.1f} -> {e.held_out[1]:.1f}")
         lines.append(f"      {f.channel} channel, {e.coordinate} most; {f.evidence}; {e.where}")
         for label, why in e.rivals:

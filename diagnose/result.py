@@ -9,7 +9,7 @@ vocabulary, an expression in the arm file's grammar). `as_json()` gives each in 
 `Diagnosis` carries everything the summary (.summary), the report (.report), the plot (.plot) and
 the `--improved` writer (.improved) need: none of them reaches into the search. `search` is kept
 for code that studies the search itself (the proofs, tests); the presentation never reads it
-(tests/test_diagnose_layout.py).
+(tests/diagnose/test_diagnose_layout.py).
 """
 from __future__ import annotations
 

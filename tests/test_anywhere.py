@@ -15,7 +15,7 @@ from flexarm.cli import main
 from flexarm.derive import codegen
 from flexarm.derive.armfile import ArmFileError, load_arm
 from flexarm.runtime import kinematics as rk
-from tests._kinematics_helpers import REPO
+from tests.support import REPO
 
 
 def test_every_shipped_arm_loads_by_name_and_is_the_file_in_arms(tmp_path, monkeypatch):
@@ -114,8 +114,9 @@ def test_prove_workers_give_the_same_one_line_error(monkeypatch, capsys):
 
     def broken():
         raise ArmFileError("bad.yaml", 3, "links[0].EI", "not a number")
+    from flexarm.diagnose.proofs import prove as P
     monkeypatch.setattr(G, "arms", broken)
-    monkeypatch.setattr("flexarm.diagnose.proofs.prove._ARMS", None)
+    P.arm_set.cache_clear()              # the arms another test loaded in this process
     argv = ["prove", "--cases", "2", "--nulls", "0", "--corrupted", "0", "--pairs", "0",
             "--aliased", "0", "--quiet"]
     errs = []

@@ -24,6 +24,7 @@ from scipy import integrate
 
 from flexarm.derive import beam
 from flexarm.derive.armfile import load_arm, loads_arm
+from tests.support import HARD
 
 import fe_beam
 
@@ -272,9 +273,6 @@ def test_random_profiles_really_vary():
 
 
 # --------------------------------------------------------------------------- fallback
-
-HARD = "1e6*(2 + sin(l)*exp(sin(l)))"
-
 
 def hard_arm(ei=HARD):
     return loads_arm(f"""name: hard

@@ -13,8 +13,7 @@ from flexarm import conventions as cv
 from flexarm.derive.armfile import load_arm
 from flexarm.status import Status
 from flexarm.sim.experiment import Setup
-from tests._kinematics_helpers import REPO, rigid_ik
-from tests.test_drift import DERIVED
+from tests.support import DERIVED, REPO, rigid_ik
 
 CMAKE = shutil.which("cmake")
 CC = shutil.which("gcc") or shutil.which("cc")

@@ -13,7 +13,7 @@ import sympy as sp
 from flexarm.errors import InputError
 from flexarm.derive import codegen, ir
 from flexarm.derive import kinematics as K
-from tests._kinematics_helpers import COMMITTED, REPO, generate, import_file, pose_error
+from tests.support import COMMITTED, REPO, generate, import_file, pose_error
 
 COMMENT = {".py": "#", ".c": "/*", ".h": "/*", ".txt": "#"}
 # CasADi's own file format (read by casadi.Function.load) and the manifest carry no comment

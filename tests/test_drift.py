@@ -6,11 +6,7 @@ import sys
 
 import pytest
 
-from tests._kinematics_helpers import REPO
-
-# every committed generated folder whose arm file is in arms/ (feng2, feng3 and any added later)
-DERIVED = sorted(d.name for d in (REPO / "generated").iterdir()
-                 if d.is_dir() and (REPO / "arms" / f"{d.name}.yaml").exists())
+from tests.support import DERIVED, REPO
 
 
 def test_the_thesis_arms_are_committed():

@@ -26,7 +26,7 @@ from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
 from flexarm.status import Status as S
-from tests._kinematics_helpers import REPO
+from tests.support import REPO
 
 NAME = "feng3_effects"
 GEN = REPO / "generated" / NAME

@@ -18,8 +18,7 @@ import pytest
 from flexarm.derive.armfile import load_arm
 from flexarm.derive.codegen import arm_params
 from flexarm.status import Status as S
-from tests._kinematics_helpers import (COMMITTED, REDUNDANT, REPO, generate, ik_args,
-                                       import_file, pose_error, wrap)
+from tests.support import COMMITTED, REDUNDANT, REPO, generate, ik_args, import_file, pose_error, wrap
 
 GCC = shutil.which("gcc")
 FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion", "-O2"]
@@ -352,7 +351,7 @@ def test_c_redundant_rates(name, tmp_path):
     """The C IK (double) of the 4- and 6-link arms on the same >= 10^4 reachable targets and seed
     kinds as tests/test_kinematics.py's rates: 100 % success, 0 wrong, worst |FK(IK(x)) - x|
     <= 1e-9 (FK by the numpy module, angles modulo 2 pi). A C loop over the rows, no ctypes per call."""
-    from tests.test_kinematics import redundant_seeds, _chain_targets, ROUNDTRIP_TOL
+    from tests.support import ROUNDTRIP_TOL, chain_targets, redundant_seeds
     folder = REPO / "generated" / name
     kin = import_file(folder / "kinematics.py", f"{name}_rates_kin")
     n = kin.N_LINKS
@@ -366,7 +365,7 @@ def test_c_redundant_rates(name, tmp_path):
                    f"    status[i] = {name}_ik(pose + 3 * i, D + i * {n}, T + i * {n}, 0, q + i * {n});\n"
                    f"  }}\n}}\n")
     lib = compile_shared(folder, name, tmp_path, extra_sources=[src])
-    q, D, T, (x, y, phi), _ = _chain_targets(kin, np.random.default_rng(n))
+    q, D, T, (x, y, phi), _ = chain_targets(kin, np.random.default_rng(n))
     pose = np.ascontiguousarray(np.stack([x, y, phi], -1))
     D, T = np.ascontiguousarray(D), np.ascontiguousarray(T)
     for label, seed in redundant_seeds(q, np.random.default_rng(n + 100)).items():

@@ -12,61 +12,13 @@ import re
 import shutil
 import signal
 import subprocess
-import sys
 
 import pytest
 
-from flexarm import data
+from tests.support import (ALU, ARM, FENG3, FLEXARM, GAUGES, REC, REPO, clean, cli, messages, one_link, refused,
+                           run_c_controller, tree, write)
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLEXARM = [sys.executable, "-m", "flexarm.cli"]
-SPEC = pathlib.Path(data.__file__).parent / "spec_examples"
-THESIS = pathlib.Path(data.__file__).parent / "thesis_tables"
-ARM = SPEC / "example_joint_compliance.arm.yaml"
-REC = SPEC / "example_joint_compliance.recording.csv"
-GAUGES = "    gauges:\n      - {at: 5.0, offset: 0.25}\n      - {at: 15.0, offset: 0.25}\n"
-
-
-def one_link(ei="3.0e4", length="20.0", gauges=GAUGES, name="t", extra=""):
-    return f"name: {name}\nlinks:\n  - length: {length}\n    EI: {ei}\n{extra}{gauges}"
-
-
-def cli(args, cwd, **kw):
-    # The bound is a hang guard (CI must not stall), not a speed assertion.
-    return subprocess.run([*FLEXARM, *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          timeout=900, **kw)
-
-
-def messages(stderr: str) -> list[str]:
-    """stderr without derive's progress lines."""
-    return [s for s in stderr.splitlines() if not s.startswith("[derive")]
-
-
-def clean(out):
-    assert "Traceback" not in out.stderr, out.stderr
-    assert "Warning" not in out.stderr and "Exception" not in out.stderr, out.stderr
-
-
-def refused(out, *words):
-    clean(out)
-    assert out.returncode == 2, (out.returncode, out.stdout[-500:], out.stderr)
-    assert out.stdout == ""
-    msg = messages(out.stderr)
-    assert len(msg) == 1, out.stderr
-    for w in words:
-        assert w.lower() in msg[0].lower(), msg[0]
-    return msg[0]
-
-
-def tree(folder: pathlib.Path) -> dict:
-    return {p.relative_to(folder).as_posix(): (p.read_bytes() if p.is_file() else None)
-            for p in sorted(folder.rglob("*"))}
-
-
-def write(tmp_path, name, text):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
+ROOT = REPO
 
 
 def strict_json(text):
@@ -162,8 +114,6 @@ def test_5_length_1e308_refused_not_printed(tmp_path, json_flag):
 
 # --------------------------------------------------------------------------- 6-9: simulate, plots
 
-FENG3 = ROOT / "arms" / "feng3.yaml"
-
 
 def test_6_simulate_payload_1e300(tmp_path):
     refused(cli(["simulate", FENG3, "--target", 40, 20, 0, "--payload", "1e300", "--json"], tmp_path),
@@ -217,8 +167,6 @@ def test_also_improved_onto_an_input_refused(spec_copy):
 
 
 # --------------------------------------------------------------------------- 10-12: derive's folder
-
-ALU = ROOT / "arms" / "alu_bar.yaml"
 
 
 def test_10_out_on_a_file(tmp_path):
@@ -413,16 +361,6 @@ def test_17_quadrature_warnings_become_notes(tmp_path):
 
 
 # --------------------------------------------------------------------------- also seen: the C controller
-
-def run_c_controller(tmp_path, source: str, flags=()):
-    """`source` (a main() using feng3 and the C controller) compiled strictly and run."""
-    c_dir, gen = ROOT / "runtime" / "c", ROOT / "generated" / "feng3"
-    main, exe = tmp_path / "main.c", tmp_path / "a.out"
-    main.write_text(source)
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", *flags, f"-I{c_dir}", f"-I{gen}",
-                    str(main), str(c_dir / "controller.c"), str(gen / "feng3.c"), "-o", str(exe), "-lm"],
-                   check=True, capture_output=True, text=True)
-    return subprocess.run([str(exe)], capture_output=True, text=True)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")

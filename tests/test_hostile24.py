@@ -14,8 +14,10 @@ import shutil
 import pytest
 import yaml
 
-from tests.test_hostile import (ALU, ARM, FENG3, REC, ROOT, clean, cli, one_link, refused, run_c_controller,
-                                 tree, write)
+from tests.support import ALU, ARM, FENG3, REC, REPO, clean, cli, one_link, refused, run_c_controller, tree, write
+
+ROOT = REPO
+
 
 # --------------------------------------------------------------------------- 1-4: data loss, injection
 
@@ -108,7 +110,7 @@ def test_3_an_output_that_is_a_link_is_replaced_not_followed(tmp_path):
 
 
 def _urdf(joint_name):
-    from tests.test_urdf_import import chain_urdf, table_ix_links
+    from tests.support import chain_urdf, table_ix_links
     links = table_ix_links()
     links[1]["joint"] = joint_name
     links[1]["child"] = "l2"
@@ -237,7 +239,7 @@ def test_10_explicit_yaml_tags_keep_the_plain_decimal_rule(tmp_path, text):
 @pytest.mark.parametrize("mass, words", [("1_01.042", "plain finite decimal"), ("\u0661\u0660", "plain finite"),
                                          ("1e400", "not a finite number"), ("1e308", "beyond double range")])
 def test_10_urdf_numbers_follow_the_one_rule(tmp_path, mass, words):
-    from tests.test_urdf_import import chain_urdf, table_ix_links
+    from tests.support import chain_urdf, table_ix_links
     links = table_ix_links()
     urdf = chain_urdf(links).replace(f'<mass value="{links[1]["mass"]!r}"/>', f'<mass value="{mass}"/>')
     assert mass in urdf
@@ -334,7 +336,7 @@ def test_14_a_stepped_EI_of_260_segments(tmp_path):
 
 
 def _sensor_frames_urdf(k):
-    from tests.test_urdf_import import chain_urdf, table_ix_links
+    from tests.support import chain_urdf, table_ix_links
     links = table_ix_links()
     tool = links[-1]["length"]
     extra = "".join(f'<joint name="s{i}" type="fixed"><parent link="{"l_joint3" if i == 0 else f"s{i - 1}l"}"/>'

@@ -16,12 +16,11 @@ import sympy as sp
 from flexarm import conventions
 from flexarm import tolerances as tol
 from flexarm.derive import kinematics as K
-from tests._kinematics_helpers import (COMMITTED, REDUNDANT, committed_kinematics, generate,
-                                       ik_args, import_file, pose_error, rigid_ik, wrap)
+from tests.support import (CHAIN_D, CHAIN_T, COMMITTED, N_REDUNDANT, REDUNDANT, ROUNDTRIP_TOL, SPECIAL,
+                           chain_targets, committed_kinematics, generate, ik_args, import_file, pose_error,
+                           redundant_seeds, rigid_ik, wrap)
 
 N_RANDOM = 100_000
-SPECIAL = (0.0, np.pi / 2, -np.pi / 2, np.pi)
-ROUNDTRIP_TOL = 1e-9
 FOUND_TOL = 1e-6        # the sampled q counts as found when a branch returns it this closely
 
 
@@ -270,8 +269,6 @@ def test_agrees_with_the_thesis_half_angle_form(arms):
 
 # ------------------------------------------------------------------ redundant arms (4-6 links)
 
-N_REDUNDANT = 10_000
-CHAIN_D, CHAIN_T = 0.02, 0.001      # the issue's deflections per link
 
 
 @pytest.fixture(scope="module")
@@ -284,41 +281,11 @@ def chains(tmp_path_factory):
     return kins
 
 
-def redundant_seeds(q, rng):
-    """Seed kinds of the rates: random in +-180 deg, far (every joint half a turn off the
-    sampled one), the default (None: zeros), and the sampled joints themselves."""
-    return {"random": rng.uniform(-np.pi, np.pi, q.shape), "far": wrap(q + np.pi),
-            "default": None, "own": q}
-
-
-def _chain_targets(kin, rng, m=N_REDUNDANT):
-    """Reachable targets: fk of random joints in +-150 deg, of every special-angle combination
-    (0, +-90, 180 deg), and of stretched wrists (links 1..n-1 in one line: the workspace
-    boundary), with the issue's deflections and random ones."""
-    n = kin.N_LINKS
-    q = rng.uniform(-np.deg2rad(150), np.deg2rad(150), (m, n))
-    sq = np.array(list(itertools.product(SPECIAL, repeat=n)))
-    edge = np.zeros((200, n))
-    edge[:, 0] = rng.uniform(-np.pi, np.pi, 200)
-    edge[:, -1] = rng.uniform(-np.pi, np.pi, 200)
-    q = np.concatenate([q, sq, edge])
-    D = np.full(q.shape, CHAIN_D)
-    T = np.full(q.shape, CHAIN_T)
-    # the stretched rows: joints 2..n-1 undo the tip rotations and the D offsets (straight line)
-    k = len(q) - len(edge)
-    L = np.asarray(kin.LENGTHS)
-    gam = np.arctan2(-D[0], L)                   # angle of each tip vector (L, -D)
-    for i in range(1, n - 1):
-        q[k:, i] = T[0, i - 1] + gam[i - 1] - gam[i]
-    x, y, phi = kin.fk(q, D, T)
-    return q, D, T, (x, y, phi), slice(k, None)
-
-
 def redundant_rates(kin, rng, m=N_REDUNDANT):
     """IKFast-style rates per seed kind: success, wrong (status OK but FK misses), no-solution
     (on a reachable target), missing-solution (from its own joint angles as the seed, the
     sampled solution is not the one returned)."""
-    q, D, T, (x, y, phi), edge = _chain_targets(kin, rng, m)
+    q, D, T, (x, y, phi), edge = chain_targets(kin, rng, m)
     out, worst = {}, 0.0
     for label, seed in redundant_seeds(q, rng).items():
         qs, status = kin.ik_batch(x, y, phi, D, T, seed)

@@ -14,7 +14,7 @@ import pytest
 from flexarm.derive.armfile import load_arm, loads_arm
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status
-from tests._kinematics_helpers import COMMITTED, REPO
+from tests.support import COMMITTED, REPO
 
 GCC = shutil.which("gcc")
 # field -> the C type of one entry (the struct's order is the header's)

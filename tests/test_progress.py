@@ -11,8 +11,7 @@ import subprocess
 import sys
 import termios
 
-from tests._kinematics_helpers import REPO
-from tests.test_beam import HARD
+from tests.support import HARD, REPO
 
 ARM = f"""name: t
 links:

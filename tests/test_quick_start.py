@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from tests.test_urdf_shapes import HERE as URDFS
+from tests.support import URDFS
 
 HEAVY = ("sympy", "scipy", "casadi", "matplotlib", "yourdfpy", "trimesh", "lxml", "jinja2", "mpmath")
 PROBE = """

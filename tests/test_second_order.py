@@ -250,11 +250,11 @@ def test_diagnose_takes_statics(capsys):
 def test_diagnosis_names_second_order_statics_a_linear_model_left_out():
     """Issue 14 item 4: a recording of the elastica arm, diagnosed with the linear model, finds the
     registry's `second_order` at about its full share (the plant with `statics: second-order`)."""
-    from tests.test_open_world import FENG3, _recording
+    from tests.support import FENG3, feng3_recording
     from flexarm.diagnose.diagnosis import diagnose
     from flexarm.diagnose.recording import parse_recording
     arm = load_arm(FENG3)
-    rec = parse_recording(_recording(arm.with_statics("second-order"), 1), arm, path="so.csv")
+    rec = parse_recording(feng3_recording(arm.with_statics("second-order"), 1), arm, path="so.csv")
     res = diagnose(arm, rec)
     assert [f.effect for f in res.findings] == ["second_order"]
     assert 0.7 < res.findings[0].value < 1.4 and res.explained

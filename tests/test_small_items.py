@@ -9,9 +9,11 @@ from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.open_result import signed_sum
 from flexarm.diagnose.plot import axis_label
 from flexarm.diagnose.recording import parse_recording
-from flexarm.diagnose.report import _grade
+from flexarm.diagnose.report import grade_text
+from flexarm.diagnose.result import Entered, NamedFinding
 from flexarm.runtime.kinematics import load
 from flexarm.sim.experiment import Setup
+from flexarm.vocabulary import Place
 
 
 @pytest.fixture(scope="module")
@@ -59,10 +61,16 @@ def test_extra_columns_are_noted_once():
         "([a-z][a-z0-9_]*): algorithm"]
 
 
+def _finding(delta_ebic, strength, graded=None):
+    entered = None if graded is None else Entered("x", "", "tau_1", None, graded, (0.0, 0.0), ())
+    return NamedFinding("joint_offset", Place(joint=1), 0.1, "deg", 0.01, (), 0.0, delta_ebic, "pose", "",
+                        strength, strength not in ("strong", "very strong"), entered=entered)
+
+
 def test_the_grade_is_printed_with_its_number():
-    f = {"delta_ebic": -22.3, "delta_ebic_graded": -1.5, "strength": "weak"}
-    assert _grade(f) == "delta EBIC -1.5 (weak; -22.3 when it entered)"
-    assert _grade({"delta_ebic": -17.2, "strength": "very strong"}) == "delta EBIC -17.2 (very strong)"
+    f = _finding(-22.3, "weak", graded=-1.5)
+    assert grade_text(f) == "delta EBIC -1.5 (weak; -22.3 when it entered)"
+    assert grade_text(_finding(-17.2, "very strong")) == "delta EBIC -17.2 (very strong)"
 
 
 def test_expressions_subtract_instead_of_adding_a_negative():

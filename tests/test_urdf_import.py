@@ -15,80 +15,12 @@ import yaml
 from flexarm import conventions as cv
 from flexarm.derive import urdf_import as U
 from flexarm.derive.armfile import ArmFileError, load_arm, loads_arm
-from tests._kinematics_helpers import REPO
-
-IN = 0.0254                          # m
-LB = 0.45359237                      # kg of a pound (1 lbf is its weight at 9.80665 m/s^2)
-TABLE_IX = (30.0, 20.0, 5.0)         # in; solid aluminium rods, radius 0.5 in
-DENSITY = 0.0975                     # lbf/in^3
-FENG3_EI = 10e6 * math.pi * 0.5**4 / 4
-
-
-def chain_urdf(links, *, tool=True, name="table_ix", extra=""):
-    """A serial chain: links = [dict(joint=..., type=, origin=(xyz), rpy=, axis=, mass=, com=)]."""
-    parts = [f'<?xml version="1.0"?>\n<robot name="{name}">', '  <link name="world"/>',
-             '  <joint name="mount" type="fixed"><parent link="world"/><child link="base"/>'
-             '<origin xyz="0 0 0.3"/></joint>', '  <link name="base"/>']
-    parent = "base"
-    for k in links:
-        child = k.get("child", f"l_{k['joint']}")
-        xyz = " ".join(repr(float(v)) for v in k.get("origin", (0, 0, 0)))
-        rpy = " ".join(repr(float(v)) for v in k.get("rpy", (0, 0, 0)))
-        axis = " ".join(repr(float(v)) for v in k.get("axis", (0, 1, 0)))
-        parts.append(f'  <joint name="{k["joint"]}" type="{k.get("type", "revolute")}">'
-                     f'<parent link="{parent}"/><child link="{child}"/>'
-                     f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
-                     '<limit lower="-3.1" upper="3.1" effort="100" velocity="1"/></joint>')
-        com = " ".join(repr(float(v)) for v in k.get("com", (0, 0, 0)))
-        inertial = ("" if "mass" not in k else
-                    f'<inertial><origin xyz="{com}"/><mass value="{k["mass"]!r}"/>'
-                    '<inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial>')
-        parts.append(f'  <link name="{child}">{inertial}</link>')
-        parent = child
-    if tool:
-        xyz = " ".join(repr(float(v)) for v in tool) if isinstance(tool, tuple) else f"{links[-1]['length']!r} 0 0"
-        parts.append(f'  <joint name="tool_joint" type="fixed"><parent link="{parent}"/>'
-                     f'<child link="tool0"/><origin xyz="{xyz}"/></joint>')
-        parts.append('  <link name="tool0"/>')
-    parts.append(extra)
-    parts.append("</robot>\n")
-    return "\n".join(parts)
-
-
-def table_ix_links():
-    """Table IX's rods in URDF terms: each joint at the previous link's end, mass from the
-    density and the volume, centre of mass at the middle (what a CAD export writes)."""
-    out, prev = [], 0.0
-    for i, L_in in enumerate(TABLE_IX, 1):
-        L = L_in * IN
-        mass_lb = DENSITY * math.pi * 0.5**2 * L_in          # lbf of weight = lb of mass
-        out.append({"joint": f"joint{i}", "type": "revolute" if i < 3 else "continuous",
-                    "origin": (prev, 0, 0), "mass": mass_lb * LB, "com": (L / 2, 0, 0), "length": L})
-        prev = L
-    return out
-
-
-class _Res:
-    def __init__(self, returncode, stdout, stderr):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-def _cli(capsys, *args):
-    """`flexarm import-urdf ARGS` in this process (the command line's own main)."""
-    from flexarm.cli import main
-    capsys.readouterr()
-    try:
-        rc = main(["import-urdf", *map(str, args)])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return _Res(rc, out, err)
-
+from tests.support import FENG3_EI, REPO, chain_urdf, import_urdf_cli, table_ix_links
 
 def test_table_ix_comes_back_as_feng3(tmp_path, capsys):
     src = tmp_path / "table_ix.urdf"
     src.write_text(chain_urdf(table_ix_links()))
-    res = _cli(capsys, src, "--units", "in", "--out", tmp_path / "t9.yaml")
+    res = import_urdf_cli(capsys, src, "--units", "in", "--out", tmp_path / "t9.yaml")
     assert res.returncode == 0, res.stderr
     data = yaml.safe_load((tmp_path / "t9.yaml").read_text())
     feng3 = load_arm(REPO / "arms" / "feng3.yaml")
@@ -114,7 +46,7 @@ def test_with_ei_it_derives_and_simulates_as_feng3(tmp_path, capsys):
     src = tmp_path / "table_ix.urdf"
     src.write_text(chain_urdf(table_ix_links()))
     out = tmp_path / "t9.yaml"
-    res = _cli(capsys, src, "--EI", repr(FENG3_EI), "--gauges", "0.2", "0.7", "0.5", "--out", out)
+    res = import_urdf_cli(capsys, src, "--EI", repr(FENG3_EI), "--gauges", "0.2", "0.7", "0.5", "--out", out)
     assert res.returncode == 0, res.stderr
     arm = load_arm(out)
     assert [k.EI.segments[0].expr for k in arm.links] == pytest.approx([FENG3_EI] * 3)
@@ -143,7 +75,7 @@ def test_without_gauges_simulate_says_what_is_missing(tmp_path, capsys):
     src = tmp_path / "table_ix.urdf"
     src.write_text(chain_urdf(table_ix_links()))
     out = tmp_path / "t9.yaml"
-    assert _cli(capsys, src, "--EI", "490873.85", "--out", out).returncode == 0
+    assert import_urdf_cli(capsys, src, "--EI", "490873.85", "--out", out).returncode == 0
     from flexarm.cli import main
     assert main(["simulate", str(out), "--target", "40", "20", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -296,13 +228,13 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     for args, words in ((("--EI", "-3"), "--EI"), (("--EI", "stiff"), "--EI"),
                         (("--gauges", "0.2", "0.2", "0.5"), "--gauges"),
                         ((), "cannot read")):
-        res = _cli(capsys, src if args else tmp_path / "missing.urdf", *args)
+        res = import_urdf_cli(capsys, src if args else tmp_path / "missing.urdf", *args)
         assert res.returncode == 2 and words in res.stderr, res.stderr
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
 
 
 def _refused(capsys, src, where, words):
-    res = _cli(capsys, src, "--out", src.with_suffix(".yaml"))
+    res = import_urdf_cli(capsys, src, "--out", src.with_suffix(".yaml"))
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr

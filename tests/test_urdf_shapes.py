@@ -6,7 +6,6 @@ maps the arm's poses back onto the URDF's, checked against yourdfpy's forward ki
 from __future__ import annotations
 
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -15,13 +14,11 @@ from flexarm import conventions as cv
 from flexarm.derive import urdf_import as U
 from flexarm.derive.armfile import loads_arm
 from flexarm.errors import InputError
-from tests.test_urdf_import import _cli
-
-HERE = pathlib.Path(__file__).resolve().parent / "urdf"
+from tests.support import URDFS, import_urdf_cli
 
 
 def test_a_namespaced_root_and_an_implicit_world(capsys):
-    text, links, notes = U.import_urdf(HERE / "acrobot_drake.urdf", units="m", EI=1e3, tool_offset=(0, 0, -2))
+    text, links, notes = U.import_urdf(URDFS / "acrobot_drake.urdf", units="m", EI=1e3, tool_offset=(0, 0, -2))
     arm = loads_arm(text)
     assert arm.name == "acrobot" and arm.lengths == pytest.approx((1.0, 2.0), abs=1e-15)
     # 1 kg each, centres at the middles: uniform weights, no tip weight
@@ -30,16 +27,16 @@ def test_a_namespaced_root_and_an_implicit_world(capsys):
     assert any("'world' is not declared" in n for n in notes)
     assert arm.base_frame["origin"] == pytest.approx((0.0, 0.15, 2.0))
     # without the tool offset the chain has no tool point: the message says what to give
-    res = _cli(capsys, HERE / "acrobot_drake.urdf")
+    res = import_urdf_cli(capsys, URDFS / "acrobot_drake.urdf")
     assert res.returncode == 2 and "lower_link" in res.stderr and "tool" in res.stderr
 
 
 def test_rrbot_names_its_tool(capsys):
-    res = _cli(capsys, HERE / "rrbot.urdf", "--units", "m")
+    res = import_urdf_cli(capsys, URDFS / "rrbot.urdf", "--units", "m")
     assert res.returncode == 2 and "joint 'camera_joint'" in res.stderr and "--tool LINK" in res.stderr
-    arm = loads_arm(U.import_urdf(HERE / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")[0])
+    arm = loads_arm(U.import_urdf(URDFS / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")[0])
     assert arm.lengths == pytest.approx((0.9, 0.975), abs=1e-15)
-    arm = loads_arm(U.import_urdf(HERE / "rrbot.urdf", "m", 1e3, tool="link3", tool_offset=(0, 0, 0.95))[0])
+    arm = loads_arm(U.import_urdf(URDFS / "rrbot.urdf", "m", 1e3, tool="link3", tool_offset=(0, 0, 0.95))[0])
     assert arm.lengths == pytest.approx((0.9, 0.95), abs=1e-15)
     # the base frame: joint 1 1.95 m up, flexarm x = -URDF x, y = URDF z
     bf = arm.base_frame
@@ -47,13 +44,13 @@ def test_rrbot_names_its_tool(capsys):
     assert bf["x"] == pytest.approx((-1, 0, 0)) and bf["y"] == pytest.approx((0, 0, 1))
     for tool, words in (("link1", "moves below the tool link"), ("nowhere", "no link named 'nowhere'")):
         with pytest.raises(InputError, match=words):
-            U.import_urdf(HERE / "rrbot.urdf", "m", 1e3, tool=tool)
-    res = _cli(capsys, HERE / "rrbot.urdf", "--tool", "nowhere")
+            U.import_urdf(URDFS / "rrbot.urdf", "m", 1e3, tool=tool)
+    res = import_urdf_cli(capsys, URDFS / "rrbot.urdf", "--tool", "nowhere")
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
 
 
 def test_tip_weights_say_where_they_came_from():
-    text, links, notes = U.import_urdf(HERE / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")
+    text, links, notes = U.import_urdf(URDFS / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")
     assert "# Tip weights: lumped where a body's centre of mass is off its link's middle" in text
     assert any("kg lumped at the root" in n for n in links[1].notes)
     assert text.endswith("\n") and not text.endswith("\n\n")
@@ -62,10 +59,10 @@ def test_tip_weights_say_where_they_came_from():
 def test_the_base_frame_maps_poses_back_onto_the_urdf():
     """origin + x X + y Y (m) is the tool point yourdfpy's scene graph gives at random angles."""
     import yourdfpy
-    text, mapped, _ = U.import_urdf(HERE / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")
+    text, mapped, _ = U.import_urdf(URDFS / "rrbot.urdf", "m", 1e3, tool="hokuyo_link")
     arm = loads_arm(text)
     bf = {k: np.array(v) for k, v in arm.base_frame.items() if k != "urdf_link"}
-    model = yourdfpy.URDF.load(str(HERE / "rrbot.urdf"), build_scene_graph=True, load_meshes=False)
+    model = yourdfpy.URDF.load(str(URDFS / "rrbot.urdf"), build_scene_graph=True, load_meshes=False)
     rng = np.random.default_rng(23)
     for _ in range(10):
         q = rng.uniform(-3, 3, 2)
@@ -80,7 +77,7 @@ def test_the_base_frame_maps_poses_back_onto_the_urdf():
 
 def test_a_horizontal_arm_is_gravity_none_and_nothing_bends_it():
     from flexarm.sim.plant import Plant
-    text, links, notes = U.import_urdf(HERE / "scara.urdf", "m", 50.0, gauges=(0.2, 0.7, 0.01))
+    text, links, notes = U.import_urdf(URDFS / "scara.urdf", "m", 50.0, gauges=(0.2, 0.7, 0.01))
     arm = loads_arm(text)
     assert "gravity: none" in text and arm.horizontal and arm.gravity == (0.0, 0.0)
     assert arm.lengths == pytest.approx((0.4, 0.3))
@@ -101,7 +98,7 @@ def test_gravity_none_is_read_and_checked():
 def test_fk_documents_the_base_frame(tmp_path):
     """The derived kinematics say where their pose sits in the URDF (Python and C)."""
     from flexarm.cli import main
-    text, _, _ = U.import_urdf(HERE / "rrbot.urdf", "m", 2e3, tool="hokuyo_link", gauges=(0.2, 0.7, 0.05))
+    text, _, _ = U.import_urdf(URDFS / "rrbot.urdf", "m", 2e3, tool="hokuyo_link", gauges=(0.2, 0.7, 0.05))
     (tmp_path / "rr.yaml").write_text(text)
     assert main(["derive", str(tmp_path / "rr.yaml"), "--out", str(tmp_path / "gen")]) == 0
     py = (tmp_path / "gen" / "rrbot" / "kinematics.py").read_text()

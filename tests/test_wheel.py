@@ -23,7 +23,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from tests.test_layout import MAPPED
+from tests.support import MAPPED
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.wheel
@@ -163,7 +163,7 @@ def test_zconstants_and_identify(installed):
 
 def test_import_urdf_of_table_ix(installed):
     """Table IX's rods as a URDF (metres, kilograms) give feng3's lengths and compliances."""
-    from tests.test_urdf_import import FENG3_EI, chain_urdf, table_ix_links
+    from tests.support import FENG3_EI, chain_urdf, table_ix_links
     (installed.work / "t9.urdf").write_text(chain_urdf(table_ix_links()))
     flexarm(installed, "import-urdf", "t9.urdf", "--units", "in", "--EI", repr(FENG3_EI), "--out", "t9.yaml")
     t9 = json.loads(flexarm(installed, "zconstants", "t9.yaml", "--json").stdout)["links"]

@@ -12,6 +12,7 @@ same table every run.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -29,14 +30,11 @@ ACCEPT_FDR = 0.05
 ACCEPT_EXTRA = {"single": 0.02, "pair": 0.05, "sparse": 0.05}
 KINDS = ("single", "pair", "sparse", "aliased", "corrupted", "null", "open world", "open null")
 
-_ARMS = None
-
-
-def _arm_set():
-    global _ARMS
-    if _ARMS is None:
-        _ARMS = G.arms()
-    return _ARMS
+@functools.cache
+def arm_set() -> dict:
+    """The proof's arms, loaded once per process (workers inherit them; `arm_set.cache_clear()`
+    forgets them)."""
+    return G.arms()
 
 
 def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased: int = 0, n_sparse: int = 0):
@@ -62,7 +60,7 @@ def plan(n_cases: int, n_null: int, n_corrupt: int, n_pairs: int = 0, n_aliased:
 def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale: float = 1.0) -> dict:
     from flexarm.diagnose.diagnosis import diagnose
     from flexarm.diagnose.recording import parse_recording
-    arms = _arm_set()
+    arms = arm_set()
     t0 = time.perf_counter()
     case = G.make_case(index, seed, effects, corrupt=corrupt, one_sided=kind == "aliased", arm_set=arms,
                        size_scale=size_scale, sparse=kind == "sparse")
@@ -78,7 +76,7 @@ def run_case(seed: int, index: int, kind: str, effects, corrupt: int, size_scale
            "effect": case.truth.effect if case.truth else None,
            "place": _place(case.truth) if case.truth else None,
            "findings": [(f["effect"], _place_of(f), f["value"]) for f in findings],
-           "extras": _extras(findings, case.truths),
+           "extras": extras(findings, case.truths),
            "aliases_first": findings[0]["aliases"] if findings else [],
            "rms_before": res.rms_before, "rms_after": res.rms_after, "flagged": len(res.flagged_lines),
            "explained": res.explained, "seconds": t}
@@ -117,7 +115,7 @@ def _worker_case(run, *args):
         raise InputError(str(exc)) from None
 
 
-def _extras(findings, truths) -> list[dict]:
+def extras(findings, truths) -> list[dict]:
     """Findings beyond the concealed effects: neither a truth nor a stand-in that names one as alias."""
     names = {_label(e) for e in truths}
     return [{"finding": finding_label(f), "value": f["value"], "unit": f["unit"], "strength": f["strength"],

@@ -36,6 +36,7 @@ same seed and index.
 """
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 import time
@@ -58,14 +59,11 @@ RUNTIME_ONLY_RECORDING = ("sample",)   # term variables no controller has at run
 KINDS = ("named", "pair", "open", "null", "open null")
 COLUMN_RANGES = {"temperature": GO.TEMPERATURES, "humidity": (25.0, 75.0)}
 
-_ARMS = None
-
-
-def _arm_set():
-    global _ARMS
-    if _ARMS is None:
-        _ARMS = {"named": G.arms(), "open": GO.arms()}
-    return _ARMS
+@functools.cache
+def arm_set() -> dict:
+    """The proof's arms, loaded once per process (workers inherit them; `arm_set.cache_clear()`
+    forgets them)."""
+    return {"named": G.arms(), "open": GO.arms()}
 
 
 def plan(per_family: int, n_pairs: int, n_null: int):
@@ -96,7 +94,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     from flexarm.diagnose.recording import parse_recording
     from flexarm.derive.armfile import load_arm
     t0 = time.perf_counter()
-    rec = _recording(seed, index, kind, what, size_scale)
+    rec = case_recording(seed, index, kind, what, size_scale)
     arm = rec["arm"]
     parsed = parse_recording(rec["csv"], arm, path=f"closed-{index}.csv")
     res = diagnose(arm, parsed)
@@ -152,9 +150,9 @@ def _family(kind, what) -> str:
     return kind
 
 
-def _recording(seed, index, kind, what, size_scale) -> dict:
+def case_recording(seed, index, kind, what, size_scale) -> dict:
     """The recording of the case and what the plant hides, as arm-file `effects:` entries."""
-    arms = _arm_set()
+    arms = arm_set()
     if kind in ("named", "pair", "null"):
         case = G.make_case(index, seed, what or (), arm_set=arms["named"], size_scale=size_scale)
         arm = arms["named"][case.arm_name]

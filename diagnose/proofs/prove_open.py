@@ -21,6 +21,7 @@ weighted residuals and the same dictionary as the search (flexarm.diagnose.open_
 """
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 import time
@@ -44,14 +45,11 @@ HELD_OUT_RATIO = 1.5          # held-out pose RMS / true pose noise that counts 
 STLSQ_FACTOR = 2.0
 STLSQ_ALPHA = 1e-3            # ridge of STLSQ on unit-norm columns: numerical only
 
-_ARMS = None
-
-
-def _arm_set():
-    global _ARMS
-    if _ARMS is None:
-        _ARMS = G.arms()
-    return _ARMS
+@functools.cache
+def arm_set() -> dict:
+    """The proof's arms, loaded once per process (workers inherit them; `arm_set.cache_clear()`
+    forgets them)."""
+    return G.arms()
 
 
 def plan(per_family: int, n_null: int, families=None):
@@ -81,7 +79,7 @@ def localised_by(items, case) -> bool:
 def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 1.0) -> dict:
     from flexarm.diagnose.diagnosis import diagnose
     from flexarm.diagnose.recording import parse_recording
-    arms = _arm_set()
+    arms = arm_set()
     t0 = time.perf_counter()
     case = G.make_case(index, seed, family, declared=declared, arm_set=arms, size_scale=size_scale)
     arm = arms[case.arm_name]

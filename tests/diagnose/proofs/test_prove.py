@@ -1,17 +1,16 @@
 """A small `flexarm prove`: concealed effects come back, null recordings stay empty. The full
 run (>= 200 cases, `make prove`) is reported, not tested; this one keeps the suite quick."""
-import pathlib
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from tests._imports import imported_names
+from tests.support import REPO, imported_names
 from flexarm.diagnose.proofs import generate as G
 from flexarm.diagnose.proofs import prove as P
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = REPO
 
 
 def test_generator_does_not_use_the_diagnosis():

@@ -1,7 +1,6 @@
 """The recording reader (../shared/spec/recording.md): every bad input of the spec's list is a
 clear error naming file, line and column; nothing is silently dropped."""
 import math
-import pathlib
 import subprocess
 import sys
 
@@ -12,8 +11,9 @@ from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.errors import InputError
 from flexarm.diagnose.recording import RecordingError, load_recording, parse_recording
+from tests.support import REPO
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = REPO
 EXAMPLES = SPEC_EXAMPLES
 NULL_ARM = EXAMPLES / "example_null.arm.yaml"
 NULL_REC = EXAMPLES / "example_null.recording.csv"

@@ -3,7 +3,6 @@ search, its findings, the improved model checked on a second recording, and bad 
 from __future__ import annotations
 
 import json
-import pathlib
 import subprocess
 import sys
 
@@ -16,29 +15,8 @@ from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import parse_recording
 from flexarm.diagnose.result import NamedFinding, TermFinding
-from flexarm.sim.plant import Plant
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-FENG3 = ROOT / "arms" / "feng3.yaml"
-
-
-def _recording(truth_arm, seed, N=80, strains=False, declared=False, temperature=None):
-    """A recording made by the plant with the truth's physics, noise 0.005 in / 0.02 deg / 2 ue."""
-    rng = np.random.default_rng(seed)
-    qd = rng.uniform([-20, -150, -90], [110, -15, 90], size=(N, 3))
-    pay = rng.choice([0.0, 5.0, 10.0, 15.0], size=N)
-    temp = 18 + 14 * rng.random(N) if temperature is None else temperature(rng, N)
-    st = Plant(truth_arm).solve(np.radians(qd), pay, {"sample": np.arange(1.0, N + 1), "temperature": temp})
-    head = ["sample", "q1", "q2", "q3"] + ([f"eps{i}_{g}" for i in (1, 2, 3) for g in (1, 2)] if strains else [])
-    head += ["payload", "temperature", "x", "y", "phi"]
-    rows = (["# noise: x=0.005, y=0.005, phi=0.02, eps=2.0"] if declared else []) + [",".join(head)]
-    for k in range(N):
-        e = list((st.strains[k].ravel() + rng.normal(0, 2e-6, 6)) * 1e6) if strains else []
-        vals = [k + 1, *np.round(qd[k] / 0.01) * 0.01, *e, pay[k], temp[k],
-                st.pose[k, 0] + rng.normal(0, 0.005), st.pose[k, 1] + rng.normal(0, 0.005),
-                np.degrees(st.pose[k, 2]) + rng.normal(0, 0.02)]
-        rows.append(",".join(f"{v:.5f}" for v in vals))
-    return "\n".join(rows) + "\n"
+from tests.support import FENG3, feng3_recording
 
 
 def _truth(entry: str):
@@ -72,7 +50,7 @@ def test_declared_noise_excess_and_suspicious():
 def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recording(tmp_path):
     truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
     arm = load_arm(FENG3)
-    res = diagnose(arm, parse_recording(_recording(truth, 1), arm, path="a.csv"))
+    res = diagnose(arm, parse_recording(feng3_recording(truth, 1), arm, path="a.csv"))
     assert res.explained
     terms = [f for f in res.findings if isinstance(f, TermFinding)]
     assert len(terms) == 1 and len(res.findings) == 1
@@ -91,7 +69,7 @@ def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recordi
     write_improved(arm, res, improved)
     arm2 = load_arm(improved)
     assert len(arm2.terms) == 1 and arm2.terms[0].variables == ("q2",)
-    res2 = diagnose(arm2, parse_recording(_recording(truth, 2), arm2, path="b.csv"))
+    res2 = diagnose(arm2, parse_recording(feng3_recording(truth, 2), arm2, path="b.csv"))
     assert res2.rms_before["pose"] < 1.5 * 0.0055 and not [g for g in res2.findings if isinstance(g, TermFinding)]
     assert any("part of the nominal model" in n for n in res2.notes)
 
@@ -99,7 +77,7 @@ def test_a_periodic_joint_error_is_found_as_a_term_and_predicts_a_second_recordi
 def test_thermal_expansion_follows_an_extra_column():
     truth = _truth('{effect: th, link: 1, quantity: link_length, expression: "0.004*(temperature - 20)"}')
     arm = load_arm(FENG3)
-    res = diagnose(arm, parse_recording(_recording(truth, 3, declared=True), arm, path="a.csv"))
+    res = diagnose(arm, parse_recording(feng3_recording(truth, 3, declared=True), arm, path="a.csv"))
     f = [f for f in res.findings if isinstance(f, TermFinding)]
     assert f and (f[0].effect, f[0].place.link, f[0].depends_on) == ("thermal_expansion", 1, ("temperature",))
     slope, ref = f[0].expression.split("*(temperature - ")
@@ -110,7 +88,7 @@ def test_a_named_effect_stays_named():
     """A joint offset is not turned into a term: the vocabulary's explanation wins."""
     truth = loads_arm(FENG3.read_text() + "effects:\n  - {effect: joint_offset, joint: 2, value: 0.3}\n", "t")
     arm = load_arm(FENG3)
-    res = diagnose(arm, parse_recording(_recording(truth, 4), arm, path="a.csv"))
+    res = diagnose(arm, parse_recording(feng3_recording(truth, 4), arm, path="a.csv"))
     assert [(f.effect, f.place.joint) for f in res.findings] == [("joint_offset", 2)]
     assert isinstance(res.findings[0], NamedFinding) and res.findings[0].depends_on == ()
 
@@ -119,7 +97,7 @@ def test_nulls_raise_no_alarm_with_or_without_a_noise_line():
     """No finding on nothing; "not explained" is a test at p < 0.01, so one of a few may say so
     by chance (the rate over many nulls is `flexarm prove --open-world`'s)."""
     arm = load_arm(FENG3)
-    results = [diagnose(arm, parse_recording(_recording(arm, seed, declared=seed % 2 == 0), arm, path="n.csv"))
+    results = [diagnose(arm, parse_recording(feng3_recording(arm, seed, declared=seed % 2 == 0), arm, path="n.csv"))
                for seed in (5, 6, 7, 8)]
     assert not any(r.findings for r in results)
     assert sum(not r.explained for r in results) <= 1
@@ -128,7 +106,7 @@ def test_nulls_raise_no_alarm_with_or_without_a_noise_line():
 def test_few_poses_propose_no_term():
     truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
     arm = load_arm(FENG3)
-    res = diagnose(arm, parse_recording(_recording(truth, 7, N=12), arm, path="s.csv"))
+    res = diagnose(arm, parse_recording(feng3_recording(truth, 7, N=12), arm, path="s.csv"))
     assert not [f for f in res.findings if isinstance(f, TermFinding)]
     assert any("too few" in n for n in res.notes)
 
@@ -143,7 +121,7 @@ def _cli(*args, cwd=None):
 def test_cli_json_of_a_term_and_bad_input(tmp_path):
     truth = _truth('{effect: te, joint: 2, quantity: joint_angle, expression: "0.3*sin(3*q2*pi/180 + 0.4)"}')
     rec = tmp_path / "a.csv"
-    rec.write_text(_recording(truth, 1))
+    rec.write_text(feng3_recording(truth, 1))
     out = _cli("diagnose", FENG3, rec, "--json")
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
@@ -151,7 +129,7 @@ def test_cli_json_of_a_term_and_bad_input(tmp_path):
     assert set(f) >= {"effect", "joint", "quantity", "expression", "depends_on", "interpretation"}
     # a malformed noise line: exit 2, file and line, nothing on stdout
     bad = tmp_path / "bad.csv"
-    bad.write_text("# noise: x=0.005, y=oops\n" + _recording(truth, 1))
+    bad.write_text("# noise: x=0.005, y=oops\n" + feng3_recording(truth, 1))
     out = _cli("diagnose", FENG3, bad, "--json")
     assert out.returncode == 2 and out.stdout == "" and out.stderr.count("\n") == 1
     assert f"{bad}:1:" in out.stderr and "y=oops" in out.stderr

@@ -4,7 +4,6 @@ closed forms, and the thesis' two-link experiment."""
 import csv
 import json
 import math
-import pathlib
 import subprocess
 import sys
 
@@ -18,8 +17,9 @@ from flexarm.diagnose import selection as S
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import load_recording, parse_recording
+from tests.support import REPO
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = REPO
 EXAMPLES = SPEC_EXAMPLES
 TABLE = thesis_table("table17_20_experiment_two_link.csv")
 JC_TRUE = 4.296e-4       # examples/README.md: joint 1 yields 4.296e-4 deg per lbf*in
@@ -329,12 +329,12 @@ def test_a_new_effect_is_one_registry_entry_plus_its_physics(monkeypatch, tmp_pa
     monkeypatch.setitem(P.STATICS, kind.name, softer)
     assert EF.REGISTRY is V.REGISTRY
 
-    arm_text = (pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml").read_text()
+    arm_text = (REPO / "arms" / "feng3.yaml").read_text()
     arm_file = tmp_path / "soft.yaml"
     arm_file.write_text(arm_text + "\neffects:\n  - {effect: link_softness, link: 2, value: 0.15}\n")
     arm = load_arm(arm_file)                                   # the reader knows it
     assert arm.effects[0].effect == "link_softness"
-    nominal = load_arm(pathlib.Path(__file__).resolve().parents[1] / "arms" / "feng3.yaml")
+    nominal = load_arm(REPO / "arms" / "feng3.yaml")
     q = np.radians([[30.0, -40.0, 10.0]])
     D0 = P.Plant(nominal).solve(q, 10.0).D
     D1 = P.Plant(arm).solve(q, 10.0).D                          # the plant simulates it

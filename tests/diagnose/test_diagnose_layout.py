@@ -7,11 +7,10 @@ command) check the search from outside, from their own package `flexarm.diagnose
 diagnosis may use the proofs. The boundary is the package: a test here fails if a proof module
 sits in diagnose/ or a diagnosis module in diagnose/proofs/."""
 import ast
-import pathlib
 
-from tests._imports import imported_names
+from tests.support import REPO, imported_names
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = REPO
 DIAGNOSE = ROOT / "diagnose"
 PROOFS_DIR = DIAGNOSE / "proofs"
 # the diagnosis itself (the search, its result and presentation) and the proofs of it

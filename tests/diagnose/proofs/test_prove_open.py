@@ -2,7 +2,6 @@
 family of physics it conceals is really in the recordings; the PySINDy anchor recovers a sparse
 truth; a small `prove --open-world` run gives the table. The full run is reported, not tested."""
 import json
-import pathlib
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -10,12 +9,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tests._imports import imported_names
+from tests.support import REPO, imported_names
 from flexarm.diagnose.proofs import generate_open as G
 from flexarm.diagnose.proofs import prove_open as P
 from flexarm.sim.plant import Plant
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = REPO
 SEED = 5
 
 

@@ -89,7 +89,7 @@ def test_the_refit_reference_is_the_truths_own_form(index, family):
     truth's function up to the fit's precision, whatever the search chose."""
     from flexarm.diagnose.model import RecordingModel
     from flexarm.diagnose.recording import parse_recording
-    rec = C._recording(1993, index, "open", family, 1.0)
+    rec = C.case_recording(1993, index, "open", family, 1.0)
     arm = rec["arm"]
     parsed = parse_recording(rec["csv"], arm, path="x.csv")
     (truth,) = rec["truth_entries"]

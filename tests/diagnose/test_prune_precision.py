@@ -118,8 +118,8 @@ def test_a_stand_in_that_names_the_truth_is_not_beyond_it():
     stand_in = {"effect": "joint_offset", "joint": 2, "value": 0.1, "unit": "deg", "strength": "very strong",
                 "delta_ebic": -50.0, "aliases": ["joint_backlash at joint 2"]}
     extra = dict(stand_in, joint=1, aliases=[])
-    assert P._extras([stand_in], truths) == []
-    assert [e["finding"] for e in P._extras([stand_in, extra], truths)] == ["joint_offset at joint 1"]
+    assert P.extras([stand_in], truths) == []
+    assert [e["finding"] for e in P.extras([stand_in, extra], truths)] == ["joint_offset at joint 1"]
 
 
 def test_sparse_recordings_have_fewer_poses_and_twice_the_noise():
