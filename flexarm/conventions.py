@@ -88,12 +88,13 @@ def history_directions(q, initial=None, deadband: float = 0.0):
     q = np.asarray(q, dtype=float)
     if q.ndim != 2:
         raise ValueError(f"history_directions: expected rows of joint angles (N, n), got shape {q.shape}")
-    out = np.zeros(q.shape)
     if q.shape[0] == 0:
-        return out
-    out[0] = 0.0 if initial is None else np.sign(np.asarray(initial, dtype=float))
+        return np.zeros(q.shape)
+    first = np.broadcast_to(0.0 if initial is None else np.sign(np.asarray(initial, dtype=float)), q.shape[1:])
     step = np.diff(q, axis=0)
-    for k in range(1, q.shape[0]):
-        moved = np.abs(step[k - 1]) > deadband
-        out[k] = np.where(moved, np.sign(step[k - 1]), out[k - 1])
-    return out
+    signs = np.vstack([first[None], np.where(np.abs(step) > deadband, np.sign(step), 0.0)])
+    # each row takes the last row at or before it that moved (the first row stands for itself)
+    moved = signs != 0
+    moved[0] = True
+    last = np.maximum.accumulate(np.where(moved, np.arange(q.shape[0])[:, None], 0), axis=0)
+    return np.take_along_axis(signs, last, axis=0)

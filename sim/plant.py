@@ -66,7 +66,7 @@ import numpy as np
 from flexarm.errors import InputError
 from flexarm.conventions import MICRO, PLANT_STATICS, absolute_angles_deg, history_directions
 from flexarm.derive.armfile import Term
-from flexarm.vocabulary import PLACES, REGISTRY
+from flexarm.vocabulary import PLACES, REGISTRY, history_joint
 from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
 
 
@@ -288,7 +288,8 @@ class Plant:
         payload = self.arm.payload if payload is None else payload
         model, gauge_terms, values = self.model, [], None
         if self.physics.terms:
-            values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables)
+            values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables,
+                                  _uses_history(self.physics.terms))
             model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
         eq = equilibrium(model, q_encoder, payload)
         true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
@@ -312,16 +313,23 @@ class Plant:
         return st
 
 
-def _term_values(q, payload, variables) -> dict:
+def _uses_history(terms) -> bool:
+    """Whether a term (an arm-file Term or a dictionary basis: both carry `variables`) uses dir."""
+    return any(history_joint(v) for t in terms for v in getattr(t[3], "variables", ()))
+
+
+def _term_values(q, payload, variables, history: bool = True) -> dict:
     lead = q.shape[:-1]
     q_deg = np.degrees(q)
     out = {f"q{j + 1}": q_deg[..., j] for j in range(q.shape[-1])}
     phi = absolute_angles_deg(q_deg)
     out.update({f"phi{j + 1}": phi[..., j] for j in range(q.shape[-1])})
-    # dir: the recording order along the first axis, unless given (a recording's own history)
-    dirs = (history_directions(q_deg.reshape(lead[0], -1)).reshape(q.shape) if lead
-            else np.zeros(q.shape))
-    out.update({f"dir{j + 1}": dirs[..., j] for j in range(q.shape[-1])})
+    # dir: the order along the first axis, unless given (a recording's own history); only when
+    # a term uses it (the fits solve often)
+    n = q.shape[-1]
+    if history and not all(f"dir{j + 1}" in (variables or {}) for j in range(n)):
+        dirs = history_directions(q_deg.reshape(lead[0], -1)).reshape(q.shape) if lead else np.zeros(q.shape)
+        out.update({f"dir{j + 1}": dirs[..., j] for j in range(n)})
     out["payload"] = np.broadcast_to(np.asarray(payload, dtype=float), lead)
     if lead:     # recording order along the first axis of the poses
         order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1))
