@@ -120,6 +120,22 @@ def test_absolute_angles_and_directions_by_hand():
     assert np.array_equal(history_directions(q, initial=[1, -1], deadband=1e-6), given)
 
 
+def test_directions_match_a_row_by_row_reading():
+    """The forward fill against the definition read row by row (random steps, repeats, deadband)."""
+    rng = np.random.default_rng(5)
+    for t in range(100):
+        q = np.round(rng.normal(size=(int(rng.integers(1, 30)), 3)) * 2) / 2
+        initial = None if t % 2 else rng.choice([-1.0, 0.0, 1.0], 3)
+        deadband = 0.6 if t % 3 == 0 else 0.0
+        want = np.zeros(q.shape)
+        want[0] = 0.0 if initial is None else initial
+        for k in range(1, len(q)):
+            for j in range(3):
+                change = q[k, j] - q[k - 1, j]
+                want[k, j] = (1.0 if change > 0 else -1.0) if abs(change) > deadband else want[k - 1, j]
+        assert np.array_equal(history_directions(q, initial, deadband), want), t
+
+
 # ------------------------------------------------------------------------------ plant
 
 def test_plant_applies_phi_and_dir_terms(derived):
