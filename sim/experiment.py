@@ -11,11 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm.conventions import history_directions
 from flexarm.runtime import controller as rc
 from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime import trajectory
 from flexarm.sim.plant import Plant
+from flexarm.vocabulary import history_joint
 
 
 def kinematics_for(arm) -> rk.Kinematics:
@@ -70,6 +72,9 @@ class Setup:
     # kinematics and numbers come from (flexarm.sim.derived); None: as the arm's lengths find them.
     folder: object = None
     inputs: dict = field(default_factory=dict)   # run-time values of the recording columns (temperature)
+    # an arm whose terms use dir{j} (docs/adr/0016): where the arm is and the side each joint came
+    # from (the commands' history: it starts at zero, no history)
+    arm_state: dict = field(default_factory=dict)
 
     @classmethod
     def of(cls, arm, plant=None, branch=-1, inputs=None):
@@ -112,11 +117,30 @@ class Setup:
             out.setdefault("sample", 1.0)
         return out or None
 
+    @property
+    def has_history(self) -> bool:
+        return any(t.history for t in self.arm.terms)
+
+    def directions(self, q=None) -> dict:
+        """dir{j} of the arm now, or after a move to `q` (the state is not changed)."""
+        n = len(self.arm.links)
+        last = self.arm_state.get("q", np.zeros(n))
+        d = self.arm_state.get("dir", np.zeros(n))
+        if q is not None:
+            d = history_directions(np.stack([last, np.asarray(q, dtype=float)]), initial=d)[1]
+        return {f"dir{j + 1}": float(d[j]) for j in range(n)}
+
+    def move(self, q):
+        d = self.directions(q)
+        self.arm_state = {"q": np.asarray(q, dtype=float).copy(), "dir": np.array(list(d.values()))}
+
     def controller_inputs(self, ctrl, payload) -> dict:
         """The run-time inputs `ctrl` asks for (Controller.inputs): the payload it carries and the
-        values of the recording columns."""
+        values of the recording columns (a history input dir{j}: the controller keeps it)."""
         out = {}
         for k in getattr(ctrl, "inputs", ()):
+            if history_joint(k):
+                continue
             if k == "payload":
                 out[k] = float(payload)
             elif k in self.inputs:
@@ -131,7 +155,11 @@ class Setup:
         variables = self.variables()
 
         def read(q):
-            st = self.plant.solve(q, payload, variables)
+            if self.has_history:
+                self.move(q)
+                st = self.plant.solve(q, payload, {**(variables or {}), **self.directions()})
+            else:
+                st = self.plant.solve(q, payload, variables)
             return np.asarray(q, dtype=float), st.strains
         return read
 
@@ -189,9 +217,16 @@ def point_to_point(setup: Setup, target, payload=None, predictive=False, control
     if given:
         ctrl.set_inputs(**given)
     q_rigid = ctrl.rigid_command(target)
-    rigid = setup.plant.solve(q_rigid, payload, setup.variables())
+    variables = setup.variables()
+    if setup.has_history:       # the side of the move to the rigid command, which the controller made
+        side = setup.directions(q_rigid)
+        given.update({k: side[k] for k in getattr(ctrl, "inputs", ()) if history_joint(k)})
+        variables = {**(variables or {}), **side}
+    rigid = setup.plant.solve(q_rigid, payload, variables)
     res = ctrl.run(target, setup.sense(payload), q_rigid, **given)
-    final = setup.plant.solve(res.q, payload, setup.variables())
+    if setup.has_history:
+        variables = {**(variables or {}), **setup.directions()}
+    final = setup.plant.solve(res.q, payload, variables)
     err = rc.pose_error(final.pose, target, setup.kin.orientation, sum(setup.kin.lengths))
     return PointResult(target, q_rigid, rigid.pose, res.status, res.q, final.pose,
                        res.iterations, err, res.history, sum(setup.kin.lengths))

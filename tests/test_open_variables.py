@@ -423,3 +423,21 @@ def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp
     # keeps only what the fit missed (a few per cent of the step)
     assert np.median(nom) > 10 * tolerance
     assert np.all(imp <= tolerance + 0.2 * (nom - tolerance)), (imp, nom)
+
+
+def test_simulate_carries_the_arm_history(derived):
+    """`flexarm simulate`'s point-to-point run: the plant moves with the commands' history from
+    target to target, the controller of the arm's own derivation reaches each target."""
+    from flexarm.sim.experiment import Setup, point_to_point
+    arm, _, _, _ = derived
+    setup = Setup.of(arm)
+    assert setup.has_history
+    for target in ((40.0, 20.0, 0.0), (45.0, 10.0, 0.0), (40.0, 20.0, 0.0)):
+        res = point_to_point(setup, target, P)
+        assert res.status == Status.CONVERGED and res.error <= rp.load(setup.folder).tolerance
+        assert np.array_equal(setup.arm_state["q"], res.q)
+    # the side matters: the same command, had joint 1 come from the other side, misses
+    d = setup.directions()
+    assert d["dir1"] in (-1.0, 1.0)
+    other = setup.plant.solve(res.q, P, {**d, "dir1": -d["dir1"]}).pose
+    assert math.hypot(*(other - res.target)[:2]) > 20 * rp.load(setup.folder).tolerance
