@@ -120,6 +120,22 @@ def test_absolute_angles_and_directions_by_hand():
     assert np.array_equal(history_directions(q, initial=[1, -1], deadband=1e-6), given)
 
 
+def test_directions_match_a_row_by_row_reading():
+    """The forward fill against the definition read row by row (random steps, repeats, deadband)."""
+    rng = np.random.default_rng(5)
+    for t in range(100):
+        q = np.round(rng.normal(size=(int(rng.integers(1, 30)), 3)) * 2) / 2
+        initial = None if t % 2 else rng.choice([-1.0, 0.0, 1.0], 3)
+        deadband = 0.6 if t % 3 == 0 else 0.0
+        want = np.zeros(q.shape)
+        want[0] = 0.0 if initial is None else initial
+        for k in range(1, len(q)):
+            for j in range(3):
+                change = q[k, j] - q[k - 1, j]
+                want[k, j] = (1.0 if change > 0 else -1.0) if abs(change) > deadband else want[k - 1, j]
+        assert np.array_equal(history_directions(q, initial, deadband), want), t
+
+
 # ------------------------------------------------------------------------------ plant
 
 def test_plant_applies_phi_and_dir_terms(derived):
@@ -407,3 +423,21 @@ def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp
     # keeps only what the fit missed (a few per cent of the step)
     assert np.median(nom) > 10 * tolerance
     assert np.all(imp <= tolerance + 0.2 * (nom - tolerance)), (imp, nom)
+
+
+def test_simulate_carries_the_arm_history(derived):
+    """`flexarm simulate`'s point-to-point run: the plant moves with the commands' history from
+    target to target, the controller of the arm's own derivation reaches each target."""
+    from flexarm.sim.experiment import Setup, point_to_point
+    arm, _, _, _ = derived
+    setup = Setup.of(arm)
+    assert setup.has_history
+    for target in ((40.0, 20.0, 0.0), (45.0, 10.0, 0.0), (40.0, 20.0, 0.0)):
+        res = point_to_point(setup, target, P)
+        assert res.status == Status.CONVERGED and res.error <= rp.load(setup.folder).tolerance
+        assert np.array_equal(setup.arm_state["q"], res.q)
+    # the side matters: the same command, had joint 1 come from the other side, misses
+    d = setup.directions()
+    assert d["dir1"] in (-1.0, 1.0)
+    other = setup.plant.solve(res.q, P, {**d, "dir1": -d["dir1"]}).pose
+    assert math.hypot(*(other - res.target)[:2]) > 20 * rp.load(setup.folder).tolerance
