@@ -70,3 +70,18 @@ def test_regrade_caps_what_the_recording_does_not_resolve(offset_case):
             assert b.tentative and b.strength not in CONFIDENT
         else:
             assert b == a
+
+
+def test_the_report_and_json_carry_the_number_and_why():
+    """A regraded finding prints the number its grade was read from, and why its size is not
+    resolved (spec diagnosis.md: the number shown with a grade is the one that made it)."""
+    from flexarm.diagnose.report import grade_text
+    from flexarm.vocabulary import Place
+    why = "its 0.003 deg is below the encoders' resolution (0.01 deg)"
+    f = NamedFinding("joint_offset", Place(joint=1), 0.003, "deg", 0.001, ("q1",), -40.0, -40.0, "pose", "",
+                     "positive", True, graded_on=-3.0, unresolved=why)
+    assert grade_text(f) == f"delta EBIC -3.0 (positive; -40.0 when it entered; {why})"
+    js = f.as_json()
+    assert js["delta_ebic_graded"] == -3.0 and js["unresolved"] == why and js["tentative"] is True
+    plain = replace(f, graded_on=None, unresolved="", strength="very strong", tentative=False)
+    assert "unresolved" not in plain.as_json() and "delta_ebic_graded" not in plain.as_json()
