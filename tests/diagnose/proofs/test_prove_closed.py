@@ -97,11 +97,10 @@ def test_the_refit_reference_is_the_truths_own_form(index, family):
     assert {k: refit.get(k) for k in ("effect", "joint", "quantity")} == {k: truth.get(k) for k in ("effect", "joint", "quantity")}
     model = RecordingModel(arm, parsed)
     tau = model.state(model.base).tau
-    env = {"pi": math.pi, "sin": np.sin, "cos": np.cos,
-           **{f"q{j + 1}": np.degrees(parsed.q[:, j]) for j in range(model.n)},
-           **{f"tau{j + 1}": tau[:, j] for j in range(model.n)}}
-    # both expressions are generated here (not read from a user's file): plain arithmetic on arrays
-    f_true, f_refit = (eval(t["expression"], {"__builtins__": {}}, env) for t in (truth, refit))  # noqa: S307
+    values = {**{f"q{j + 1}": np.degrees(parsed.q[:, j]) for j in range(model.n)},
+              **{f"tau{j + 1}": tau[:, j] for j in range(model.n)}}
+    # both through the arm file's whitelist parser of terms, as the plant reads them
+    f_true, f_refit = (_term_values(t["expression"], values) for t in (truth, refit))
     rel = float(np.sqrt(np.mean((f_refit - f_true) ** 2)) / np.sqrt(np.mean(f_true ** 2)))
     assert rel < 0.35, (truth["expression"], refit["expression"], rel)
 
@@ -188,3 +187,11 @@ def test_a_gauge_term_centred_on_a_column_reaches_the_controller_once():
     at = [f for f in r["findings"] if f.get("quantity") == "gauge"]
     assert len(at) == 1 and "temperature" in at[0]["expression"], r["findings"]
     assert r["share_removed"] >= C.ACCEPT_SHARE
+
+
+def _term_values(text, values):
+    import sympy as sp
+    from flexarm.derive.expr import parse_term, term_symbol
+    expr = parse_term(text, sorted(values))
+    used = sorted(str(v) for v in expr.free_symbols)
+    return sp.lambdify([term_symbol(v) for v in used], expr, "numpy")(*(values[v] for v in used))
