@@ -103,7 +103,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     parsed = parse_recording(rec["csv"], arm, path=f"closed-{index}.csv")
     res = diagnose(arm, parsed)
     t_diag = time.perf_counter() - t0
-    refit = refit_truth(arm, parsed, kind, rec["truth_entries"]) if rec["truth_entries"] else []
+    refit = refit_truth(arm, parsed, rec["truth_entries"]) if rec["truth_entries"] else []
     with tempfile.TemporaryDirectory(prefix="flexarm-closed-") as tmp:
         tmp = Path(tmp)
         write_improved(arm, res, tmp / "improved.yaml")
@@ -178,7 +178,7 @@ def case_recording(seed, index, kind, what, size_scale) -> dict:
 
 # ----------------------------------------------------------------------------- the refit reference
 
-def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
+def refit_truth(arm, parsed, truths) -> list[dict]:
     """The concealed physics' own structure fitted on the recording: the arm-file entries of the
     best a diagnosis could write from this recording if it knew what was concealed and where
     (the truth's named effects, or the dictionary group of the truth's term, with the named
@@ -189,10 +189,11 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     from flexarm.diagnose.fitting import Fitter
     from flexarm.diagnose.model import RecordingModel
     from flexarm.diagnose.open_result import signed_sum
+    from flexarm.vocabulary import Place
     model = RecordingModel(arm, parsed)
     named, groups = [], []
     for t in truths:
-        place = {k: t[k] for k in ("joint", "link", "gauge") if t.get(k)}
+        place = Place.of(t).as_dict()
         if "expression" not in t:
             named.append(Candidate(t["effect"], **place))
             continue
@@ -207,7 +208,7 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     index = {(bs[0].quantity, tuple(i + 1 for i in bs[0].index), bs[0].group): bs for _, bs in DI.build(model, tau)}
     parts = []
     for t, group in groups:
-        where = tuple(t[k] for k in ("joint", "link", "gauge") if t.get(k))
+        where = tuple(Place.of(t).as_dict().values())
         bases = index.get((t["quantity"], where, group), [])
         DI.linear_columns(fitter, bases, tau)
         parts.append((t, bases))
@@ -217,7 +218,7 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     for t, bases in parts:
         if bases:
             expr = signed_sum([b.expression(fit.value_of(b.candidate())) for b in bases])
-            out.append({"effect": t["effect"], **{k: t[k] for k in ("joint", "link", "gauge") if t.get(k)},
+            out.append({"effect": t["effect"], **Place.of(t).as_dict(),
                         "quantity": t["quantity"], "expression": expr})
     return out
 

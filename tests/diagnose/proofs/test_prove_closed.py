@@ -93,7 +93,7 @@ def test_the_refit_reference_is_the_truths_own_form(index, family):
     arm = rec["arm"]
     parsed = parse_recording(rec["csv"], arm, path="x.csv")
     (truth,) = rec["truth_entries"]
-    (refit,) = C.refit_truth(arm, parsed, "open", rec["truth_entries"])
+    (refit,) = C.refit_truth(arm, parsed, rec["truth_entries"])
     assert {k: refit.get(k) for k in ("effect", "joint", "quantity")} == {k: truth.get(k) for k in ("effect", "joint", "quantity")}
     model = RecordingModel(arm, parsed)
     tau = model.state(model.base).tau

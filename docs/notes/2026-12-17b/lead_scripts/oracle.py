@@ -6,4 +6,4 @@ for idx,kind,what in PC.plan(2,6,8):
     if idx in want and kind in ("named","open","pair"):
         rec=PC._recording(1993,idx,kind,what,1.0)
         arm=rec["arm"]
-        print(idx,kind,what,rec["truth_entries"],"\n   ->",PC.refit_truth(arm,parse_recording(rec["csv"],arm,path="x.csv"),kind,rec["truth_entries"]))
+        print(idx,kind,what,rec["truth_entries"],"\n   ->",PC.refit_truth(arm,parse_recording(rec["csv"],arm,path="x.csv"),rec["truth_entries"]))
