@@ -199,16 +199,24 @@ class Controller:
         deflections take the true joint angles' root angles, which depend on the torques and so
         on the deflections (CONTROL_EFFECT_PASSES passes: each changes D by ~1e-6 of the last).
         C: effects_deflections in controller.c."""
+        return self._effects_fixed_point(
+            q_meas, strains, inputs, lambda q, eps: deflections(self.Z, eps, q, self.gravity))
+
+    def _effects_fixed_point(self, q_meas, strains, inputs, solve):
+        """`solve(q_true, eps)` (a result whose [0], [1] or .D, .dth are the deflections) at the
+        corrected readings eps and the true joint angles, after CONTROL_EFFECT_PASSES passes
+        between it and the arm's joint map; the linear and the second-order statics share it."""
         n = self.kin.n
         tau0 = {"tau": np.zeros(n)} if self.kin.readings_need_tau else {}
-        eps = self.kin.readings(q_meas, strains, **inputs, **tau0)
+        eps = self.kin.readings(q_meas, strains, **inputs, **tau0).reshape(n, 2)
         q_true = q_meas
         for _ in range(tol.CONTROL_EFFECT_PASSES):
-            D, dth = deflections(self.Z, eps.reshape(n, 2), q_true, self.gravity)
+            res = solve(q_true, eps)
+            D, dth = (res.D, res.dth) if hasattr(res, "D") else res
             q_true, tau = self.kin.joints(q_meas, D, dth, **inputs)
             if self.kin.readings_need_tau:
-                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau)
-        return deflections(self.Z, eps.reshape(n, 2), q_true, self.gravity)
+                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau).reshape(n, 2)
+        return solve(q_true, eps)
 
     def command(self, q_meas, strains, D, dth, shift=None) -> Step:
         """The rest of a step once the deflections at q_meas are known: pose, error, and the IK's

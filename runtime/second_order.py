@@ -178,15 +178,5 @@ class SecondOrderController(Controller):
     def _effects_links(self, q_meas, strains) -> LinkState:
         """The link statics of an arm with effects: the readings' terms and gains come off first,
         and the links hang at the true joint angles, which depend on the torques and so on the
-        deflections (tol.CONTROL_EFFECT_PASSES passes, as the linear controller's
-        _effects_deflections). C: effects_links in second_order.c."""
-        n, inputs = self.kin.n, self._inputs()
-        tau0 = {"tau": np.zeros(n)} if self.kin.readings_need_tau else {}
-        eps = self.kin.readings(q_meas, strains, **inputs, **tau0).reshape(n, 2)
-        q_true = np.asarray(q_meas, dtype=float)
-        for _ in range(tol.CONTROL_EFFECT_PASSES):
-            st = self.links.solve(q_true, eps)
-            q_true, tau = self.kin.joints(q_meas, st.D, st.dth, **inputs)
-            if self.kin.readings_need_tau:
-                eps = self.kin.readings(q_meas, strains, **inputs, tau=tau).reshape(n, 2)
-        return self.links.solve(q_true, eps)
+        deflections (Controller._effects_fixed_point). C: effects_links in second_order.c."""
+        return self._effects_fixed_point(q_meas, strains, self._inputs(), self.links.solve)
