@@ -101,6 +101,17 @@ def _arr(v, n):
     return a, a.ctypes.data_as(_P)
 
 
+def _effects_fns(fn) -> _Fx:
+    """The generated functions of an arm with effects (fn(kind, suffix): a library symbol)."""
+    return _Fx(fn(FKX, "fk"), fn(IKX, "ik"), fn(READINGS, "readings"), fn(JOINTS, "joints"))
+
+
+def _inputs_start(inputs, values):
+    """The run-time inputs' starting values as a C array (one spare entry: never empty)."""
+    start = [float((values or {}).get(k, 0.0)) for k in inputs]
+    return _arr(start + [0.0], len(start) + 1)
+
+
 class CController:
     """reach, tolerance: as Controller's (the generated params' `reach` and `tolerance`).
     `inputs`: an arm derived with effects: its run-time input names in order (the generated
@@ -125,9 +136,7 @@ class CController:
         self.inputs = tuple(inputs)
         self.effects = hasattr(self.lib, f"{ident}_readings")
         if self.effects:
-            self._fx = _Fx(fn(FKX, "fk"), fn(IKX, "ik"), fn(READINGS, "readings"), fn(JOINTS, "joints"))
-            start = [float((input_values or {}).get(k, 0.0)) for k in self.inputs]
-            iv, ip = _arr(start + [0.0], len(start) + 1)
+            self._fx, (iv, ip) = _effects_fns(fn), _inputs_start(self.inputs, input_values)
             st = self.lib.fa_control_init_effects(ctypes.byref(self.ctl), n, zp, gp, ctypes.byref(self._fx),
                                                   len(self.inputs), ip, int(branch), _REAL(reach),
                                                   _REAL(tolerance), int(max_iterations))
@@ -221,9 +230,7 @@ class CSecondOrderController(CController):
         self._keep = (w, t, g)
         tolerance = _REAL(params.tolerance if tolerance is None else tolerance)
         if self.effects:
-            self._fx = _Fx(fn(FKX, "fk"), fn(IKX, "ik"), fn(READINGS, "readings"), fn(JOINTS, "joints"))
-            start = [float((input_values or {}).get(k, 0.0)) for k in self.inputs]
-            iv, ip = _arr(start + [0.0], len(start) + 1)
+            self._fx, (iv, ip) = _effects_fns(fn), _inputs_start(self.inputs, input_values)
             st = self.lib.fa_so_control_init_effects(ctypes.byref(self.so), n, ctypes.byref(model), wp, tp,
                                                      _REAL(params.payload), gp, ctypes.byref(self._fx),
                                                      len(self.inputs), ip, int(branch), _REAL(params.reach),
