@@ -21,6 +21,7 @@ import numpy as np
 
 from flexarm import data
 from flexarm.derive import codegen
+from tests import cli_fork
 
 REPO = Path(__file__).resolve().parents[1]
 FENG3 = REPO / "arms" / "feng3.yaml"
@@ -252,10 +253,11 @@ def one_link(ei="3.0e4", length="20.0", gauges=GAUGES, name="t", extra=""):
     return f"name: {name}\nlinks:\n  - length: {length}\n    EI: {ei}\n{extra}{gauges}"
 
 
-def cli(args, cwd, **kw):
+def cli(args, cwd=None, timeout=900, **kw):
+    """`flexarm ARGS` in a new process (`python -m flexarm.cli`), forked from one that imported
+    the heavy modules already (tests/cli_fork.py); `env=` runs a plain subprocess."""
     # The bound is a hang guard (CI must not stall), not a speed assertion.
-    return subprocess.run([*FLEXARM, *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          timeout=900, **kw)
+    return cli_fork.run(args, cwd, timeout=timeout, **kw)
 
 
 def messages(stderr: str) -> list[str]:

@@ -1,7 +1,7 @@
 """The arm-file reader: the spec's list of errors, through the command line, and the thesis arms.
 
 Every case of ../shared/spec/arm-file.md "Errors the reader must catch" runs `flexarm zconstants`
-in a subprocess on a small bad file and checks exit status 2, a one-line message that names the
+in a new process (tests/support.py `cli`) on a small bad file and checks exit status 2, a one-line message that names the
 file, the line and the field, and no traceback.
 """
 from __future__ import annotations
@@ -9,17 +9,15 @@ from __future__ import annotations
 import json
 import math
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from flexarm import data
 from flexarm.derive.armfile import ArmFileError, load_arm, loads_arm
+from tests.support import cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLEXARM = [sys.executable, "-m", "flexarm.cli"]
 ARMS = sorted((ROOT / "arms").glob("*.yaml"))
 
 
@@ -118,7 +116,7 @@ BAD = [
 
 def run_cli(args, cwd):
     # The bound is a hang guard (a broken reader must not stall CI), not a speed assertion.
-    return subprocess.run([*FLEXARM, *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+    return cli(args, cwd)
 
 
 @pytest.mark.parametrize("text, fieldname, words", [b[1:] for b in BAD], ids=[b[0] for b in BAD])

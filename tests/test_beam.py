@@ -13,8 +13,6 @@ import functools
 import json
 import math
 import pathlib
-import subprocess
-import sys
 import threading
 
 import numpy as np
@@ -24,7 +22,7 @@ from scipy import integrate
 
 from flexarm.derive import beam
 from flexarm.derive.armfile import load_arm, loads_arm
-from tests.support import HARD
+from tests.support import HARD, cli
 
 import fe_beam
 
@@ -322,8 +320,7 @@ links:
     weight_per_length: 0.05
     gauges: [{{at: 2.0, offset: 0.3}}, {{at: 9.0, offset: 0.3}}]
 """)
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "zconstants", "t.yaml", "--json", "--timeout", "0.5"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    out = cli(["zconstants", "t.yaml", "--json", "--timeout", "0.5"], tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr
     link = json.loads(out.stdout)["links"][0]
     assert link["method"] == "numeric" and link["notes"]

@@ -13,7 +13,7 @@ import sympy as sp
 from flexarm.errors import InputError
 from flexarm.derive import codegen, ir
 from flexarm.derive import kinematics as K
-from tests.support import COMMITTED, REPO, generate, import_file, pose_error
+from tests.support import COMMITTED, REPO, cli, generate, import_file, pose_error
 
 COMMENT = {".py": "#", ".c": "/*", ".h": "/*", ".txt": "#"}
 # CasADi's own file format (read by casadi.Function.load) and the manifest carry no comment
@@ -211,6 +211,5 @@ def test_check_reports_drift_and_extra_files(tmp_path):
 def test_too_many_links_is_an_input_error(tmp_path):
     arm = tmp_path / "seven.yaml"
     arm.write_text("name: seven\nlinks:\n" + "  - {length: 1.0, Z: [1, 1, 0, 1, 1, 0]}\n" * 7)
-    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(arm), "--out",
-                          str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
+    res = cli(["derive", arm, "--out", tmp_path / "gen"], REPO)
     assert res.returncode == 2 and "6 links" in res.stderr and "Traceback" not in res.stderr

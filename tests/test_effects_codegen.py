@@ -26,7 +26,7 @@ from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
 from flexarm.status import Status as S
-from tests.support import REPO
+from tests.support import REPO, cli
 
 NAME = "feng3_effects"
 GEN = REPO / "generated" / NAME
@@ -302,8 +302,7 @@ effects:
 def _derive(tmp_path, name, effects):
     path = tmp_path / f"{name}.yaml"
     path.write_text(TWO_LINK.format(name=name, effects=effects))
-    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(path), "--out", str(tmp_path / "g")],
-                         capture_output=True, text=True, cwd=tmp_path)
+    res = cli(["derive", path, "--out", tmp_path / "g"], tmp_path)
     return res, tmp_path / "g" / name
 
 

@@ -12,8 +12,6 @@ import io
 import json
 import math
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -21,10 +19,10 @@ import pytest
 from flexarm.derive import beam, identify
 from flexarm.data import THESIS_TABLES
 from flexarm.derive.armfile import loads_arm
+from tests.support import cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TABLES = THESIS_TABLES                   # copies of ../shared/thesis/tables, shipped with flexarm
-FLEXARM = [sys.executable, "-m", "flexarm.cli"]
 HEADER = list(identify.REQUIRED)
 
 
@@ -69,8 +67,7 @@ def test_table_v_gives_table_vi():
 
 
 def test_cli_json_shape():
-    out = subprocess.run([*FLEXARM, "identify", str(TABLES / "table02_aluminum_identification.csv"), "--json"],
-                         capture_output=True, text=True, timeout=300)
+    out = cli(["identify", TABLES / "table02_aluminum_identification.csv", "--json"], timeout=300)
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     assert len(doc["Z"]) == 6 and len(doc["stderr"]) == 6 and len(doc["residuals"]) == 3
@@ -240,7 +237,7 @@ BAD = [
 @pytest.mark.parametrize("text, where, column, words", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
 def test_bad_csv_exit_2_names_line_and_column(tmp_path, text, where, column, words):
     (tmp_path / "l.csv").write_text(text)
-    out = subprocess.run([*FLEXARM, "identify", "l.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    out = cli(["identify", "l.csv"], tmp_path, timeout=300)
     assert out.returncode == 2, out.stdout + out.stderr
     msg = out.stderr.strip()
     assert "Traceback" not in msg and len(msg.splitlines()) == 1
@@ -251,5 +248,5 @@ def test_bad_csv_exit_2_names_line_and_column(tmp_path, text, where, column, wor
 
 
 def test_missing_file(tmp_path):
-    out = subprocess.run([*FLEXARM, "identify", "none.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    out = cli(["identify", "none.csv"], tmp_path, timeout=300)
     assert out.returncode == 2 and "none.csv" in out.stderr

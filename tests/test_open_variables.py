@@ -15,7 +15,6 @@ import ctypes
 import math
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -26,6 +25,7 @@ from flexarm.errors import ArmFileError
 from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
+from tests.support import cli
 
 GCC = shutil.which("gcc")
 SPAN = 55.0
@@ -76,8 +76,7 @@ effects:
 def _derive(root, name, play):
     path = root / f"{name}.yaml"
     path.write_text(ARM.format(name=name, play=play))
-    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(path), "--out", str(root / "g")],
-                         capture_output=True, text=True, cwd=root)
+    res = cli(["derive", path, "--out", root / "g"], root)
     assert res.returncode == 0, res.stderr
     return path, root / "g" / name
 
@@ -397,8 +396,7 @@ def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp
     improved = tmp_path / "improved.yaml"
     write_improved(arm, res, improved)
     gen = tmp_path / "g"
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(improved), "--out", str(gen)],
-                         capture_output=True, text=True, cwd=tmp_path)
+    out = cli(["derive", improved, "--out", gen], tmp_path)
     assert out.returncode == 0, out.stderr
     ctrl = Controller.from_generated(str(gen / arm.name))
     assert f"dir{j}" in ctrl.inputs

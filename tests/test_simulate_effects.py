@@ -3,8 +3,6 @@ that very file (flexarm.sim.derived), so it compensates what the plant does; wha
 it says, and the compensated error shows it."""
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,6 +13,7 @@ from flexarm.derive.armfile import load_arm
 from flexarm.runtime.controller import pose_error
 from flexarm.sim import experiment as ex
 from flexarm.sim.plant import Plant
+from tests.support import cli
 
 TARGET = (40.0, 20.0, 0.0)
 REACH = 55.0                                 # feng3's
@@ -30,9 +29,7 @@ def _arm_file(tmp_path, effects, name="arm.yaml"):
 
 
 def _simulate(path, *extra, cwd):
-    return subprocess.run([sys.executable, "-m", "flexarm.cli", "simulate", str(path), "--target",
-                           *map(str, TARGET), "--payload", "10", "--json", *extra],
-                          capture_output=True, text=True, cwd=cwd)
+    return cli(["simulate", path, "--target", *TARGET, "--payload", "10", "--json", *extra], cwd)
 
 
 def test_a_joint_offset_in_the_arm_file_is_compensated(tmp_path):

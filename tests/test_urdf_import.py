@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,7 +13,7 @@ import yaml
 from flexarm import conventions as cv
 from flexarm.derive import urdf_import as U
 from flexarm.derive.armfile import ArmFileError, load_arm, loads_arm
-from tests.support import FENG3_EI, REPO, chain_urdf, import_urdf_cli, table_ix_links
+from tests.support import FENG3_EI, REPO, chain_urdf, cli, import_urdf_cli, table_ix_links
 
 def test_table_ix_comes_back_as_feng3(tmp_path, capsys):
     src = tmp_path / "table_ix.urdf"
@@ -36,8 +34,7 @@ def test_table_ix_comes_back_as_feng3(tmp_path, capsys):
     # the placeholder is refused by the reader, naming the field
     with pytest.raises(ArmFileError, match=r"links\[0\]\.EI: not filled in"):
         load_arm(tmp_path / "t9.yaml")
-    derive = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(tmp_path / "t9.yaml"),
-                             "--out", str(tmp_path / "gen")], cwd=REPO, capture_output=True, text=True)
+    derive = cli(["derive", tmp_path / "t9.yaml", "--out", tmp_path / "gen"], REPO)
     assert derive.returncode == 2 and len(derive.stderr.strip().splitlines()) == 1
     assert "t9.yaml:" in derive.stderr and "links[0].EI" in derive.stderr
 
@@ -50,15 +47,12 @@ def test_with_ei_it_derives_and_simulates_as_feng3(tmp_path, capsys):
     assert res.returncode == 0, res.stderr
     arm = load_arm(out)
     assert [k.EI.segments[0].expr for k in arm.links] == pytest.approx([FENG3_EI] * 3)
-    derive = subprocess.run([sys.executable, "-m", "flexarm.cli", "derive", str(out), "--out",
-                             str(tmp_path / "gen")], cwd=REPO, capture_output=True, text=True)
+    derive = cli(["derive", out, "--out", tmp_path / "gen"], REPO)
     assert derive.returncode == 0, derive.stderr
     assert (tmp_path / "gen" / "table_ix" / "manifest.json").exists()
 
     def simulate(path):
-        r = subprocess.run([sys.executable, "-m", "flexarm.cli", "simulate", str(path), "--target",
-                            "40", "20", "0", "--payload", "10", "--json"], cwd=REPO,
-                           capture_output=True, text=True)
+        r = cli(["simulate", path, "--target", "40", "20", "0", "--payload", "10", "--json"], REPO)
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout)
 

@@ -4,8 +4,6 @@ closed forms, and the thesis' two-link experiment."""
 import csv
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,7 +15,7 @@ from flexarm.diagnose import selection as S
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import load_recording, parse_recording
-from tests.support import REPO
+from tests.support import REPO, cli
 
 ROOT = REPO
 EXAMPLES = SPEC_EXAMPLES
@@ -125,10 +123,8 @@ def test_backlash_with_one_torque_sign_is_an_alias_of_an_offset(jc_case):
 
 def test_cli_json_and_plot(tmp_path):
     png = tmp_path / "r.png"
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose",
-                          str(EXAMPLES / "example_joint_compliance.arm.yaml"),
-                          str(EXAMPLES / "example_joint_compliance.recording.csv"), "--json", "--plot", str(png)],
-                         capture_output=True, text=True, check=True)
+    out = cli(["diagnose", EXAMPLES / "example_joint_compliance.arm.yaml",
+               EXAMPLES / "example_joint_compliance.recording.csv", "--json", "--plot", png], check=True)
     data = json.loads(out.stdout)
     for key in ("explained", "findings", "residual_rms_before", "residual_rms_after", "held_out_rms_after",
                 "noise_estimate", "summary"):
@@ -141,8 +137,7 @@ def test_cli_json_and_plot(tmp_path):
 
 
 def test_human_report_by_default():
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(EXAMPLES / "example_null.arm.yaml"),
-                          str(EXAMPLES / "example_null.recording.csv")], capture_output=True, text=True, check=True)
+    out = cli(["diagnose", EXAMPLES / "example_null.arm.yaml", EXAMPLES / "example_null.recording.csv"], check=True)
     assert out.stdout.startswith("The model explains this recording")
     assert "Findings: none." in out.stdout
 

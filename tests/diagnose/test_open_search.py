@@ -3,8 +3,6 @@ search, its findings, the improved model checked on a second recording, and bad 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import parse_recording
 from flexarm.diagnose.result import NamedFinding, TermFinding
 
-from tests.support import FENG3, feng3_recording
+from tests.support import FENG3, cli, feng3_recording
 
 
 def _truth(entry: str):
@@ -114,8 +112,7 @@ def test_few_poses_propose_no_term():
 # --------------------------------------------------------------------------- command line
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "flexarm.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd)
+    return cli(args, cwd)
 
 
 def test_cli_json_of_a_term_and_bad_input(tmp_path):

@@ -5,8 +5,6 @@ it; a finding below "strong" evidence is tentative and stays out of --improved u
 proof counts findings beyond the concealed effects per kind of case; sparse recordings have the
 poses and the noise they claim (checked against the plant, not the diagnosis)."""
 from dataclasses import replace
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -23,6 +21,7 @@ from flexarm.diagnose.effects import Candidate
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.prune import prune
 from flexarm.diagnose.recording import load_recording
+from tests.support import cli
 
 JC = Candidate("joint_compliance", joint=1)     # what example_joint_compliance conceals
 
@@ -94,9 +93,8 @@ def test_tentative_findings_are_reported_apart(jc):
 
 
 def test_improved_tentative_needs_improved():
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose",
-                          str(SPEC_EXAMPLES / "example_null.arm.yaml"), str(SPEC_EXAMPLES / "example_null.recording.csv"),
-                          "--improved-tentative"], capture_output=True, text=True)
+    out = cli(["diagnose", SPEC_EXAMPLES / "example_null.arm.yaml", SPEC_EXAMPLES / "example_null.recording.csv",
+               "--improved-tentative"])
     assert out.returncode == 2 and "--improved-tentative" in out.stderr and out.stdout == ""
 
 

@@ -1,8 +1,6 @@
 """The recording reader (../shared/spec/recording.md): every bad input of the spec's list is a
 clear error naming file, line and column; nothing is silently dropped."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -11,7 +9,7 @@ from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.errors import InputError
 from flexarm.diagnose.recording import RecordingError, load_recording, parse_recording
-from tests.support import REPO
+from tests.support import REPO, cli
 
 ROOT = REPO
 EXAMPLES = SPEC_EXAMPLES
@@ -190,8 +188,7 @@ def test_not_utf8_and_unreadable(arm2, tmp_path):
 def test_cli_bad_recording_exit_2_no_json(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text(_with(GOOD, 2, 3, "oops"))
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "diagnose", str(NULL_ARM), str(bad), "--json"],
-                         capture_output=True, text=True)
+    out = cli(["diagnose", NULL_ARM, bad, "--json"])
     assert out.returncode == 2
     assert out.stdout == ""
     assert "bad.csv:3" in out.stderr and "column eps1_1" in out.stderr and "Traceback" not in out.stderr

@@ -1,12 +1,10 @@
 """A small `flexarm prove`: concealed effects come back, null recordings stay empty. The full
 run (>= 200 cases, `make prove`) is reported, not tested; this one keeps the suite quick."""
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from tests.support import REPO, imported_names
+from tests.support import REPO, cli, imported_names
 from flexarm.diagnose.proofs import generate as G
 from flexarm.diagnose.proofs import prove as P
 
@@ -67,6 +65,5 @@ def test_small_prove_meets_the_acceptance_rates():
 
 
 def test_prove_bad_arguments_exit_2():
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", "--cases", "-1"],
-                         capture_output=True, text=True)
+    out = cli(["prove", "--cases", "-1"])
     assert out.returncode == 2 and "--cases" in out.stderr and out.stdout == ""

@@ -4,8 +4,6 @@ null), the table's counting on made-up results, and a small `prove --closed-loop
 run is reported (docs, the issue note), not tested."""
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,6 +15,7 @@ from flexarm.diagnose.proofs import prove_closed as C
 from flexarm.runtime.controller import pose_error
 from flexarm.runtime.kinematics import load
 from flexarm.sim.derived import folder_of
+from tests.support import cli
 
 SEED = 1993
 T = 5e-5         # a loop tolerance, for made-up results
@@ -161,9 +160,8 @@ def test_the_table_counts_shares_nulls_and_run_time_truths_apart():
 
 def test_small_closed_prove_from_the_command_line(tmp_path):
     out = tmp_path / "closed.json"
-    run = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", "--closed-loop", "--per-family", "0",
-                          "--pairs", "0", "--nulls", "1", "--jobs", "1", "--quiet", "--json", str(out)],
-                         capture_output=True, text=True, timeout=600)
+    run = cli(["prove", "--closed-loop", "--per-family", "0", "--pairs", "0", "--nulls", "1", "--jobs", "1",
+               "--quiet", "--json", out], timeout=600)
     assert run.returncode in (0, 1), run.stderr
     lines = run.stdout.splitlines()
     assert lines[-2] == "NOT ACCEPTED"        # nothing concealed: nothing shows the loop closes
@@ -176,7 +174,7 @@ def test_small_closed_prove_from_the_command_line(tmp_path):
 
 def test_closed_prove_bad_arguments_exit_2():
     for args in (["--closed-loop", "--open-world"], ["--closed-loop", "--per-family", "-1"]):
-        out = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", *args], capture_output=True, text=True)
+        out = cli(["prove", *args])
         assert out.returncode == 2 and out.stdout == "" and "Traceback" not in out.stderr, out.stderr
 
 

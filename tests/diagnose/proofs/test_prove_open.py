@@ -2,15 +2,13 @@
 family of physics it conceals is really in the recordings; the PySINDy anchor recovers a sparse
 truth; a small `prove --open-world` run gives the table. The full run is reported, not tested."""
 import json
-import subprocess
-import sys
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from flexarm.conventions import history_directions
-from tests.support import REPO, imported_names
+from tests.support import REPO, cli, imported_names
 from flexarm.diagnose.proofs import generate_open as G
 from flexarm.diagnose.proofs import prove_open as P
 from flexarm.sim.plant import Plant
@@ -215,6 +213,5 @@ def test_small_open_prove_gives_the_table():
 
 
 def test_open_prove_bad_arguments_exit_2():
-    out = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", "--open-world", "--per-family", "-1"],
-                         capture_output=True, text=True)
+    out = cli(["prove", "--open-world", "--per-family", "-1"])
     assert out.returncode == 2 and "--per-family" in out.stderr and out.stdout == ""
