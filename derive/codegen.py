@@ -228,10 +228,6 @@ def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float
     t0 = time.perf_counter() if t0 is None else t0
     n = len(lengths)
     method = K.ik_method(n)
-    if method != "closed-form":
-        raise InputError(f"{name}: effects in the generated code are derived for arms of "
-                         f"{', '.join(map(str, K.CLOSED_FORM_LINKS))} links; this arm has {n} "
-                         "(its redundant IK with effects is not implemented)")
     params = dict(params)
     params["gravity"] = list(E.tilted(params["gravity"], eff.tilt))
     params["tip_weight"] = [a + b for a, b in zip(params["tip_weight"], eff.tip_weight)]

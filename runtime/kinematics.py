@@ -63,7 +63,7 @@ class Kinematics:
         if self.module.IK_METHOD == "closed-form":
             q, status = self.module.ik_batch(*args, D, T, branch, **inputs)
         else:
-            q, status = self.module.ik_batch(*args, D, T, seed=seed, branch=branch)
+            q, status = self.module.ik_batch(*args, D, T, seed=seed, branch=branch, **inputs)
         status = np.asarray(status)
         if np.any(status == self.module.STATUS_NONFINITE):
             raise NonFinite("ik: non-finite input")

@@ -69,7 +69,9 @@ _OUT_SIZE = {"pose": "3"}
 def _signature(fn: ir.Function, ctype: str) -> str:
     """`const real q[], ..., real out[]` of an effects function (flexarm.derive.effects): the IR's
     input groups in order, the branch after them, then the outputs; a redundant seed is q."""
-    args = [f"const {ctype} {g}[{_OUT_SIZE.get(g, '')}]" for g, _ in fn.inputs]
+    outs = {g for g, _ in fn.outputs}
+    # an input group named as an output (a redundant arm's seed q) is one in/out array, last
+    args = [f"const {ctype} {g}[{_OUT_SIZE.get(g, '')}]" for g, _ in fn.inputs if g not in outs]
     if fn.branch is not None:
         args.append("int branch")
     args += [f"{ctype} {g}[{_OUT_SIZE.get(g, '')}]" for g, _ in fn.outputs]

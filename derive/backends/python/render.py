@@ -96,6 +96,7 @@ def render(mod: ir.Module) -> dict[str, str]:
         "kwsig_inner": "*, " + ", ".join(_keyword(i) for i in mod.inputs) if mod.inputs else "",
         "kwsig": ", *, " + ", ".join(_keyword(i) for i in mod.inputs) if mod.inputs else "",
         "kwcall": ", ".join(f"{i}={i}" for i in mod.inputs),
+        "kwtail": "".join(f", {i}={i}" for i in mod.inputs),
         "readings_need_tau": any(set(syms) & ir.used_symbols(f) for f in mod.functions
                                  if f.name == "readings" for g, syms in f.inputs if g == "tau"),
         "effects_literal": _effects_literal(mod.effects),
