@@ -237,7 +237,10 @@ def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float
               "FK fixed point, IK closed form + Newton, readings, joint state", t0)
     plans = [E.fk_plan(n, eff, lengths, wm), E.ik_plan(n, eff, lengths, wm),
              E.readings_plan(n, eff), E.joints_plan(n, eff, lengths, wm)]
-    lowered = tuple(ir.schedule(ir.lower(f)) for f in plans)
+    # a redundant arm's IK carries its plan inlined, which names its own intermediates and
+    # repeats stages: lowered statement by statement as the nominal one (inlining is exponential)
+    lowered = tuple(ir.schedule(ir.lower(f, inline=method == "closed-form" or f.name != "ik"))
+                    for f in plans)
     constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
                      header=header, params=params, arm_sha256=arm_sha256,
