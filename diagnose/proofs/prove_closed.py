@@ -36,6 +36,7 @@ same seed and index.
 """
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 import time
@@ -58,14 +59,11 @@ RUNTIME_ONLY_RECORDING = ("sample",)   # term variables no controller has at run
 KINDS = ("named", "pair", "open", "null", "open null")
 COLUMN_RANGES = {"temperature": GO.TEMPERATURES, "humidity": (25.0, 75.0)}
 
-_ARMS = None
-
-
-def _arm_set():
-    global _ARMS
-    if _ARMS is None:
-        _ARMS = {"named": G.arms(), "open": GO.arms()}
-    return _ARMS
+@functools.cache
+def arm_set() -> dict:
+    """The proof's arms, loaded once per process (workers inherit them; `arm_set.cache_clear()`
+    forgets them)."""
+    return {"named": G.arms(), "open": GO.arms()}
 
 
 def plan(per_family: int, n_pairs: int, n_null: int):
@@ -82,6 +80,10 @@ def plan(per_family: int, n_pairs: int, n_null: int):
     out += [(i, "pair", effects) for i, kind, effects, _ in P.plan(singles, nulls, corrupted, n_pairs)
             if kind == "pair"]
     out += [(i, "open", fam) for i, fam, _ in PO.plan(per_family, 0, F)]
+    # issue 22's families (history, absolute orientation): their first cases of --open-world
+    open_nulls, R = 40, tuple(GO.ROUND_TWO)
+    out += [(open_per_family * len(F) + open_nulls + k * len(R) + i, "open", fam)
+            for k in range(per_family) for i, fam in enumerate(R)]
     out += [(singles + k, "null", ()) for k in range((n_null + 1) // 2)]
     base = max(per_family, open_per_family) * len(F)
     out += [(base + k, "open null", None) for k in range(n_null // 2)]
@@ -96,12 +98,12 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     from flexarm.diagnose.recording import parse_recording
     from flexarm.derive.armfile import load_arm
     t0 = time.perf_counter()
-    rec = _recording(seed, index, kind, what, size_scale)
+    rec = case_recording(seed, index, kind, what, size_scale)
     arm = rec["arm"]
     parsed = parse_recording(rec["csv"], arm, path=f"closed-{index}.csv")
     res = diagnose(arm, parsed)
     t_diag = time.perf_counter() - t0
-    refit = refit_truth(arm, parsed, kind, rec["truth_entries"]) if rec["truth_entries"] else []
+    refit = refit_truth(arm, parsed, rec["truth_entries"]) if rec["truth_entries"] else []
     with tempfile.TemporaryDirectory(prefix="flexarm-closed-") as tmp:
         tmp = Path(tmp)
         write_improved(arm, res, tmp / "improved.yaml")
@@ -127,7 +129,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
            "target_poses": targets.tolist(), "payloads": payloads.tolist(), "inputs": inputs,
            "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
-           "findings": [_finding(f) for f in res.findings], "explained": bool(res.explained),
+           "findings": [_finding(f.as_json()) for f in res.findings], "explained": bool(res.explained),
            "runtime_unusable": unusable, "improved_left_out": left_out,
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
            "seconds": time.perf_counter() - t0, "seconds_diagnose": t_diag, "seconds_derive": t_derive}
@@ -152,9 +154,9 @@ def _family(kind, what) -> str:
     return kind
 
 
-def _recording(seed, index, kind, what, size_scale) -> dict:
+def case_recording(seed, index, kind, what, size_scale) -> dict:
     """The recording of the case and what the plant hides, as arm-file `effects:` entries."""
-    arms = _arm_set()
+    arms = arm_set()
     if kind in ("named", "pair", "null"):
         case = G.make_case(index, seed, what or (), arm_set=arms["named"], size_scale=size_scale)
         arm = arms["named"][case.arm_name]
@@ -176,7 +178,7 @@ def _recording(seed, index, kind, what, size_scale) -> dict:
 
 # ----------------------------------------------------------------------------- the refit reference
 
-def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
+def refit_truth(arm, parsed, truths) -> list[dict]:
     """The concealed physics' own structure fitted on the recording: the arm-file entries of the
     best a diagnosis could write from this recording if it knew what was concealed and where
     (the truth's named effects, or the dictionary group of the truth's term, with the named
@@ -187,10 +189,11 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     from flexarm.diagnose.fitting import Fitter
     from flexarm.diagnose.model import RecordingModel
     from flexarm.diagnose.open_result import signed_sum
+    from flexarm.vocabulary import Place
     model = RecordingModel(arm, parsed)
     named, groups = [], []
     for t in truths:
-        place = {k: t[k] for k in ("joint", "link", "gauge") if t.get(k)}
+        place = Place.of(t).as_dict()
         if "expression" not in t:
             named.append(Candidate(t["effect"], **place))
             continue
@@ -205,7 +208,7 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     index = {(bs[0].quantity, tuple(i + 1 for i in bs[0].index), bs[0].group): bs for _, bs in DI.build(model, tau)}
     parts = []
     for t, group in groups:
-        where = tuple(t[k] for k in ("joint", "link", "gauge") if t.get(k))
+        where = tuple(Place.of(t).as_dict().values())
         bases = index.get((t["quantity"], where, group), [])
         DI.linear_columns(fitter, bases, tau)
         parts.append((t, bases))
@@ -215,7 +218,7 @@ def refit_truth(arm, parsed, kind: str, truths) -> list[dict]:
     for t, bases in parts:
         if bases:
             expr = signed_sum([b.expression(fit.value_of(b.candidate())) for b in bases])
-            out.append({"effect": t["effect"], **{k: t[k] for k in ("joint", "link", "gauge") if t.get(k)},
+            out.append({"effect": t["effect"], **Place.of(t).as_dict(),
                         "quantity": t["quantity"], "expression": expr})
     return out
 
@@ -224,9 +227,12 @@ def _truth_group(t) -> tuple[str, str | None]:
     """(dictionary group, named constant it needs) of an open-world truth (generate_open's forms)."""
     import re
     e = t["expression"]
-    m = re.search(r"sin\((?:(\d+)\*)?(q\d+)\*pi/180", e)
+    m = re.search(r"sin\((?:(\d+)\*)?(q\d+|phi\d+)\*pi/180", e)
     if m:
         return f"h{m.group(1) or 1}{m.group(2)}", None
+    m = re.search(r"(dir\d+)", e)
+    if m:                       # the step, centred in the dictionary: its constant is an offset
+        return m.group(1), "joint_offset"
     m = re.search(r"(tau\d+)\*\*3", e)
     if m:
         return f"{m.group(1)}^3", None
@@ -307,21 +313,42 @@ def _loop(folder, plant, targets, payloads, inputs, tolerance, reach) -> dict:
     rigid command, per target: the pose error the plant reaches, commands, status. The controller
     gets the run-time inputs its generated code asks for (`Controller.inputs`): the payload of the
     target (what the user commanding the arm knows it carries) and the columns' values; never
-    `sample`, which only the plant has."""
+    `sample`, which only the plant has.
+
+    The arm goes from target to target, and its history (dir{j}, docs/adr/0016) is that of the
+    commands: the plant solves every pose with it; a controller whose terms use it is told the
+    side of the rigid command it starts from (what it commanded) and keeps it from its own moves."""
+    from flexarm.conventions import history_directions
     from flexarm.runtime.controller import Controller, pose_error
     from flexarm.runtime.kinematics import NoConvergence, NonFinite, Unreachable
+    from flexarm.vocabulary import history_joint
     ctrl = Controller.from_generated(str(folder), tolerance=tolerance)
     wanted = tuple(getattr(ctrl, "inputs", ()))
     errs, its, status, qs = [], [], {}, []
+    n = len(plant.arm.links)
+    arm_state = {"q": np.zeros(n), "dir": np.zeros(n)}         # the arm starts at zero, no history
+
+    def history():
+        return {f"dir{j + 1}": float(arm_state["dir"][j]) for j in range(n)}
+
+    def move(q):
+        q = np.asarray(q, dtype=float)
+        arm_state["dir"] = history_directions(np.stack([arm_state["q"], q]), initial=arm_state["dir"])[1]
+        arm_state["q"] = q.copy()
     for target, P, var in zip(targets, payloads, inputs):
-        given = {k: (float(P) if k == "payload" else var[k]) for k in wanted}
+        given = {k: float(P) for k in wanted if k == "payload"}
+        given.update({k: var[k] for k in wanted if k != "payload" and not history_joint(k)})
 
         def sense(q, P=P, var=var):
-            return np.asarray(q, dtype=float), plant.solve(q, P, var).strains
+            move(q)
+            return np.asarray(q, dtype=float), plant.solve(q, P, {**var, **history()}).strains
         try:
             if given:
                 ctrl.set_inputs(**given)
-            res = ctrl.run(target, sense, ctrl.rigid_command(target), **given)
+            start = ctrl.rigid_command(target)
+            side = history_directions(np.stack([arm_state["q"], start]), initial=arm_state["dir"])[1]
+            given.update({k: float(side[history_joint(k) - 1]) for k in wanted if history_joint(k)})
+            res = ctrl.run(target, sense, start, **given)
         except (Unreachable, NonFinite, NoConvergence) as exc:     # no rigid command
             name = {Unreachable: "UNREACHABLE", NonFinite: "NONFINITE"}.get(type(exc), "NO_CONVERGENCE")
             status[name] = status.get(name, 0) + 1
@@ -329,7 +356,7 @@ def _loop(folder, plant, targets, payloads, inputs, tolerance, reach) -> dict:
             its.append(0)
             qs.append(None)
             continue
-        final = plant.solve(res.q, P, var)
+        final = plant.solve(res.q, P, {**var, **history()})
         errs.append(pose_error(final.pose, target, ctrl.kin.orientation, reach))
         its.append(res.iterations)
         qs.append([float(v) for v in res.q])
@@ -386,7 +413,7 @@ def _row(rs) -> dict:
 
 
 def summarise(results) -> dict:
-    fams = list(dict.fromkeys([*G.EFFECTS, "pair", *GO.FAMILIES, "null", "open null"]))
+    fams = list(dict.fromkeys([*G.EFFECTS, "pair", *GO.ALL_FAMILIES, "null", "open null"]))
     per = {f: _row([r for r in results if r["family"] == f]) for f in fams
            if any(r["family"] == f for r in results)}
     concealed = [r for r in results if r["kind"] in ("named", "pair", "open")]
