@@ -8,8 +8,9 @@ ARM    ?= arms/feng3.yaml
 THESIS_ARMS := arms/feng3.yaml arms/feng2.yaml arms/feng2_sim.yaml
 # redundant test arms (4 and 6 links) of the 4-6 link IK: tests, bench, embedded
 CHAIN_ARMS := arms/chain4.yaml arms/chain6.yaml
-# a test arm with effects and terms (issue 20): generated code with run-time inputs (temperature)
-EFFECT_ARMS := arms/feng3_effects.yaml
+# test arms with effects and terms (issue 20), closed-form and redundant: generated code with
+# run-time inputs (temperature, a joint's history)
+EFFECT_ARMS := arms/feng3_effects.yaml arms/chain4_effects.yaml
 
 .PHONY: setup demo test derive derive-all check-drift bench prove embedded clean
 

@@ -46,6 +46,10 @@ from flexarm.derive.ir import Assign, Barrier, Function, Guard, Wrap
 # printed per precision like the IK's other tolerances (kinematics.tolerance_constants).
 EFFECT_TOL = K.EFFECT_TOL
 
+# Torque passes at a redundant arm's seed (its true angles and geometry for the IK's first pass):
+# the fixed point contracts by ~1e-2 per pass, and the later passes correct what is left.
+SEED_PASSES = 2
+
 # Names a column may not take: the generated functions' own arguments and locals' prefixes.
 _RESERVED_INPUTS = frozenset({"q", "D", "T", "pose", "branch", "seed", "criterion", "status",
                               "strains", "inputs", "tau", "x", "y", "phi", "numpy"})
@@ -480,7 +484,21 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     B = _Body()
     closed = K.ik_method(n) == "closed-form"
     base = K.closed_form_ik_plan(n) if closed else K.redundant_ik_plan(n)
+    # a redundant arm's later passes: no Gauss-Newton steps, seeded with the previous pass' true
+    # angles, so that its free joints (inside their arcs) are kept and only the tail's closed form
+    # follows the new lengths and deflections: the solution stays exact, the least change from
+    # the caller's seed is that of the first pass' geometry (the seed's), and the code holds one
+    # Gauss-Newton plan, not one per pass
+    again = base if closed else K.redundant_ik_plan(n, steps=0)
     seed = base.inputs[3][1] if not closed else ()
+    if seed:
+        # the caller's seed is encoder angles: its true angles, lengths and deflections (the
+        # joint map and geometry at the seed, SEED_PASSES passes on the torques) set the first
+        # pass, so that a seed that solves the target is returned (the least change is measured
+        # between true angles, as the nominal arm's)
+        seed_state = _state(B, eff, seed, s.D, s.T, L0, wm, _Vars(n, seed, P, eff.columns), P,
+                            SEED_PASSES, "s")[:3]
+        B.barrier()
     outer = tol.IK_EFFECT_ITERATIONS if eff.pose_dependent_geometry else 1
     q_enc = None
     qt = None
@@ -488,7 +506,9 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
     guards = []
     for k in range(outer):
         tag = f"o{k}"
-        if q_enc is None:
+        if q_enc is None and seed:
+            seed_true, L, Dt = seed_state
+        elif q_enc is None:
             # length terms in q or tau: at q = 0 deg, tau = 0 in the first pass, at the previous
             # pass' estimate in the later ones; shear from the second pass on
             L = [B.let(f"L{i + 1}_{tag}", e) for i, e in enumerate(
@@ -502,9 +522,11 @@ def ik_plan(n: int, eff: Effects, L0, wm: WeightModel) -> Function:
                 Dt = _shear_D(B, eff, s.D, L, Wb, c, wm, tag)
             else:
                 Dt = list(s.D)
-        # a redundant arm's seed (encoder angles) as true angles: the previous pass' estimate
-        start = seed if q_enc is None else q_enc
-        qt_new = _inline_ik(B, base, s, Dt, L, [start[j] + _f(eff.offset[j]) for j in range(len(seed))], tag)
+        # a redundant arm's seed: the caller's as true angles, then the previous pass' estimate
+        if q_enc is None:
+            qt_new = _inline_ik(B, base, s, Dt, L, list(seed_true) if seed else [], tag)
+        else:
+            qt_new = _inline_ik(B, again, s, Dt, L, list(qt)[:len(seed)], tag)
         if qt is not None and k == outer - 1:
             for j in range(n):
                 guards.append(Guard(EFFECT_TOL - sp.Abs(qt_new[j] - qt[j]), "NO_CONVERGENCE"))
