@@ -316,7 +316,8 @@ def compare(reference: list, other: list, scaled: bool, redundant=None, cases=No
             n = redundant.n
             args = [float(v) if "0x" not in v else float.fromhex(v) for v in cases[i].split()[1:]]
             pose, D, T = args[:3], args[3:3 + n], args[3 + n:3 + 2 * n]
-            reach = np.array(fk(np.array(val), np.array(D), np.array(T)), dtype=float)
+            inputs = dict(zip(redundant.inputs, args[3 + 2 * n + 1:]))     # after the branch
+            reach = np.array(fk(np.array(val), np.array(D), np.array(T), **inputs), dtype=float)
             d = np.abs(reach - np.array(pose))
             d[2] = abs((reach[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi)
             limit = (tol.EMBEDDED_FLOAT_REL if op.endswith("f") else tol.EMBEDDED_DOUBLE_ABS) * max(1.0, *map(abs, pose))
