@@ -1,15 +1,15 @@
 """Findings of the search beyond the vocabulary: terms as the spec's findings, folded and named.
 
-A term group's fitted coefficients become one expression in the arm file's grammar (a harmonic
-pair as one phase-shifted sine; a centred variable with the named constant at its place folded
-in, so that `0.002*(temperature - 19.8)` reads as thermal expansion with its reference
-temperature instead of a length error beside a slope), its interpretation (flexarm.diagnose.
-interpretations), and the evidence: the per-pose value of the quantity that would explain each
-pose alone, before and after, against the variable it depends on.
+A term group's fitted coefficients become one expression in the arm file's grammar, the way its
+family joins them (flexarm.diagnose.dictionary.Family: a harmonic pair as one phase-shifted
+sine, else a sum); a lone basis of a family that folds (a centred variable) takes the named
+constant at its place in, so that `0.002*(temperature - 19.8)` reads as thermal expansion with
+its reference temperature instead of a length error beside a slope. The family's rules name it
+(flexarm.diagnose.interpretations); the evidence is the per-pose value of the quantity that
+would explain each pose alone, before and after, against the variable it depends on.
 """
 from __future__ import annotations
 
-import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,8 +18,7 @@ from flexarm.conventions import absolute_angles_deg
 from flexarm.vocabulary import QUANTITIES, Place
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_search as OS
-from flexarm.diagnose.dictionary import Basis, PLACE_KEYS
-from flexarm.diagnose.interpretations import interpret
+from flexarm.diagnose.dictionary import CONSTANT, PLACE_KEYS, Basis
 from flexarm.diagnose.result import CONFIDENT, TermFinding, strength
 from flexarm.diagnose.selector import moves
 
@@ -30,28 +29,6 @@ def _values(model, fit) -> dict:
     phi = absolute_angles_deg(np.degrees(model.rec.q))
     return (OS.test_variables(model, fit) | {"payload": model.payload} | model.rec.history
             | {f"phi{j + 1}": phi[:, j] for j in range(model.n)})
-
-
-def _expression(parts) -> tuple[str, str, int | None]:
-    """(expression, family, harmonic k) of a group's (basis, coefficient) pairs."""
-    fam = parts[0][0].family
-    if fam == "harmonic" and len(parts) == 2:
-        (bs, cs), (bc, cc) = sorted(parts, key=lambda t: t[0].form)[::-1]     # sin, then cos
-        a, b = cs * bs.norm, cc * bc.norm
-        k = int(bs.form.split("*")[0][4:])
-        var = bs.variables[0]
-        phase = math.atan2(b, a)
-        return (f"{math.hypot(a, b):.6g}*sin({k}*pi/180*{var} {'-' if phase < 0 else '+'} {abs(phase):.4f})", fam, k)
-    k = int(parts[0][0].form.split("*")[0][4:]) if fam == "harmonic" else None
-    return (signed_sum([b.expression(c) for b, c in parts]), fam, k)
-
-
-def signed_sum(terms) -> str:
-    """`a + b - c`, never `a + -c`."""
-    out = terms[0]
-    for t in terms[1:]:
-        out += f" - {t[1:]}" if t.startswith("-") else f" + {t}"
-    return out
 
 
 def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dict], set]:
@@ -69,17 +46,17 @@ def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dic
         parts = [(c.term, fit.value_of(c)) for c in cs]
         b0 = parts[0][0]
         place = b0.place
-        expr, fam, k = _expression(parts)
+        expr = b0.family.join(parts)
         size = np.zeros(model.rec.n)
         for b, v in parts:
             size = size + v * b(values)
         # A centred variable's constant: the named constant at the same place, folded in.
-        if fam in ("drift", "column") and len(parts) == 1:
+        if b0.family.folds and len(parts) == 1:
             const = None
             for c in fit.cands:
                 if c.term is None and c.effect == _CONSTANT_OF.get(b0.quantity) and c.place() == place:
                     const = c
-                elif (c.term is not None and c.term.family == "constant" and c.term.quantity == b0.quantity
+                elif (c.term is not None and c.term.family is CONSTANT and c.term.quantity == b0.quantity
                       and c.term.index == b0.index):
                     const = c
             if const is not None:
@@ -90,8 +67,8 @@ def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dic
                     expr = f"{a:.6g}*({b0.form} {'-' if c >= 0 else '+'} {abs(c):.6g})"
                     size = size + d
                     folded.add(const)
-        var = b0.variables[0] if b0.variables else ""
-        name, sentence = interpret(b0.quantity, fam, var, place, k)
+        var = b0.variable
+        name, sentence = b0.family.interpret(b0.quantity, var, place, b0.harmonic)
         st = step_of.get(cs[0])
         gain = _gain(st) if st is not None else 0.0
         unit = QUANTITIES[b0.quantity].unit_in(units)

@@ -6,7 +6,7 @@ import pytest
 
 from flexarm.cli import main
 from flexarm.derive.armfile import load_arm
-from flexarm.diagnose.open_result import signed_sum
+from flexarm.diagnose.dictionary import signed_sum
 from flexarm.diagnose.plot import axis_label
 from flexarm.diagnose.recording import parse_recording
 from flexarm.diagnose.report import grade_text

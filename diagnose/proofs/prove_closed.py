@@ -188,7 +188,7 @@ def refit_truth(arm, parsed, truths) -> list[dict]:
     from flexarm.diagnose.effects import Candidate
     from flexarm.diagnose.fitting import Fitter
     from flexarm.diagnose.model import RecordingModel
-    from flexarm.diagnose.open_result import signed_sum
+    from flexarm.diagnose.dictionary import signed_sum
     from flexarm.vocabulary import Place
     model = RecordingModel(arm, parsed)
     named, groups = [], []
