@@ -23,7 +23,7 @@ A term in `sample` (the recording order: a drift) has no value at run time and t
 `second_order` share is a matter of the statics, not of the kinematics: both are left out, and
 `Effects.left_out` says so (manifest.json and params.py record it).
 
-Variables of terms are those of the plant (flexarm.sim.plant._term_values): q in degrees (encoder
+Variables of terms are those of the plant (flexarm.pose_variables): q in degrees (encoder
 angles), tau the joint torques, phi_j = q1 + ... + qj (deg, written as that sum: no input),
 payload, the history inputs dir{j} and recording columns, which become run-time inputs
 (docs/adr/0016).

@@ -42,9 +42,9 @@ from typing import Callable
 
 import numpy as np
 
-from flexarm.conventions import absolute_angles_deg
 from flexarm.diagnose import interpretations as IN
 from flexarm.diagnose.effects import Candidate
+from flexarm.pose_variables import pose_variables
 from flexarm.vocabulary import QUANTITIES, EffectKind, Place
 
 HARMONICS = (1, 2, 3)
@@ -295,18 +295,11 @@ def forms(n: int, quantity: str, idx: tuple, names) -> list[tuple[Family, Form]]
 
 
 def basis_values(model, tau: np.ndarray) -> dict:
-    """Per pose, every variable a basis may use: q and phi (deg), tau, dir, sample, payload, extra
-    columns."""
-    rec, n = model.rec, model.n
-    values = {f"q{j + 1}": np.degrees(rec.q[:, j]) for j in range(n)}
-    phi = absolute_angles_deg(np.degrees(rec.q))
-    values.update({f"phi{j + 1}": phi[:, j] for j in range(n)})
-    values.update(rec.history)
-    values.update({f"tau{j + 1}": tau[:, j] for j in range(n)})
-    values["sample"] = np.asarray(rec.sample, dtype=float)
-    values["payload"] = model.payload
-    values.update(rec.extra)
-    return values
+    """Per pose, every variable a basis may use (flexarm.pose_variables): q, tau, phi, dir,
+    payload, sample and the extra columns, at the torques `tau` ((N, n))."""
+    rec = model.rec
+    return pose_variables(np.degrees(rec.q), tau=tau, history=rec.history, payload=model.payload,
+                          sample=rec.sample, columns=rec.extra)
 
 
 def build(model, tau: np.ndarray) -> list[tuple[str, list[Basis]]]:

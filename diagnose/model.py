@@ -20,7 +20,9 @@ from flexarm import conventions as cv
 from flexarm.derive.armfile import Profile, Segment
 from flexarm.errors import InputError, located
 from flexarm.diagnose.recording import RecordingError, encoder_sigma
+from flexarm.pose_variables import pose_variables
 from flexarm.sim.plant import Physics, Plant, check_term_columns
+from flexarm.vocabulary import shown
 
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
 _RIGID_EI = 1e30
@@ -91,12 +93,9 @@ class RecordingModel:
     def _refuse_a_term_not_finite_on(self, i: int):
         """A term of the arm file that has no finite value on row i (`1/(sample-1)` on sample
         1) is the reason the row cannot be predicted: named with its place in the arm file."""
-        phi = cv.absolute_angles_deg(np.degrees(self.rec.q[i:i + 1]))
-        values = {**{f"q{j + 1}": np.degrees(self.rec.q[i:i + 1, j]) for j in range(self.n)},
-                  **{f"phi{j + 1}": phi[:, j] for j in range(self.n)},
-                  **{f"tau{j + 1}": np.zeros(1) for j in range(self.n)},
-                  "payload": self.payload[i:i + 1],
-                  **{k: np.asarray(v, dtype=float)[i:i + 1] for k, v in self.term_values.items()}}
+        values = pose_variables(np.degrees(self.rec.q[i:i + 1]), tau=np.zeros((1, self.n)),
+                                payload=self.payload[i:i + 1],
+                                columns={k: np.asarray(v, dtype=float)[i:i + 1] for k, v in self.term_values.items()})
         for t in self.arm.terms:
             if not np.all(np.isfinite(t(values))):
                 raise InputError(located(self.arm.path or self.arm.name, t.line, f"{t.where}.expression",
@@ -167,13 +166,13 @@ class RecordingModel:
         return out
 
     def variables(self, physics: Physics | None = None) -> dict[str, np.ndarray]:
-        """Per-pose quantities a residual may follow (names as the report prints them)."""
+        """Per-pose quantities a residual may follow, named as the report prints them
+        (flexarm.vocabulary.shown): the joint angles and torques of the term variables' table,
+        the links' angles with their deflections, the shear integrals, the modelled strains,
+        payload (when recorded), recording order and reach."""
         st = self.state(self.base if physics is None else physics)
-        q = self.rec.q
-        out = {}
-        for j in range(self.n):
-            out[f"q{j + 1}"] = np.degrees(q[:, j])
-            out[f"tau_{j + 1}"] = st.tau[:, j]
+        table = pose_variables(np.degrees(self.rec.q), tau=st.tau, phi=False)
+        out = {shown(k): v for k, v in table.items()}
         phi = cv.root_angles(st.q_true, st.dth)
         for i in range(self.n):
             out[f"link {i + 1} angle"] = np.degrees(phi[:, i])

@@ -14,11 +14,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flexarm.conventions import absolute_angles_deg
 from flexarm.vocabulary import QUANTITIES, Place
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import open_search as OS
-from flexarm.diagnose.dictionary import CONSTANT, PLACE_KEYS, Basis
+from flexarm.diagnose.dictionary import CONSTANT, PLACE_KEYS, Basis, basis_values
 from flexarm.diagnose.result import CONFIDENT, TermFinding, strength
 from flexarm.diagnose.selector import moves
 
@@ -26,9 +25,8 @@ _CONSTANT_OF = {"joint_angle": "joint_offset", "link_length": "link_length"}
 
 
 def _values(model, fit) -> dict:
-    phi = absolute_angles_deg(np.degrees(model.rec.q))
-    return (OS.test_variables(model, fit) | {"payload": model.payload} | model.rec.history
-            | {f"phi{j + 1}": phi[:, j] for j in range(model.n)})
+    """What the terms are evaluated on: the dictionary's variables at `fit`'s torques."""
+    return basis_values(model, model.state(fit.physics).tau)
 
 
 def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dict], set]:

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from flexarm import tolerances as tol
+from flexarm.pose_variables import pose_variables
 from flexarm.diagnose import dictionary as DI
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import structure as ST
@@ -30,15 +31,14 @@ from flexarm.diagnose.selector import criterion, held_out, move_price, moves, ph
 
 
 def test_variables(model, fit) -> dict:
-    """What a residual left over may follow: the angles, torques, payload, order, extra columns."""
-    st = model.state(fit.physics)
-    out = {f"q{j + 1}": np.degrees(model.rec.q[:, j]) for j in range(model.n)}
-    out.update({f"tau{j + 1}": st.tau[:, j] for j in range(model.n)})
-    if model.payload_known:
-        out["payload"] = model.payload
-    out["sample"] = np.asarray(model.rec.sample, dtype=float)
-    out.update(model.rec.extra)
-    return out
+    """What the structure test smooths a residual left over in (flexarm.pose_variables, in its
+    order: the smoother test keeps the first of equal shares): the angles, the torques at `fit`,
+    payload (when recorded), order, extra columns. Not phi, a function of the angles whose
+    neighbours the test's joint space already compares, nor dir, whose two or three values have
+    no neighbours to smooth over (docs/adr/0016)."""
+    return pose_variables(np.degrees(model.rec.q), tau=model.state(fit.physics).tau, phi=False,
+                          payload=model.payload if model.payload_known else None, sample=model.rec.sample,
+                          columns=model.rec.extra)
 
 
 def leftover(model, fit, search=None) -> dict:

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.special import gammaincc     # chi-square survival, without scipy.stats' import cost
 
 from flexarm import tolerances as tol
+from flexarm.pose_variables import joint_angles
 from flexarm.vocabulary import BLOCKS
 
 
@@ -66,7 +67,7 @@ def smoother_test(blocks: dict, variables: dict, *, k: int = tol.STRUCTURE_NEIGH
             continue
         nbrs.append(_neighbours(v, k))
         names.append(name)
-    qs = [np.asarray(variables[n], dtype=float) for n in variables if n.startswith("q") and n[1:].isdigit()]
+    qs = [np.asarray(variables[n], dtype=float) for n in joint_angles(variables)]
     if len(qs) > 1:
         Q = np.stack(qs, axis=1)
         Q = (Q - Q.mean(axis=0)) / np.where(Q.std(axis=0) > 0, Q.std(axis=0), 1.0)

@@ -83,6 +83,11 @@ class TermVariable:
     unit: str
     meaning: str
     run_time: str                     # how the generated code and the controller get its value
+    shown: str = "{prefix}{j}"        # how reports print it (conventions.md writes the torque tau_j)
+
+    def name(self, j: int) -> str:
+        """The variable of joint (link) j, 1-based, as the grammar and every table of values spell it."""
+        return f"{self.prefix}{j}"
 
 
 # The order is the grammar's (arm-file spec *Terms*, docs/adr/0016); flexarm.conventions computes
@@ -90,7 +95,7 @@ class TermVariable:
 TERM_VARIABLES: dict[str, TermVariable] = {v.prefix: v for v in (
     TermVariable("q", "deg", "joint j's encoder angle", "the encoder angle (an argument)"),
     TermVariable("tau", "{F}*{L}", "joint j's torque (conventions.md, clockwise positive)",
-                 "computed from the weight model at the pose"),
+                 "computed from the weight model at the pose", shown="{prefix}_{j}"),
     TermVariable("phi", "deg", "absolute orientation of link j, q1 + ... + qj of the encoder "
                  "angles (without the deflections)", "computed from the encoder angles"),
     TermVariable("dir", "-", "the sign of joint j's last move (+1 counter-clockwise, -1 clockwise, "
@@ -99,6 +104,15 @@ TERM_VARIABLES: dict[str, TermVariable] = {v.prefix: v for v in (
 )}
 JOINT_VARIABLE_RE = re.compile(r"^(" + "|".join(TERM_VARIABLES) + r")(\d+)$")
 HISTORY_VARIABLE_RE = re.compile(r"^dir([1-9][0-9]*)$")
+
+
+def shown(name: str) -> str:
+    """A variable as the reports print it (spec diagnosis.md: "grows with tau_2"): a per-joint one
+    by its `TermVariable.shown`, any other by its name."""
+    m = JOINT_VARIABLE_RE.match(name)
+    if not m:
+        return name
+    return TERM_VARIABLES[m.group(1)].shown.format(prefix=m.group(1), j=m.group(2))
 
 
 def history_joint(name: str) -> int | None:
@@ -217,12 +231,12 @@ register(EffectKind(
 register(EffectKind(
     "joint_compliance", ("joint",), "deg/({F}*{L})", "joint yields clockwise by value * tau_j",
     angle=True, positive=True, depends_on=lambda p, n: [f"tau{p['joint']}"],
-    explaining=lambda p: f"tau_{p['joint']}", shape="grows", seen_as="joint_offset",
+    explaining=lambda p: shown(f"tau{p['joint']}"), shape="grows", seen_as="joint_offset",
     scale=_joint_torque_scale, proof_size=(0.05, 0.5, False, "tau")))
 register(EffectKind(
     "joint_backlash", ("joint",), "deg", "joint sits value/2 clockwise of the encoder when tau_j > 0, "
     "counter-clockwise when tau_j < 0", angle=True, positive=True, max_abs=180.0,
-    depends_on=lambda p, n: [f"tau{p['joint']}"], explaining=lambda p: f"tau_{p['joint']}",
+    depends_on=lambda p, n: [f"tau{p['joint']}"], explaining=lambda p: shown(f"tau{p['joint']}"),
     shape="steps", seen_as="joint_offset", scale=lambda ctx, p: 0.1, proof_size=(0.06, 0.5, False, None)))
 register(EffectKind(
     "link_length", ("link",), "{L}", "true length = arm file's + value",

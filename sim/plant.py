@@ -64,7 +64,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexarm.errors import InputError
-from flexarm.conventions import MICRO, PLANT_STATICS, absolute_angles_deg, history_directions
+from flexarm.conventions import MICRO, PLANT_STATICS, history_directions
+from flexarm.pose_variables import pose_variables
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY, history_joint
 from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
@@ -319,26 +320,19 @@ def _uses_history(terms) -> bool:
 
 
 def _term_values(q, payload, variables, history: bool = True) -> dict:
-    lead = q.shape[:-1]
+    """The per-pose variables terms are evaluated on (flexarm.pose_variables), without the
+    torques, which change while the equilibrium iterates."""
+    lead, n = q.shape[:-1], q.shape[-1]
     q_deg = np.degrees(q)
-    out = {f"q{j + 1}": q_deg[..., j] for j in range(q.shape[-1])}
-    phi = absolute_angles_deg(q_deg)
-    out.update({f"phi{j + 1}": phi[..., j] for j in range(q.shape[-1])})
     # dir: the order along the first axis, unless given (a recording's own history); only when
     # a term uses it (the fits solve often)
-    n = q.shape[-1]
+    dirs = None
     if history and not all(f"dir{j + 1}" in (variables or {}) for j in range(n)):
-        dirs = history_directions(q_deg.reshape(lead[0], -1)).reshape(q.shape) if lead else np.zeros(q.shape)
-        out.update({f"dir{j + 1}": dirs[..., j] for j in range(n)})
-    out["payload"] = np.broadcast_to(np.asarray(payload, dtype=float), lead)
-    if lead:     # recording order along the first axis of the poses
-        order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1))
-        out["sample"] = np.broadcast_to(order, lead)
-    else:
-        out["sample"] = np.array(1.0)
-    for k, v in (variables or {}).items():
-        out[k] = np.broadcast_to(np.asarray(v, dtype=float), lead)
-    return out
+        d = history_directions(q_deg.reshape(lead[0], -1)).reshape(q.shape) if lead else np.zeros(q.shape)
+        dirs = {f"dir{j + 1}": d[..., j] for j in range(n)}
+    # recording order along the first axis of the poses
+    order = np.arange(1.0, lead[0] + 1).reshape((lead[0],) + (1,) * (len(lead) - 1)) if lead else 1.0
+    return pose_variables(q_deg, history=dirs, payload=payload, sample=order, columns=variables)
 
 
 def _with_terms(model: StaticModel, terms, values: dict, n: int):
