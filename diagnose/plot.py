@@ -27,6 +27,16 @@ def axis_label(var: str, units: dict) -> str:
     return f"{var} [{unit}]" if unit else var
 
 
+def _without_evidence(ax, f) -> None:
+    """A named effect the search beyond the vocabulary chose beside its terms took no step of its
+    own, so it has no before/after of its own to draw: its panel says so."""
+    ax.text(0.5, 0.5, f"{f.evidence}:\nno per-pose evidence of its own", ha="center", va="center",
+            transform=ax.transAxes, fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(f"{f.effect} {f.place.words()}: {f.value:.3g} {f.unit}", fontsize=9)
+
+
 def plot(res: Diagnosis, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -43,6 +53,9 @@ def plot(res: Diagnosis, path) -> None:
         ax.set_ylabel(f"{d['coordinate']} residual")
         ax.set_title("no finding: largest residual coordinate")
     for ax, ev, f in zip(axes[0], evid, res.findings):
+        if ev is None:
+            _without_evidence(ax, f)
+            continue
         ok = ev["ok"]
         ax.plot(ev["x"][ok], ev["before"][ok], "o", ms=4, color="tab:red", alpha=0.7, label="before")
         ax.plot(ev["x"][ok], ev["after"][ok], "o", ms=4, color="tab:blue", alpha=0.7, label="after")

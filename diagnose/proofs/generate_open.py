@@ -38,6 +38,7 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import yaml
@@ -88,6 +89,27 @@ ROUND_TWO = {
     "hysteresis": ("joint", "joint_angle", False, False),
 }
 ALL_FAMILIES = {**FAMILIES, **ROUND_TWO}
+
+
+@dataclass(frozen=True)
+class Concealed:
+    """Physics beyond the families above, as a caller conceals it (a test of a new dictionary
+    family): `name`, where it acts (joint | link | gauge), its quantity, whether it needs strains
+    or a temperature column, `expression(rng, place, n, N)` -> (expression with the coefficient
+    C to be sized, the variable it depends on), the first guess of C, and whether C keeps its
+    sign (else a random sign, as most families)."""
+    name: str
+    where: str
+    quantity: str
+    expression: Callable
+    strains: bool = False
+    temperature: bool = False
+    unit: float = 0.05
+    signed: bool = False
+
+    def spec(self) -> tuple:
+        """As FAMILIES says a family: (where, quantity, needs strains, needs temperature)."""
+        return (self.where, self.quantity, self.strains, self.temperature)
 
 
 @dataclass
@@ -165,8 +187,8 @@ def _expression(rng, family, place, n, N):
     raise ValueError(family)
 
 
-def _place(rng, family, n, gauged):
-    where = ALL_FAMILIES[family][0]
+def _place(rng, spec, n, gauged):
+    where = spec[0]
     if where == "joint":
         return {"joint": int(rng.integers(1, n + 1))}
     if where == "link":
@@ -194,9 +216,9 @@ def _conditions(rng, n, count, payloads, temperature, humidity):
     return q, pay, var
 
 
-def _visible(family, nominal_state, state):
+def _visible(spec, nominal_state, state):
     """Largest change the term makes, over the noise of the channel it shows in."""
-    if ALL_FAMILIES[family][0] == "gauge":
+    if spec[0] == "gauge":
         d = (state.strains - nominal_state.strains) * 1e6
         return float(np.nanmax(np.abs(d))) / NOISE_STRAIN_UE
     d = np.hypot(*(state.pose[:, :2] - nominal_state.pose[:, :2]).T)
@@ -204,17 +226,21 @@ def _visible(family, nominal_state, state):
 
 
 def make_case(index: int, seed: int, family: str | None = None, *, declared: bool | None = None,
-              arm_set=None, size_scale: float = 1.0) -> OpenCase:
+              arm_set=None, size_scale: float = 1.0, concealed: Concealed | None = None) -> OpenCase:
     """Case `index` of a run with `seed`: `family` concealed (None: a null) in recording A, the
     same physics in the held-out recording B. `declared`: whether both carry a `# noise:` line
-    (None: decided by the case's own random numbers). `size_scale` multiplies the visible size."""
+    (None: decided by the case's own random numbers). `size_scale` multiplies the visible size.
+    `concealed`: physics of no family here (`family` is then its name)."""
+    if concealed is not None:
+        family = concealed.name
     rng = np.random.default_rng([seed, index, 11])
     arm_set = arm_set or arms()
     name = "feng3" if rng.random() < 0.7 else "bench2"
     arm = arm_set[name]
     n = len(arm.links)
     nominal = Plant(arm)
-    needs_strain, needs_temp = (ALL_FAMILIES[family][2], ALL_FAMILIES[family][3]) if family else (False, False)
+    spec = (concealed.spec() if concealed is not None else ALL_FAMILIES[family]) if family else None
+    needs_strain, needs_temp = (spec[2], spec[3]) if family else (False, False)
     strains = needs_strain or rng.random() < 0.75
     declared = bool(rng.random() < 0.5) if declared is None else bool(declared)
     temperature = needs_temp or rng.random() < 0.25
@@ -227,20 +253,22 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     case = OpenCase(index, family, name, {}, None, None, 0.0, strains, declared, columns)
     truth_plant = nominal
     if family:
-        place = _place(rng, family, n, nominal.has_gauges)
-        quantity = ALL_FAMILIES[family][1]
-        template, variable = _expression(rng, family, place, n, count_a)
+        place = _place(rng, spec, n, nominal.has_gauges)
+        quantity = spec[1]
+        template, variable = (concealed.expression(rng, place, n, count_a) if concealed is not None
+                              else _expression(rng, family, place, n, count_a))
         # Size it: the visible size of a unit coefficient on A, scaled to the drawn visibility
         # (one correction step for the torque-dependent term, which is not linear in C).
         target = size_scale * math.exp(rng.uniform(*np.log(VISIBLE)))
-        sign = 1.0 if family in ("nonlinear_stiffness", "hysteresis") else float(rng.choice([-1.0, 1.0]))
+        signed = concealed.signed if concealed is not None else family in ("nonlinear_stiffness", "hysteresis")
+        sign = 1.0 if signed else float(rng.choice([-1.0, 1.0]))
         st0 = _solve(nominal, qa, pa, va)
-        coef = sign * _unit(family)
+        coef = sign * (concealed.unit if concealed is not None else _unit(family))
         for _ in range(3):
             entry = _entry(family, place, quantity, template.replace("C", f"{coef:.6g}", 1))
             truth = with_terms(arm, [entry])
             plant = Plant(truth)
-            seen = _visible(family, st0, _solve(plant, qa, pa, va))
+            seen = _visible(spec, st0, _solve(plant, qa, pa, va))
             if not seen > 0:
                 raise RuntimeError(f"case {index}: {family} at {place} is invisible")
             if abs(seen / target - 1.0) < 0.02:

@@ -85,13 +85,15 @@ def localised_by(items, case) -> bool:
     return False
 
 
-def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 1.0) -> dict:
+def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 1.0, concealed=None) -> dict:
+    """One case scored (`concealed`: generate_open.Concealed, physics of no family of the proof)."""
     from flexarm.diagnose.diagnosis import diagnose
     from flexarm.diagnose.recording import parse_recording
     arms = arm_set()
     t0 = time.perf_counter()
-    case = G.make_case(index, seed, family, declared=declared, arm_set=arms, size_scale=size_scale)
-    arm = arms[case.arm_name]
+    case = G.make_case(index, seed, family, declared=declared, arm_set=arms, size_scale=size_scale,
+                       concealed=concealed)
+    family, arm = case.family, arms[case.arm_name]
     rec_a = parse_recording(case.a.csv, arm, path=f"open-{index}-A.csv")
     res = diagnose(arm, rec_a)
     spec = [f.as_json() for f in res.findings]       # scored as the spec's JSON says them
