@@ -34,8 +34,7 @@ def pose_variables(q_deg, *, tau=None, phi: bool = True, history: dict | None = 
 
     out = {Q.name(j + 1): q_deg[..., j] for j in range(n)}
     if tau is not None:
-        tau = np.asarray(tau, dtype=float)
-        out.update({TAU.name(j + 1): tau[..., j] for j in range(n)})
+        out.update(torques(np.asarray(tau, dtype=float)))
     if phi:
         angles = absolute_angles_deg(q_deg)
         out.update({PHI.name(j + 1): angles[..., j] for j in range(n)})
@@ -51,6 +50,12 @@ def pose_variables(q_deg, *, tau=None, phi: bool = True, history: dict | None = 
     return out
 
 
+def torques(tau) -> dict[str, np.ndarray]:
+    """tau1..taun of the joint torques (..., n): the table's torques alone, which the plant puts
+    in while its equilibrium iterates."""
+    return {TAU.name(j + 1): tau[..., j] for j in range(tau.shape[-1])}
+
+
 def joint_angles(values: dict) -> list[str]:
-    """The names of the joint angles among `values`, in joint order."""
+    """The names of the joint angles among `values` (q1..qn), in the table's order."""
     return [k for k in values if k.startswith(Q.prefix) and k[len(Q.prefix):].isdigit()]

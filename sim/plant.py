@@ -65,7 +65,7 @@ import numpy as np
 
 from flexarm.errors import InputError
 from flexarm.conventions import MICRO, PLANT_STATICS, history_directions
-from flexarm.pose_variables import pose_variables
+from flexarm.pose_variables import pose_variables, torques
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY, history_joint
 from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
@@ -300,7 +300,7 @@ class Plant:
                 read = READINGS[name](read, getattr(self.physics, name))
         offset = np.zeros_like(read)
         if gauge_terms:
-            with_tau = {**values, **{f"tau{j + 1}": eq.tau[..., j] for j in range(self.n)}}
+            with_tau = {**values, **torques(eq.tau)}
             for (i, g), fn, coef in gauge_terms:
                 offset[..., i, g] += coef * fn(with_tau) * MICRO
             read = read + offset
@@ -346,7 +346,7 @@ def _with_terms(model: StaticModel, terms, values: dict, n: int):
             return None
 
         def f(tau):
-            v = {**values, **{f"tau{j + 1}": tau[..., j] for j in range(n)}}
+            v = {**values, **torques(tau)}
             out = np.zeros(tau.shape)
             for j, fn, coef in parts:
                 out[..., j] += coef * fn(v)
