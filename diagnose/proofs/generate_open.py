@@ -38,7 +38,6 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import yaml
@@ -101,7 +100,7 @@ class Concealed:
     name: str
     where: str
     quantity: str
-    expression: Callable
+    expression: object            # (rng, place, n, N) -> (expression with C, variable)
     strains: bool = False
     temperature: bool = False
     unit: float = 0.05
