@@ -115,6 +115,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
             out["localised"] = localised_by(spec, case)
             out["terms_found"] = sum("expression" in f for f in spec)
         out["sindy"] = sindy_anchor(arm, res, case, Path(tmp) / "sindy.yaml")
+        out["operon"] = operon_anchor(arm, res, case, Path(tmp) / "operon.yaml")
     # A false alarm says something must be repaired: "not explained", or a confident finding. A
     # tentative finding (issue 16: evidence below strong, not written by --improved) is counted
     # apart, as what it is: a lean of the data to check on another recording.
@@ -227,6 +228,29 @@ def sindy_anchor(arm, res, case, path) -> dict | None:
             "held_out_ratio": pose_rms_on_b(copy, case) / G.NOISE_POSE}
 
 
+# ----------------------------------------------------------------------------- Operon anchor
+
+def operon_anchor(arm, res, case, path) -> dict | None:
+    """Operon's term (flexarm.diagnose.proofs.anchor_operon) with the named effects of the
+    diagnosis, written into a copy of the arm file; localised and checked on B as SINDy's."""
+    from flexarm.diagnose.proofs import anchor_operon as A
+    if not A.available():
+        return None
+    terms, scored, names = A.anchor(res.search)
+    items = [{k: t[k] for k in ("joint", "link", "gauge", "quantity") if k in t}
+             | {"depends_on": A.variables_of(t, names)} for t in terms]
+    fit = res.search.final
+    entries = [{"effect": c.effect, **c.place(), "value": float(v)} for c, v in zip(fit.cands, fit.values)]
+    from flexarm.errors import InputError
+    try:
+        ratio = pose_rms_on_b(G.with_terms(arm, entries + terms, str(path)), case) / G.NOISE_POSE
+    except InputError:          # the expression has no value somewhere on B: it predicts nothing
+        ratio = math.inf
+    return {"terms": terms, "places": scored,
+            "localised": localised_by(items, case) if not case.null else None,
+            "held_out_ratio": ratio}
+
+
 # ----------------------------------------------------------------------------- the table
 
 def _share(rs, key):
@@ -259,11 +283,13 @@ def summarise(results) -> dict:
         tot[f"confident_alarms_{label}"] = sum(r["confident_alarm"] for r in rs)
         tot[f"tentative_alarms_{label}"] = sum(r.get("tentative_alarm", False) for r in rs)
         tot[f"sindy_false_alarms_{label}"] = sum(bool(r["sindy"] and r["sindy"]["terms"]) for r in rs)
+        tot[f"operon_false_alarms_{label}"] = sum(bool(r.get("operon") and r["operon"]["terms"]) for r in rs)
     tot["null_held_out_within"] = _within([r["held_out_ratio"] for r in nulls])
     tot["seconds_per_case"] = float(np.mean([r["seconds"] for r in results])) if results else None
     rate = (lambda k: tot[k][0] / tot[k][1] if tot.get(k) and tot[k][1] else None)
     tot["rates"] = {"detected": rate("detected"), "localised": rate("localised"), "held_out": rate("held_out"),
-                    "sindy_localised": rate("sindy_localised"), "sindy_held_out": rate("sindy_held_out")}
+                    "sindy_localised": rate("sindy_localised"), "sindy_held_out": rate("sindy_held_out"),
+                    "operon_localised": rate("operon_localised"), "operon_held_out": rate("operon_held_out")}
     for label in ("declared", "undeclared"):
         n = tot[f"nulls_{label}"]
         tot["rates"][f"false_alarms_{label}"] = tot[f"false_alarms_{label}"] / n if n else None
@@ -286,7 +312,16 @@ def _row(rs) -> dict:
             "median_truth": _median([r.get("truth_ratio") for r in rs]),
             "sindy_localised": _share(sindy, "localised") if sindy else None,
             "sindy_held_out": _within([s["held_out_ratio"] for s in sindy]) if sindy else None,
-            "sindy_median_held_out": _median([s["held_out_ratio"] for s in sindy])}
+            "sindy_median_held_out": _median([s["held_out_ratio"] for s in sindy]),
+            **_anchor_row("operon", [r["operon"] for r in rs if r.get("operon")])}
+
+
+def _anchor_row(name, got) -> dict:
+    """An anchor's columns; a term with no value somewhere on B (ratio inf) predicts nothing: a miss."""
+    ratios = [a["held_out_ratio"] for a in got if not math.isnan(a["held_out_ratio"])]
+    return {f"{name}_localised": _share(got, "localised") if got else None,
+            f"{name}_held_out": (sum(x <= HELD_OUT_RATIO for x in ratios), len(ratios)) if got else None,
+            f"{name}_median_held_out": float(np.median(ratios)) if ratios else None}
 
 
 def table(summary) -> str:
@@ -294,7 +329,8 @@ def table(summary) -> str:
     f = (lambda v, spec=".2f": "-" if v is None else format(v, spec))
     frac = (lambda t: "-" if not t else f"{t[0]}/{t[1]}")
     head = (f"{'family':<21}{'cases':>6}{'detected':>9}{'localised':>10}{'held-out':>9}"
-            f"{'B/noise: nominal':>17}{'improved':>9}{'truth':>7}{'| SINDy loc':>11}{'held-out':>9}{'B/noise':>8}")
+            f"{'B/noise: nominal':>17}{'improved':>9}{'truth':>7}{'| SINDy loc':>11}{'held-out':>9}{'B/noise':>8}"
+            f"{'| Operon loc':>12}{'held-out':>9}{'B/noise':>8}")
     lines = [head]
     for name, p in [*per.items(), ("all", tot)]:
         if name == "all":
@@ -304,7 +340,8 @@ def table(summary) -> str:
         lines.append(f"{name:<21}{p['cases']:>6}{frac(p['detected']):>9}{frac(p['localised']):>10}"
                      f"{frac(p['held_out']):>9}{f(p['median_nominal']):>17}{f(p['median_held_out']):>9}"
                      f"{f(p['median_truth']):>7}{frac(p['sindy_localised']):>11}{frac(p['sindy_held_out']):>9}"
-                     f"{f(p['sindy_median_held_out']):>8}")
+                     f"{f(p['sindy_median_held_out']):>8}{frac(p['operon_localised']):>12}"
+                     f"{frac(p['operon_held_out']):>9}{f(p['operon_median_held_out']):>8}")
     R = tot["rates"]
     pct = (lambda v: "-" if v is None else f"{v:.1%}")
     lines += ["",
@@ -321,15 +358,33 @@ def table(summary) -> str:
                      f"{tot[f'confident_alarms_{label}']} of them with a confident finding, "
                      f"{tot[f'tentative_alarms_{label}']} more with tentative findings only"
                      + ("" if R["sindy_localised"] is None else
-                        f"; SINDy put terms into {tot[f'sindy_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
+                        f"; SINDy put terms into {tot[f'sindy_false_alarms_{label}']}/{tot[f'nulls_{label}']}")
+                     + ("" if R["operon_localised"] is None else
+                        f", Operon into {tot[f'operon_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
     lines.append(f"nulls: improved arm file's held-out pose RMS within {HELD_OUT_RATIO:g}x: {frac(tot['null_held_out_within'])}")
     if R["sindy_localised"] is None:
         lines.append("SINDy anchor: not run (flexarm.diagnose.open_search.linear_dictionary is not there)")
     else:
         lines.append(f"SINDy anchor (pysindy STLSQ, threshold {STLSQ_FACTOR:g} sqrt(2 ln p) on unit-norm columns, same "
                      f"residuals and dictionary): localised {pct(R['sindy_localised'])}, held-out {pct(R['sindy_held_out'])}")
+    lines += _operon_lines(tot, pct)
     from flexarm.diagnose.proofs.prove import beyond_table
     lines += beyond_table(summary["beyond_truth"])
     lines.append(f"mean time per case (two diagnoses and the anchor): {f(tot['seconds_per_case'], '.3g')} s")
     lines.append("ACCEPTED" if tot["accepted"] else "NOT ACCEPTED")
     return "\n".join(lines)
+
+
+def _operon_lines(tot, pct) -> list[str]:
+    """The Operon anchor's line, and the diagnosis against both anchors in total."""
+    R = tot["rates"]
+    if R["operon_localised"] is None:
+        return ["Operon anchor: not run (pyoperon is not installed: pip install pyoperon)"]
+    from flexarm.diagnose.proofs import anchor_operon as A
+    ahead = {k: (tot[k][0] > max(tot[f"sindy_{k}"][0], tot[f"operon_{k}"][0])) for k in ("localised", "held_out")}
+    return [f"Operon anchor (pyoperon, one thread, seed {A.OPERON_SEED}, Pareto front cut by BIC; one place "
+            f"of {A.OPERON_PLACES} regressed, kept when the weighted residual's BIC gains > {A.OPERON_MIN_GAIN:g}): "
+            f"localised {pct(R['operon_localised'])}, held-out {pct(R['operon_held_out'])}",
+            "the diagnosis ahead of both anchors in total: "
+            + ", ".join(f"{k.replace('_', '-')} {'yes' if v else 'no'} ({tot[k][0]} against SINDy "
+                        f"{tot[f'sindy_{k}'][0]}, Operon {tot[f'operon_{k}'][0]})" for k, v in ahead.items())]

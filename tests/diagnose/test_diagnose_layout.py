@@ -16,7 +16,7 @@ PROOFS_DIR = DIAGNOSE / "proofs"
 # the diagnosis itself (the search, its result and presentation) and the proofs of it
 MODULES = sorted(p for p in DIAGNOSE.glob("*.py") if p.name != "__init__.py")
 PROOF_MODULES = sorted(p for p in PROOFS_DIR.glob("*.py") if p.name != "__init__.py")
-PROOFS = {"generate", "generate_open", "prove", "prove_open", "prove_cmd", "prove_closed"}
+PROOFS = {"generate", "generate_open", "prove", "prove_open", "prove_cmd", "prove_closed", "anchor_operon"}
 GENERATORS = {"generate", "generate_open"}
 MAX_LINES = 60
 

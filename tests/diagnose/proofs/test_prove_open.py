@@ -204,12 +204,12 @@ def test_small_open_prove_gives_the_table():
     assert set(summary["per_family"]) == set(G.ALL_FAMILIES)
     assert tot["cases"] == len(G.ALL_FAMILIES) and (tot["nulls_declared"], tot["nulls_undeclared"]) == (1, 1)
     for r in results:
-        assert {"detected", "held_out_ratio", "nominal_ratio", "false_alarm", "sindy"} <= set(r)
+        assert {"detected", "held_out_ratio", "nominal_ratio", "false_alarm", "sindy", "operon"} <= set(r)
         assert r["held_out_ratio"] > 0 and (r["family"] is None) == ("localised" not in r)
     text = P.table(summary)
     for line in ("detected (not called explained", "localised (right place", "held-out pose RMS within 1.5x",
                  "false alarms on nulls with a noise line", "false alarms on nulls without a noise line",
-                 "SINDy"):
+                 "SINDy", "Operon anchor (pyoperon", "the diagnosis ahead of both anchors in total"):
         assert line in text
     assert all(f in text for f in G.ALL_FAMILIES) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
 
