@@ -35,7 +35,7 @@ def add_arguments(p):
                    help="list every recording with a finding beyond the concealed effects")
     p.add_argument("--open-world", action="store_true",
                    help="physics outside the vocabulary instead (flexarm.diagnose.proofs.generate_open), each case "
-                        "with a held-out second recording, and the PySINDy anchor")
+                        "with a held-out second recording, and the PySINDy and Operon anchors")
     p.add_argument("--per-family", type=option_int, default=None,
                    help="with --open-world: cases per family of physics (default 15); with --closed-loop: "
                         "per named effect and per open-world family (default 2)")

@@ -17,7 +17,9 @@ user's recording would be:
   (flexarm.diagnose.proofs.prove.beyond_truth; `--verbose` lists them).
 The anchor beside it is PySINDy's sequentially thresholded least squares (STLSQ) on the same
 weighted residuals and the same dictionary as the search (flexarm.diagnose.open_search
-`linear_dictionary`), its terms written into a copy of the arm file and checked on B the same way.
+`linear_dictionary`), its terms written into a copy of the arm file and checked on B the same way;
+and Operon's symbolic regression without a dictionary (flexarm.diagnose.proofs.anchor_operon),
+checked the same way.
 """
 from __future__ import annotations
 
