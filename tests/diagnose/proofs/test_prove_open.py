@@ -209,8 +209,10 @@ def test_small_open_prove_gives_the_table():
     text = P.table(summary)
     for line in ("detected (not called explained", "localised (right place", "held-out pose RMS within 1.5x",
                  "false alarms on nulls with a noise line", "false alarms on nulls without a noise line",
-                 "SINDy", "Operon anchor (pyoperon", "the diagnosis ahead of both anchors in total"):
+                 "SINDy", "Operon anchor"):
         assert line in text
+    from flexarm.diagnose.proofs.anchor_operon import available
+    assert ("the diagnosis ahead of both anchors in total" in text) == available()
     assert all(f in text for f in G.ALL_FAMILIES) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
 
 
