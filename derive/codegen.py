@@ -228,10 +228,6 @@ def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float
     t0 = time.perf_counter() if t0 is None else t0
     n = len(lengths)
     method = K.ik_method(n)
-    if method != "closed-form":
-        raise InputError(f"{name}: effects in the generated code are derived for arms of "
-                         f"{', '.join(map(str, K.CLOSED_FORM_LINKS))} links; this arm has {n} "
-                         "(its redundant IK with effects is not implemented)")
     params = dict(params)
     params["gravity"] = list(E.tilted(params["gravity"], eff.tilt))
     params["tip_weight"] = [a + b for a, b in zip(params["tip_weight"], eff.tip_weight)]
@@ -241,7 +237,10 @@ def effects_module(name: str, lengths, eff, header: str, params: dict, t0: float
               "FK fixed point, IK closed form + Newton, readings, joint state", t0)
     plans = [E.fk_plan(n, eff, lengths, wm), E.ik_plan(n, eff, lengths, wm),
              E.readings_plan(n, eff), E.joints_plan(n, eff, lengths, wm)]
-    lowered = tuple(ir.schedule(ir.lower(f)) for f in plans)
+    # a redundant arm's IK carries its plan inlined, which names its own intermediates and
+    # repeats stages: lowered statement by statement as the nominal one (inlining is exponential)
+    lowered = tuple(ir.schedule(ir.lower(f, inline=method == "closed-form" or f.name != "ik"))
+                    for f in plans)
     constants = K.tolerance_constants("double")
     return ir.Module(name=name, n=n, ik_method=method, functions=lowered, constants=constants,
                      header=header, params=params, arm_sha256=arm_sha256,
