@@ -135,8 +135,12 @@ def _cross(a, g):
 
 
 def _suffix_sum(a, axis):
-    a = np.moveaxis(a, axis, -1)[..., ::-1]
-    return np.moveaxis(np.cumsum(a, axis=-1)[..., ::-1], -1, axis)
+    """Sum from each entry to the end along `axis` (-1 or -2). The same additions in the same
+    order as a cumulative sum of the reversed axis; indexing, not moveaxis: the plant's fixed point
+    calls this on small arrays, where numpy's per-call cost is the time."""
+    if axis == -1:
+        return a[..., ::-1].cumsum(axis=-1)[..., ::-1]
+    return a[..., ::-1, :].cumsum(axis=-2)[..., ::-1, :]
 
 
 def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX_ITERATIONS,
@@ -176,26 +180,32 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         shapes = [[np.broadcast_to(gr.Q @ np.ones(len(gr.EI)), shape + (len(gr.EI),)),
                    np.zeros(shape + (len(gr.EI),))] for gr in grids]
         strains = np.full(shape + (n, 2), np.nan)
-    q_true = q + model.joint_offset
+    q_offset = q + model.joint_offset
+    q_true = q_offset
     if jterm is not None:
         q_true = q_true + jterm(tau)
+    g0, g1 = float(g[0]), float(g[1])
     loads = np.zeros(shape + (n, 3))
     converged = np.zeros(shape, dtype=bool)
     it = 0
+    # The loop runs thousands of times in a diagnosis on arrays of a few poses: numpy's per-call
+    # cost is its time, so sin and cos are taken once for t and n (conventions.link_tangent,
+    # link_normal) and the methods are called directly; the arithmetic is the same.
     for it in range(1, max_iter + 1):
         phi = cv.root_angles(q_true, dth)
-        t = cv.link_tangent(phi)
-        nrm = cv.link_normal(phi)
+        sin, cos = np.sin(phi), np.cos(phi)
+        t = np.stack([cos, sin], axis=-1)
+        nrm = np.stack([sin, -cos], axis=-1)
         c = nrm @ g                               # conventions.transverse_share, n computed once
         step = (L - short)[..., None] * t + D[..., None] * nrm
-        tips = np.cumsum(step, axis=-2)
+        tips = step.cumsum(axis=-2)
         roots = tips - step
         own = Wt[:, None] * roots + A[..., None] * t + B[..., None] * nrm
         from_root = _suffix_sum(own + tw[..., None] * tips, -2)
         beyond = from_root - own
         Ft = Wb * c
-        M0 = -_cross(beyond - Wb[..., None] * tips, g)
-        tau = -_cross(from_root - Wsum[..., None] * roots, g)
+        M0 = -_cross(beyond - Wb[..., None] * tips, (g0, g1))
+        tau = -_cross(from_root - Wsum[..., None] * roots, (g0, g1))
         loads = np.stack([Ft, M0, c], axis=-1)
         if grids is None:
             lin = (K @ loads[..., None])[..., 0]
@@ -204,21 +214,21 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
             a = t @ g                                 # axial share of gravity, tension > 0
             D_new, dth_new, short_new, A, B = _links_second_order(grids, shapes, strains, Ft, Wb * a, M0, c, a)
         D_new = D_new + model.shear * L * Wb * c + shear_A * c
-        q_new = q + model.joint_offset
+        q_new = q_offset
         if yielding:
             q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
         if jterm is not None:
             q_new = q_new + jterm(tau)
-        change = np.maximum(np.max(np.maximum(np.abs(D_new - D), np.abs(short_new - short)), axis=-1) / scale,
-                            np.maximum(np.max(np.abs(dth_new - dth), axis=-1),
-                                       np.max(np.abs(q_new - q_true), axis=-1)))
+        change = np.maximum(np.maximum(np.abs(D_new - D), np.abs(short_new - short)).max(axis=-1) / scale,
+                            np.maximum(np.abs(dth_new - dth).max(axis=-1),
+                                       np.abs(q_new - q_true).max(axis=-1)))
         if lterm is not None:
             L_new = model.lengths + lterm(tau)
-            change = np.maximum(change, np.max(np.abs(L_new - L), axis=-1) / scale)
+            change = np.maximum(change, np.abs(L_new - L).max(axis=-1) / scale)
             L = L_new
         D, dth, q_true, short = D_new, dth_new, q_new, short_new
         converged = change <= tolerance
-        if np.all(converged | ~np.isfinite(change)):
+        if (converged | ~np.isfinite(change)).all():
             break
     # The final geometry with the converged deflections (the loads above lag one step).
     chord = L - short
