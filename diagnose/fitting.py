@@ -72,7 +72,8 @@ class Fitter:
         if parent is None and alive:
             # An effect that leaves every residual unchanged on this data (a joint spring where
             # no torque acts) has no signature: it is reported, not fitted.
-            sigma = self.mle_sigma(self.blocks([], []))
+            self._base_blocks = self.blocks([], [])
+            sigma = self.mle_sigma(self._base_blocks)
             norms = {c: float(np.linalg.norm(self.weighted(self.raw_column(c), sigma))) for c in alive}
             ref = float(np.median(list(norms.values())))
             alive = [c for c in alive if norms[c] > tol.DEAD_COLUMN_REL * ref]
