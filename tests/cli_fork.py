@@ -16,7 +16,7 @@ there (their import-time code ran once, in the server) and the hash seed. So a t
 command imports, of output that must not depend on the hash seed, or one that passes its own
 environment, runs a real subprocess (`run` does so itself whenever `env` is given), as
 tests/test_drift.py, test_params.py and test_codegen.py do. If the server cannot start (an import
-fails there), `run` falls back to a plain subprocess, so the failure shows as it would.
+fails or warns there), `run` falls back to a plain subprocess, so the failure shows as it would.
 """
 from __future__ import annotations
 
@@ -58,6 +58,12 @@ def run(args, cwd=None, *, timeout=None, input=None, env=None, check=False) -> s
     if check:
         out.check_returncode()
     return out
+
+
+def serving() -> bool:
+    """Whether this test process' commands are forked from a server (False: plain subprocesses)."""
+    with _lock:
+        return _server_path() is not None
 
 
 def _server_path():
@@ -174,10 +180,23 @@ def _child(request, fds):
     raise SystemExit(0)
 
 
+def _preload() -> bool:
+    """Import PRELOAD; False if that wrote anything on stderr (a warning a fresh process would
+    show on every command: then the commands run as plain subprocesses, and it shows there)."""
+    import importlib
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as err:
+        os.dup2(err.fileno(), 2)
+        for name in PRELOAD:
+            importlib.import_module(name)
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        err.seek(0)
+        return not err.read() and "flexarm.cli" not in sys.modules
+
+
 if __name__ == "__main__":
     sys.path[0] = os.getcwd()         # not tests/: the commands must not import the tests' modules
-    import importlib
-    for name in PRELOAD:
-        importlib.import_module(name)
-    if "flexarm.cli" not in sys.modules:
+    if _preload():
         _serve(sys.argv[1])
