@@ -6,8 +6,8 @@ sense together (the sine and cosine of a harmonic) form one group, added or left
 Every basis carries its `Family`, its variable and (for a harmonic) its harmonic number; the
 family brings everything else: which bases it has at a place (`bases`), whether its variable
 has an arbitrary zero (`centred`: the recording order, extra columns, the history step enter
-centred on the recording's mean, so the constant part stays with the named effects) and whether
-that constant is folded back into the term's expression when both are found (`folds`), how a
+centred on the recording's mean, so the constant part stays with the named effects) and how
+that constant is folded back into the term's expression when both are found (`fold`), how a
 group's coefficients become one expression (`join`: a harmonic pair as one phase-shifted sine,
 else a signed sum) and the physics its terms may be (`rules`, flexarm.diagnose.interpretations).
 Adding a kind of basis is one `Family` passed to `register`.
@@ -96,6 +96,17 @@ def summed(parts) -> str:
     return signed_sum([b.expression(c) for b, c in parts])
 
 
+def with_constant(b, coef: float, constant: float) -> str | None:
+    """A lone centred basis and the constant correction at its place (the named joint_offset or
+    link_length, a gauge's constant term) as one term, a*(form - c), c the variable's value where
+    they cancel (a reference temperature); None for a zero slope."""
+    a = coef * b.norm
+    if a == 0:
+        return None
+    c = b.center - constant / a
+    return f"{a:.6g}*({b.form} {'-' if c >= 0 else '+'} {abs(c):.6g})"
+
+
 def phase_shifted(parts) -> str:
     """A harmonic's sine and cosine as one phase-shifted sine (any other group: the sum)."""
     if len(parts) != 2:
@@ -114,7 +125,8 @@ class Family:
     bases: Callable[[At], list[Form]] = field(repr=False)
     rules: tuple = ()             # flexarm.diagnose.interpretations.Rule, first match wins
     centred: bool = False         # an arbitrary zero: enters centred on the recording's mean
-    folds: bool = False           # a lone term's constant is the named one at its place: folded in
+    fold: Callable | None = None  # (basis, coefficient, the constant at its place) -> expression
+                                  # with the constant in, or None (None: the family never folds)
     join: Callable = field(default=summed, repr=False)     # [(basis, coefficient)] -> expression
 
     def interpret(self, quantity: str, variable: str, place: dict, k: int | None = None) -> tuple[str, str]:
@@ -215,8 +227,8 @@ for _f in (
         Family("torque_other", _of("joint_angle", _torque_other), (IN.TORQUE_COUPLING,)),
         Family("constant", _constant, (IN.GAUGE_ZERO_OFFSET,)),
         Family("payload", _payload, (IN.PAYLOAD_ERROR,)),
-        Family("drift", _drift, (IN.DRIFT,), centred=True, folds=True),
-        Family("column", _columns, (IN.THERMAL_EXPANSION, IN.GAUGE_THERMAL_DRIFT), centred=True, folds=True)):
+        Family("drift", _drift, (IN.DRIFT,), centred=True, fold=with_constant),
+        Family("column", _columns, (IN.THERMAL_EXPANSION, IN.GAUGE_THERMAL_DRIFT), centred=True, fold=with_constant)):
     register(_f)
 CONSTANT = FAMILIES["constant"]
 

@@ -3,7 +3,7 @@
 A term group's fitted coefficients become one expression in the arm file's grammar, the way its
 family joins them (flexarm.diagnose.dictionary.Family: a harmonic pair as one phase-shifted
 sine, else a sum); a lone basis of a family that folds (a centred variable) takes the named
-constant at its place in, so that `0.002*(temperature - 19.8)` reads as thermal expansion with
+constant at its place in by the family's `fold`, so that `0.002*(temperature - 19.8)` reads as thermal expansion with
 its reference temperature instead of a length error beside a slope. The family's rules name it
 (flexarm.diagnose.interpretations); the evidence is the per-pose value of the quantity that
 would explain each pose alone, before and after, against the variable it depends on.
@@ -49,22 +49,13 @@ def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dic
         for b, v in parts:
             size = size + v * b(values)
         # A centred variable's constant: the named constant at the same place, folded in.
-        if b0.family.folds and len(parts) == 1:
-            const = None
-            for c in fit.cands:
-                if c.term is None and c.effect == _CONSTANT_OF.get(b0.quantity) and c.place() == place:
-                    const = c
-                elif (c.term is not None and c.term.family is CONSTANT and c.term.quantity == b0.quantity
-                      and c.term.index == b0.index):
-                    const = c
-            if const is not None:
-                a = parts[0][1] * b0.norm
-                d = fit.value_of(const)
-                if a != 0:
-                    c = b0.center - d / a
-                    expr = f"{a:.6g}*({b0.form} {'-' if c >= 0 else '+'} {abs(c):.6g})"
-                    size = size + d
-                    folded.add(const)
+        const = _constant_at(fit, b0) if b0.family.fold is not None and len(parts) == 1 else None
+        if const is not None:
+            d = fit.value_of(const)
+            with_it = b0.family.fold(b0, parts[0][1], d)
+            if with_it is not None:
+                expr, size = with_it, size + d
+                folded.add(const)
         var = b0.variable
         name, sentence = b0.family.interpret(b0.quantity, var, place, b0.harmonic)
         st = step_of.get(cs[0])
@@ -88,6 +79,18 @@ def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dic
     # finding would count it twice (in --improved, in what the controller is derived from).
     keep = [k for k, (cs, _) in enumerate(findings) if not all(c in folded for c in cs)]
     return [findings[k][1] for k in keep], [evid[k] for k in keep], folded
+
+
+def _constant_at(fit, b0: Basis):
+    """The constant correction at the basis' place among the fit's (the last one listed)."""
+    const = None
+    for c in fit.cands:
+        if c.term is None and c.effect == _CONSTANT_OF.get(b0.quantity) and c.place() == b0.place:
+            const = c
+        elif (c.term is not None and c.term.family is CONSTANT and c.term.quantity == b0.quantity
+              and c.term.index == b0.index):
+            const = c
+    return const
 
 
 def _gain(st) -> float:

@@ -66,6 +66,24 @@ def test_the_dictionary_per_place_follows_the_families_order(feng3_dictionary):
             assert counts == {"payload": 1, "drift": 1, "column": 1}, index
 
 
+def test_a_centred_family_folds_the_constant_at_its_place_into_its_term(feng3_dictionary):
+    """drift and column fold: a*(x - c) is the term plus the constant correction at every pose."""
+    model, tau, groups = feng3_dictionary
+    values = DI.basis_values(model, tau)
+    for _, bases in groups:
+        for b in bases:
+            if b.family.fold is None:
+                assert b.family.name not in ("drift", "column")
+                continue
+            coef, constant = 0.37, -0.05
+            m = re.fullmatch(r"([-0-9.e]+)\*\((\w+) ([-+]) ([0-9.e]+)\)", b.family.fold(b, coef, constant))
+            assert m and m.group(2) == b.form, b.form
+            a, c = float(m.group(1)), float(m.group(4)) * (1 if m.group(3) == "-" else -1)
+            x = np.asarray(values[b.form], dtype=float)
+            assert np.allclose(a * (x - c), coef * b(values) + constant, rtol=1e-4, atol=1e-5)     # 6 digits
+            assert b.family.fold(b, 0.0, constant) is None
+
+
 @pytest.mark.parametrize("family, quantity, variable, place, name", [
     ("harmonic", "joint_angle", "q2", {"joint": 2}, "transmission_error"),
     ("harmonic", "joint_angle", "q1", {"joint": 2}, "joint_coupling"),
