@@ -199,4 +199,6 @@ def _preload() -> bool:
 if __name__ == "__main__":
     sys.path[0] = os.getcwd()         # not tests/: the commands must not import the tests' modules
     if _preload():
+        import gc
+        gc.freeze()      # the preloaded objects out of the collector's sight: a fork copies fewer pages
         _serve(sys.argv[1])
