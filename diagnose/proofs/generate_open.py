@@ -20,7 +20,10 @@ diagnosis (a test checks the imports): the truth is the plant's, never the searc
 
 The last two (issue 22, docs/adr/0016: a cable along the arm or a counterweight; encoder-side play
 or friction hysteresis) are `ROUND_TWO` families: their cases come after the nulls, so the cases
-of the families before them are the same as without them.
+of the families before them are the same as without them. After them come issue 22's kinds of
+recording (`VARIANTS`), each drawing a physics family per case: two terms at once at two joints,
+a sparse recording A (20-35 poses), pose-only recordings (no gauges), and encoder noise (the
+recorded angles jitter by 0.003 deg besides the quantisation; a declared noise line says `q=`).
 
 Sizes: a joint or link family's largest tool-point displacement over the recording's poses is
 3-10x the pose noise (log-uniform, like the concealed-effect proof); a gauge family's largest
@@ -88,6 +91,25 @@ ROUND_TWO = {
     "hysteresis": ("joint", "joint_angle", False, False),
 }
 ALL_FAMILIES = {**FAMILIES, **ROUND_TWO}
+# Kinds of recording (issue 22 item 6), each a physics family above drawn per case: two terms at
+# once at different joints; sparse (A has SPARSE_POSES poses); pose-only (no gauges recorded);
+# encoder noise (the recorded angles carry ENCODER_NOISE_DEG of noise beside the quantisation,
+# and a declared noise line says so: `q=`). Their cases come after ROUND_TWO's.
+SPARSE_POSES = (20, 36)
+# An encoder that jitters by its resolution (the sd of the 0.01 deg quantisation is 0.003 deg).
+# The held-out check counts B's pose RMS in units of the pose noise: at feng3's reach 0.003 deg
+# carries ~0.003 in to the tool point, so the truth itself leaves B/noise ~1.15 (0.01 deg would
+# leave ~1.6, beyond the 1.5 the check allows any model).
+ENCODER_NOISE_DEG = 0.003
+VARIANTS = {
+    "two_terms": ("transmission_error", "joint_coupling", "encoder_scale", "absolute_angle", "hysteresis"),
+    "sparse": ("transmission_error", "joint_coupling", "encoder_scale", "thermal_expansion", "absolute_angle"),
+    "pose_only": ("transmission_error", "joint_coupling", "nonlinear_stiffness", "encoder_scale",
+                  "thermal_expansion", "drift", "absolute_angle", "hysteresis"),
+    "encoder_noise": ("transmission_error", "joint_coupling", "encoder_scale", "thermal_expansion",
+                      "absolute_angle", "hysteresis"),
+}
+PLANNED = (*ALL_FAMILIES, *VARIANTS)
 
 
 @dataclass(frozen=True)
@@ -133,10 +155,21 @@ class OpenCase:
     a: Recorded = None
     b: Recorded = None        # the held-out recording of the same arm and physics
     notes: list = field(default_factory=list)
+    physics: str | None = None  # the physics family (a VARIANTS kind draws one; else = family)
+    others: tuple = ()        # a second term at once (two_terms): ((place, variable, term), ...)
 
     @property
     def null(self) -> bool:
         return self.family is None
+
+    @property
+    def truths(self) -> list[tuple]:
+        """(place, variable, term) of every concealed term."""
+        return ([(self.place, self.variable, self.term)] if self.term else []) + list(self.others)
+
+    @property
+    def terms(self) -> list[dict]:
+        return [t for _, _, t in self.truths]
 
 
 def arms():
@@ -238,46 +271,63 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     arm = arm_set[name]
     n = len(arm.links)
     nominal = Plant(arm)
-    spec = (concealed.spec() if concealed is not None else ALL_FAMILIES[family]) if family else None
+    kind = family if family in VARIANTS else None
+    physics = str(rng.choice(VARIANTS[kind])) if kind else family
+    spec = (concealed.spec() if concealed is not None else ALL_FAMILIES[physics]) if family else None
     needs_strain, needs_temp = (spec[2], spec[3]) if family else (False, False)
     strains = needs_strain or rng.random() < 0.75
+    strains = strains and kind != "pose_only"
     declared = bool(rng.random() < 0.5) if declared is None else bool(declared)
     temperature = needs_temp or rng.random() < 0.25
     humidity = rng.random() < 0.3
     payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)
     count_a, count_b = (int(rng.integers(40, 121)) for _ in range(2))
+    if kind == "sparse":
+        count_a = int(rng.integers(*SPARSE_POSES))
     qa, pa, va = _conditions(rng, n, count_a, payloads, temperature, humidity)
     qb, pb, vb = _conditions(rng, n, count_b, payloads, temperature, humidity)
     columns = tuple(k for k in ("temperature", "humidity") if k in va)
-    case = OpenCase(index, family, name, {}, None, None, 0.0, strains, declared, columns)
+    case = OpenCase(index, family, name, {}, None, None, 0.0, strains, declared, columns, physics=physics)
     truth_plant = nominal
     if family:
-        place = _place(rng, spec, n, nominal.has_gauges)
-        quantity = spec[1]
-        template, variable = (concealed.expression(rng, place, n, count_a) if concealed is not None
-                              else _expression(rng, family, place, n, count_a))
-        # Size it: the visible size of a unit coefficient on A, scaled to the drawn visibility
-        # (one correction step for the torque-dependent term, which is not linear in C).
-        target = size_scale * math.exp(rng.uniform(*np.log(VISIBLE)))
-        signed = concealed.signed if concealed is not None else family in ("nonlinear_stiffness", "hysteresis")
-        sign = 1.0 if signed else float(rng.choice([-1.0, 1.0]))
         st0 = _solve(nominal, qa, pa, va)
-        coef = sign * (concealed.unit if concealed is not None else _unit(family))
-        for _ in range(3):
-            entry = _entry(family, place, quantity, template.replace("C", f"{coef:.6g}", 1))
-            truth = with_terms(arm, [entry])
-            plant = Plant(truth)
-            seen = _visible(spec, st0, _solve(plant, qa, pa, va))
-            if not seen > 0:
-                raise RuntimeError(f"case {index}: {family} at {place} is invisible")
-            if abs(seen / target - 1.0) < 0.02:
-                break
-            coef *= target / seen
-        case.place, case.variable, case.term, case.visible = place, variable, entry, seen
-        truth_plant = plant
-    case.a = _record(rng, truth_plant, qa, pa, va, strains, declared, columns, "A")
-    case.b = _record(rng, truth_plant, qb, pb, vb, strains, declared, columns, "B")
+        place = _place(rng, spec, n, nominal.has_gauges)
+        truths = [_sized(rng, arm, nominal, st0, qa, pa, va, physics, spec, place, index, size_scale, concealed)]
+        if kind == "two_terms":
+            second = str(rng.choice([f for f in VARIANTS[kind] if f != physics]))
+            free = [j for j in range(1, n + 1) if j != place["joint"]]
+            place2 = {"joint": int(rng.choice(free))}
+            truths.append(_sized(rng, arm, nominal, st0, qa, pa, va, second, ALL_FAMILIES[second], place2,
+                                 index, size_scale, None))
+        (case.place, case.variable, case.term, case.visible), *rest = truths
+        case.others = tuple((p, v, t) for p, v, t, _ in rest)
+        truth_plant = Plant(with_terms(arm, case.terms))
+    noisy = ENCODER_NOISE_DEG if kind == "encoder_noise" else 0.0
+    case.a = _record(rng, truth_plant, qa, pa, va, strains, declared, columns, "A", noisy)
+    case.b = _record(rng, truth_plant, qb, pb, vb, strains, declared, columns, "B", noisy)
     return case
+
+
+def _sized(rng, arm, nominal, st0, qa, pa, va, family, spec, place, index, size_scale, concealed):
+    """(place, variable, term, visible) of one term of `family` at `place`, sized on A: the
+    visible size of a unit coefficient, scaled to the drawn visibility (one correction step for
+    the torque-dependent term, which is not linear in C)."""
+    quantity = spec[1]
+    template, variable = (concealed.expression(rng, place, len(arm.links), len(qa)) if concealed is not None
+                          else _expression(rng, family, place, len(arm.links), len(qa)))
+    target = size_scale * math.exp(rng.uniform(*np.log(VISIBLE)))
+    signed = concealed.signed if concealed is not None else family in ("nonlinear_stiffness", "hysteresis")
+    sign = 1.0 if signed else float(rng.choice([-1.0, 1.0]))
+    coef = sign * (concealed.unit if concealed is not None else _unit(family))
+    for _ in range(3):
+        entry = _entry(family, place, quantity, template.replace("C", f"{coef:.6g}", 1))
+        seen = _visible(spec, st0, _solve(Plant(with_terms(arm, [entry])), qa, pa, va))
+        if not seen > 0:
+            raise RuntimeError(f"case {index}: {family} at {place} is invisible")
+        if abs(seen / target - 1.0) < 0.02:
+            break
+        coef *= target / seen
+    return place, variable, entry, seen
 
 
 def _unit(family):
@@ -286,11 +336,12 @@ def _unit(family):
             "drift": 1e-3, "gauge_thermal_drift": 0.5, "gauge_zero_offset": 10.0}.get(family, 0.05)
 
 
-def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which) -> Recorded:
+def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which, encoder_noise=0.0) -> Recorded:
     st = _solve(plant, q_deg, pay, var)
     ok = np.asarray(st.converged, dtype=bool)
     N = int(ok.sum())
-    q_rec = np.round(q_deg[ok] / ENCODER_DEG) * ENCODER_DEG
+    q_read = q_deg[ok] + (rng.normal(0, encoder_noise, q_deg[ok].shape) if encoder_noise else 0.0)
+    q_rec = np.round(q_read / ENCODER_DEG) * ENCODER_DEG
     nx, ny = rng.normal(0, NOISE_POSE, N), rng.normal(0, NOISE_POSE, N)
     x, y = st.pose[ok, 0] + nx, st.pose[ok, 1] + ny
     phi = np.degrees(st.pose[ok, 2]) + rng.normal(0, NOISE_PHI_DEG, N)
@@ -302,7 +353,8 @@ def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which) -> R
     out.write(f"# synthetic recording {which}: flexarm.diagnose.proofs.generate_open (physics outside the vocabulary)\n")
     if declared:
         out.write(f"# noise: x={NOISE_POSE:g}, y={NOISE_POSE:g}, phi={NOISE_PHI_DEG:g}"
-                  + (f", eps={NOISE_STRAIN_UE:g}" if strains else "") + "\n")
+                  + (f", eps={NOISE_STRAIN_UE:g}" if strains else "")
+                  + (f", q={encoder_noise:g}" if encoder_noise else "") + "\n")
     n = q_rec.shape[1]
     cols = ["sample"] + [f"q{i + 1}" for i in range(n)]
     if strains:

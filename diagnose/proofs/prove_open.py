@@ -59,30 +59,37 @@ def plan(per_family: int, n_null: int, families=None):
     between a declared noise line and none. Issue 22's families (ROUND_TWO) come after the
     nulls, so the cases before them keep their indices (and draws). `families`: only those
     (and the nulls), the same cases as in the whole run."""
-    old, later = tuple(G.FAMILIES), tuple(G.ROUND_TWO)
+    old, later, kinds = tuple(G.FAMILIES), tuple(G.ROUND_TWO), tuple(G.VARIANTS)
     out = [(k * len(old) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(old)]
     base = per_family * len(old)
     out += [(base + k, None, k % 2 == 0) for k in range(n_null)]
     base += n_null
     out += [(base + k * len(later) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(later)]
+    # the kinds of recording (two terms, sparse, pose-only, encoder noise) after those, likewise
+    base += per_family * len(later)
+    out += [(base + k * len(kinds) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(kinds)]
     if families:
-        unknown = sorted(set(families) - set(G.ALL_FAMILIES))
+        unknown = sorted(set(families) - set(G.PLANNED))
         if unknown:
-            raise ValueError(f"unknown family {unknown[0]!r} (known: {', '.join(G.ALL_FAMILIES)})")
+            raise ValueError(f"unknown family {unknown[0]!r} (known: {', '.join(G.PLANNED)})")
         out = [c for c in out if c[1] is None or c[1] in families]
     return out
 
 
 def localised_by(items, case) -> bool:
-    """Whether any of `items` (dicts with the place keys, `depends_on`, maybe `quantity`) sits
-    at the truth's place and depends on the truth's variable."""
+    """Whether, for every concealed term (two at once: both), one of `items` (dicts with the place
+    keys, `depends_on`, maybe `quantity`) sits at its place and depends on its variable."""
+    return all(_localised(items, place, variable) for place, variable, _ in case.truths)
+
+
+def _localised(items, place, variable) -> bool:
     for f in items:
-        if any(f.get(k) != v for k, v in case.place.items()):
+        if any(f.get(k) != v for k, v in place.items()):
             continue
-        if case.variable is None:
+        if variable is None:
             if f.get("quantity") == "gauge":
                 return True
-        elif case.variable in (f.get("depends_on") or ()):
+        elif variable in (f.get("depends_on") or ()):
             return True
     return False
 
@@ -103,6 +110,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
                                    "strength", "tentative") if k in f} for f in spec]
     out = {"index": index, "family": family, "declared": declared, "arm": case.arm_name,
            "place": case.place, "variable": case.variable, "truth": case.term, "visible": case.visible,
+           "physics": case.physics, "others": [{"place": p, "variable": v, "truth": t} for p, v, t in case.others],
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
            "explained": bool(res.explained), "findings": findings,
            "kind": "open world" if family else "open null", "extras": beyond(spec, case),
@@ -112,7 +120,7 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
         out["held_out_ratio"], out["held_out_explained"] = ratio, bool(explained_b)
         out["nominal_ratio"] = pose_rms_on_b(arm, case) / G.NOISE_POSE
         if not case.null:
-            truth = G.with_terms(arm, [case.term])
+            truth = G.with_terms(arm, case.terms)
             out["truth_ratio"] = pose_rms_on_b(truth, case) / G.NOISE_POSE
             out["localised"] = localised_by(spec, case)
             out["terms_found"] = sum("expression" in f for f in spec)
@@ -134,7 +142,8 @@ def beyond(findings, case) -> list[dict]:
     return [{"finding": finding_label(f), "value": f.get("value"), "unit": f.get("unit", ""),
              "expression": f.get("expression"), "strength": f["strength"], "tentative": bool(f.get("tentative")),
              "delta_ebic": f["delta_ebic"]}
-            for f in findings if case.null or any(f.get(k) != v for k, v in case.place.items())]
+            for f in findings if case.null
+            or all(any(f.get(k) != v for k, v in place.items()) for place, _, _ in case.truths)]
 
 
 def listing(results) -> str:
@@ -274,7 +283,7 @@ def summarise(results) -> dict:
     concealed = [r for r in results if r["family"]]
     nulls = [r for r in results if not r["family"]]
     per = {}
-    for fam in G.ALL_FAMILIES:
+    for fam in G.PLANNED:
         rs = [r for r in concealed if r["family"] == fam]
         if rs:
             per[fam] = _row(rs)

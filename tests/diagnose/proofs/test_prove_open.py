@@ -190,7 +190,7 @@ def test_sindy_anchor_on_a_stub_dictionary(arm_set, monkeypatch):
 
 def test_small_open_prove_gives_the_table():
     cases = P.plan(1, 2)
-    assert [c[1] for c in cases] == [*G.FAMILIES, None, None, *G.ROUND_TWO]
+    assert [c[1] for c in cases] == [*G.FAMILIES, None, None, *G.ROUND_TWO, *G.VARIANTS]
     assert [c[2] for c in cases[len(G.FAMILIES):][:2]] == [True, False]
     # issue 22's families come after the nulls: the cases before them are those of before
     assert [c[0] for c in cases[:len(G.FAMILIES) + 2]] == list(range(len(G.FAMILIES) + 2))
@@ -201,8 +201,8 @@ def test_small_open_prove_gives_the_table():
     json.dumps(summary)
     json.dumps(results)
     tot = summary["total"]
-    assert set(summary["per_family"]) == set(G.ALL_FAMILIES)
-    assert tot["cases"] == len(G.ALL_FAMILIES) and (tot["nulls_declared"], tot["nulls_undeclared"]) == (1, 1)
+    assert set(summary["per_family"]) == set(G.PLANNED)
+    assert tot["cases"] == len(G.PLANNED) and (tot["nulls_declared"], tot["nulls_undeclared"]) == (1, 1)
     for r in results:
         assert {"detected", "held_out_ratio", "nominal_ratio", "false_alarm", "sindy", "operon"} <= set(r)
         assert r["held_out_ratio"] > 0 and (r["family"] is None) == ("localised" not in r)
@@ -213,10 +213,46 @@ def test_small_open_prove_gives_the_table():
         assert line in text
     from flexarm.diagnose.proofs.anchor_operon import available
     assert ("the diagnosis ahead of both anchors in total" in text) == available()
-    assert all(f in text for f in G.ALL_FAMILIES) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
+    assert all(f in text for f in G.PLANNED) and text.splitlines()[-1] in ("ACCEPTED", "NOT ACCEPTED")
 
 
 def test_open_prove_bad_arguments_exit_2():
     out = subprocess.run([sys.executable, "-m", "flexarm.cli", "prove", "--open-world", "--per-family", "-1"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "--per-family" in out.stderr and out.stdout == ""
+
+
+G_NOISE = G.ENCODER_NOISE_DEG
+
+
+def test_the_kinds_of_recording_are_what_they_say(arm_set, monkeypatch):
+    """Issue 22's kinds (generate_open.VARIANTS), each drawing a physics family: two terms at two
+    joints (both in the truth plant), a sparse recording A, no gauges, encoder noise (declared as
+    q= when the case declares its noise)."""
+    for k in range(4):
+        two = G.make_case(900 + k, SEED, "two_terms", arm_set=arm_set)
+        (p1, v1, t1), (p2, v2, t2) = two.truths
+        assert p1["joint"] != p2["joint"] and t1["effect"] != t2["effect"] and two.physics == t1["effect"]
+        assert two.terms == [t1, t2] and {v1, v2} <= set(_variables_in(t1) | _variables_in(t2))
+        sparse = G.make_case(910 + k, SEED, "sparse", arm_set=arm_set)
+        assert G.SPARSE_POSES[0] <= sparse.a.n_poses < G.SPARSE_POSES[1] and sparse.b.n_poses >= 40
+        bare = G.make_case(920 + k, SEED, "pose_only", arm_set=arm_set)
+        assert not bare.strains and "eps1_1" not in bare.a.csv.splitlines()[1 + ("# noise" in bare.a.csv)]
+        noisy = G.make_case(930 + k, SEED, "encoder_noise", declared=True, arm_set=arm_set)
+        assert f"q={G.ENCODER_NOISE_DEG:g}" in noisy.a.csv.splitlines()[1]
+    # the jitter is there: the same case without it records the same commanded angles, which
+    # differ from the jittered ones by about ENCODER_NOISE_DEG (plus the 0.01 deg quantisation)
+    def angles(case):
+        rows = [r.split(",") for r in case.a.csv.splitlines() if r and not r.startswith("#")]
+        cols = [k for k, name in enumerate(rows[0]) if name.startswith("q")]
+        return np.array([[float(r[k]) for k in cols] for r in rows[1:]])
+    jittered = angles(G.make_case(930, SEED, "encoder_noise", declared=True, arm_set=arm_set))
+    monkeypatch.setattr(G, "ENCODER_NOISE_DEG", 0.0)
+    still = angles(G.make_case(930, SEED, "encoder_noise", declared=True, arm_set=arm_set))
+    assert jittered.shape == still.shape
+    assert 0.6 * G_NOISE < np.std(jittered - still) < 2.0 * G_NOISE
+
+
+def _variables_in(term):
+    import re
+    return set(re.findall(r"[a-z]+[0-9]*", term["expression"]))
