@@ -72,6 +72,9 @@ class OpenStep:
     prev: Fit
     cv_prev: float
     cv_new: float
+    # the other moves fitted at this step that came within tol.OPEN_MIN_GAIN of the chosen one
+    # (what a term must earn: the data do not tell them apart): (label, extended BIC above it)
+    rivals: tuple = ()
 
 
 @dataclass
@@ -138,7 +141,9 @@ def run(search) -> OpenSearch:
         if not cv_new["crit"] < cv_cur["crit"]:
             out.rejected.append((label, "improves the fit but not on held-out poses"))
             break
-        out.steps.append(OpenStep(label, cs, best, cur, cv_cur["crit"], cv_new["crit"]))
+        rivals = tuple((lb, float(f.crit - best.crit)) for f, lb, _ in sorted(ok, key=lambda t: t[0].crit)
+                       if lb != label and f.crit - best.crit < tol.OPEN_MIN_GAIN)
+        out.steps.append(OpenStep(label, cs, best, cur, cv_cur["crit"], cv_new["crit"], rivals))
         cur, cv_cur = best, cv_new
     if out.steps:
         cur, cv_cur = _backward(fitter, cur, cv_cur, K, out)

@@ -59,6 +59,8 @@ def _listed(findings) -> list[str]:
             lines.append(f"  {f.effect}{at}: {f.quantity} + {f.expression} {f.unit}, depends on "
                          f"{', '.join(f.depends_on) or 'nothing'}   {grade_text(f)}")
             lines.append(f"      {f.interpretation}")
+            for move, d in f.competing:
+                lines.append(f"      competes with: {move} (extended BIC {d:+.1f}: not told apart)")
             continue
         e = f.entered
         if e is None:       # a named effect the search beyond the vocabulary added with its terms

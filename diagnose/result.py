@@ -120,6 +120,7 @@ class TermFinding:
     tentative: bool
     graded_on: float | None = None     # as NamedFinding's
     unresolved: str = ""
+    competing: tuple[tuple[str, float], ...] = ()   # moves the step could not tell apart (label, EBIC above)
 
     @property
     def label(self) -> str:
@@ -136,10 +137,15 @@ class TermFinding:
                 "stderr": self.stderr, "delta_bic": self.delta_ebic, "delta_ebic": self.delta_ebic,
                 "channel": self.channel, "variable": self.variable, "aliases": [], "alias_reasons": [],
                 "evidence": self.evidence, "term_group": self.term_group, "strength": self.strength,
-                "tentative": self.tentative} | _grading_keys(self, {})
+                "tentative": self.tentative} | _grading_keys(self, {}) | _competing(self)
 
 
 Finding = NamedFinding | TermFinding
+
+
+def _competing(f) -> dict:
+    """The moves a term competed with at its step (only where there were some)."""
+    return {"competing": [{"move": m, "delta_ebic": d} for m, d in f.competing]} if f.competing else {}
 
 
 def _grading_keys(f, out: dict) -> dict:

@@ -143,3 +143,37 @@ def test_cli_json_of_a_term_and_bad_input(tmp_path):
                    "expression: \"erf(q1)\"}\n")
     out = _cli("simulate", arm, "--target", "40", "20", "0")
     assert out.returncode == 2 and ":" in out.stderr and "erf" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_term_says_which_moves_it_competed_with():
+    """Issue 22 item 3: where another move of the dictionary came within what a term must earn
+    (tol.OPEN_MIN_GAIN) of the chosen one, the finding, its JSON and the report name it. Checked
+    independently: the rival group, fitted instead of the chosen one beside the same named
+    effects, scores that close by the extended BIC."""
+    from flexarm import tolerances as tol
+    from flexarm.diagnose import dictionary as DI
+    from flexarm.diagnose.proofs import generate_open as G
+    from flexarm.diagnose.proofs import prove_open as PO
+    from flexarm.diagnose.report import report_text
+    from flexarm.diagnose.selector import criterion
+    arms = PO.arm_set()
+    case = G.make_case(9, 1993, "joint_coupling", declared=False, arm_set=arms)   # prove's case 9
+    arm = arms[case.arm_name]
+    res = diagnose(arm, parse_recording(case.a.csv, arm, path="a.csv"))
+    term = next(f for f in res.findings if isinstance(f, TermFinding))
+    assert term.competing and all(0 <= d < tol.OPEN_MIN_GAIN for _, d in term.competing)
+    assert term.as_json()["competing"] == [{"move": m, "delta_ebic": d} for m, d in term.competing]
+    assert all(f"competes with: {m}" in report_text(res) for m, _ in term.competing)
+    # refit: the named fit the open search started from, plus the chosen or a rival group
+    search = res.search
+    model, fitter = search.model, search.fitter
+    groups = dict(DI.build(model, model.state(search.final.physics).tau))
+    K = len(fitter.cands) + len(groups)
+    named = list(search.final.cands)
+
+    def score(label):
+        return criterion(fitter.fit([*named, *(b.candidate() for b in groups[label])], K), K)
+    chosen = f"{term.quantity} ({term.place.words()}): {term.term_group}"
+    assert chosen in groups
+    for move, d in term.competing:
+        assert abs(score(move) - score(chosen) - d) < 1.0
