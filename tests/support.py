@@ -300,3 +300,34 @@ def run_c_controller(tmp_path, source: str, flags=()):
                     str(main), str(c_dir / "controller.c"), str(gen / "feng3.c"), "-o", str(exe), "-lm"],
                    check=True, capture_output=True, text=True)
     return subprocess.run([str(exe)], capture_output=True, text=True)
+
+
+# ------------------------------------------------------------------ plants for the controllers
+
+def carried_plant(arm):
+    """The plant with what the generated code of `arm` carries: its effects and its terms but
+    those in `sample` (a drift: flexarm derive leaves it out)."""
+    from flexarm.sim.plant import Plant
+    carried = [t for t in arm.terms if "sample" not in t.variables]
+    return Plant(arm, effects=list(arm.effects) + carried)
+
+
+class HistoryArm:
+    """The plant driven by commands, with the history the commands make (the side each joint
+    came from: flexarm.conventions.history_directions on the commands), at `payload` and the
+    recording `columns` (name -> value) its terms use."""
+
+    def __init__(self, plant, q0, came_from, payload, columns=None):
+        self.plant, self.q, self.d = plant, np.array(q0, float), np.array(came_from, float)
+        self.payload, self.columns = payload, dict(columns or {})
+
+    def variables(self):
+        return {**self.columns, **{f"dir{j + 1}": self.d[j] for j in range(len(self.d))}}
+
+    def sense(self, q):
+        from flexarm.conventions import history_directions
+        q = np.asarray(q, dtype=float)
+        self.d = history_directions(np.stack([self.q, q]), initial=self.d)[1]
+        self.q = q.copy()
+        return q, self.plant.solve(q, self.payload, self.variables()).strains
+

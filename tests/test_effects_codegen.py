@@ -26,7 +26,7 @@ from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
 from flexarm.status import Status as S
-from tests.support import REPO, cli
+from tests.support import REPO, carried_plant, cli
 
 NAME = "feng3_effects"
 GEN = REPO / "generated" / NAME
@@ -43,10 +43,7 @@ def arm():
 
 @pytest.fixture(scope="module")
 def plant(arm):
-    from flexarm.sim.plant import Plant
-    # the plant with what the generated code carries: the drift term (in `sample`) left out
-    carried = [t for t in arm.terms if "sample" not in t.variables]
-    return Plant(arm, effects=list(arm.effects) + carried)
+    return carried_plant(arm)      # the drift term (in `sample`) left out, as derive does
 
 
 @pytest.fixture(scope="module")

@@ -17,13 +17,12 @@ import subprocess
 import numpy as np
 import pytest
 
-from flexarm.conventions import history_directions
 from flexarm.derive.armfile import load_arm
 from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
 from flexarm.status import Status as S
-from tests.support import REPO
+from tests.support import REPO, HistoryArm, carried_plant
 
 NAME = "chain4_effects"
 GEN = REPO / "generated" / NAME
@@ -46,9 +45,7 @@ def arm():
 
 @pytest.fixture(scope="module")
 def plant(arm):
-    from flexarm.sim.plant import Plant
-    carried = [t for t in arm.terms if "sample" not in t.variables]
-    return Plant(arm, effects=list(arm.effects) + carried)
+    return carried_plant(arm)
 
 
 @pytest.fixture(scope="module")
@@ -209,23 +206,6 @@ def test_c_double_is_bit_for_bit_and_float_close(kin, clib):
     assert bad_float == 0
 
 
-class _Arm:
-    """The plant driven by commands, with the history the commands make."""
-
-    def __init__(self, plant, q0, came_from, P, temp):
-        self.plant, self.q, self.d = plant, np.array(q0, float), np.array(came_from, float)
-        self.P, self.temp = P, temp
-
-    def variables(self):
-        return {"temperature": self.temp, **{f"dir{j + 1}": self.d[j] for j in range(N)}}
-
-    def sense(self, q):
-        q = np.asarray(q, dtype=float)
-        self.d = history_directions(np.stack([self.q, q]), initial=self.d)[1]
-        self.q = q.copy()
-        return q, self.plant.solve(q, self.P, self.variables()).strains
-
-
 def test_controller_with_effects_reaches_the_target_on_the_plant(plant):
     """The loop with the derived folder on the plant with the same effects: within the loop's
     tolerance, Python and C issue the same commands; the nominal chain4 controller does not."""
@@ -246,7 +226,7 @@ def test_controller_with_effects_reaches_the_target_on_the_plant(plant):
         q0 = qt + side * rng.uniform(0.002, 0.05, N)
         results = []
         for c in filter(None, (ctrl, c_ctrl)):
-            a = _Arm(plant, q0, [side] * N, P, temp)
+            a = HistoryArm(plant, q0, [side] * N, P, {"temperature": temp})
             res = c.run(target, a.sense, q0, temperature=temp, payload=P, dir4=side)
             assert res.status == Status.CONVERGED
             reached = plant.solve(res.q, P, a.variables()).pose
@@ -255,6 +235,6 @@ def test_controller_with_effects_reaches_the_target_on_the_plant(plant):
         if c_ctrl is not None:
             assert results[0].iterations == results[1].iterations
             assert np.array_equal(results[0].q, results[1].q)
-        a = _Arm(plant, q0, [side] * N, P, temp)
+        a = HistoryArm(plant, q0, [side] * N, P, {"temperature": temp})
         off = nominal.run(target, a.sense, q0)
         assert math.hypot(*(plant.solve(off.q, P, a.variables()).pose - target)[:2]) > 1e-2

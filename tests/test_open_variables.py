@@ -25,7 +25,7 @@ from flexarm.errors import ArmFileError
 from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
-from tests.support import cli
+from tests.support import HistoryArm, cli
 
 GCC = shutil.which("gcc")
 SPAN = 55.0
@@ -235,23 +235,6 @@ def test_header_lists_the_history_inputs(derived):
 
 # ------------------------------------------------------------------------------ closed loop
 
-class _Arm:
-    """The plant driven by commands, with the history the commands make (the side each joint
-    came from: flexarm.conventions.history_directions on the commands)."""
-
-    def __init__(self, plant, q0, came_from):
-        self.plant, self.q, self.d = plant, np.array(q0, float), np.array(came_from, float)
-
-    def variables(self):
-        return {f"dir{j + 1}": self.d[j] for j in range(3)}
-
-    def sense(self, q):
-        q = np.asarray(q, dtype=float)
-        self.d = history_directions(np.stack([self.q, q]), initial=self.d)[1]
-        self.q = q.copy()
-        return q, self.plant.solve(q, P, self.variables()).strains
-
-
 def _controllers(gen, name):
     ctrl = Controller.from_generated(str(gen))
     if GCC is None:
@@ -281,7 +264,7 @@ def test_history_terms_are_compensated_from_either_side(derived):
             q0 = qt + side * rng.uniform(0.002, 0.1, 3)
             results = []
             for c in filter(None, (ctrl, cctl)):
-                a = _Arm(plant, q0, [side] * 3)
+                a = HistoryArm(plant, q0, [side] * 3, P)
                 res = c.run(target, a.sense, q0, payload=P, dir1=side, dir3=side)
                 assert res.status == Status.CONVERGED
                 reached = plant.solve(res.q, P, a.variables()).pose
@@ -290,7 +273,7 @@ def test_history_terms_are_compensated_from_either_side(derived):
             if cctl is not None:
                 assert results[0].iterations == results[1].iterations
                 assert np.array_equal(results[0].q, results[1].q)
-            a = _Arm(plant, q0, [side] * 3)
+            a = HistoryArm(plant, q0, [side] * 3, P)
             res = blind.run(target, a.sense, q0, payload=P)
             misses.append(math.hypot(*(plant.solve(res.q, P, a.variables()).pose - target)[:2]))
     # 0.05 deg of joint 1 at ~55 in of reach is ~0.05 in; the blind controller is off by about it
@@ -316,7 +299,7 @@ def test_a_leading_step_is_approached_from_beyond_or_said(tmp_path):
             q0 = qt + side * rng.uniform(0.001, 0.1, 3)
             results = []
             for c in filter(None, (ctrl, cctl)):
-                a = _Arm(plant, q0, [side] * 3)
+                a = HistoryArm(plant, q0, [side] * 3, P)
                 res = c.run(target, a.sense, q0, payload=P, dir1=side, dir3=side)
                 assert res.status in (Status.CONVERGED, Status.NO_CONVERGENCE)
                 if res.status == Status.CONVERGED:
@@ -411,7 +394,7 @@ def test_a_history_term_found_on_a_recording_is_compensated_from_either_side(tmp
         for side in (1.0, -1.0):
             q0 = qt + side * rng.uniform(0.005, 0.1, 3)
             for name, c in (("improved", ctrl), ("nominal", nominal)):
-                a = _Arm(truth, q0, [side] * 3)
+                a = HistoryArm(truth, q0, [side] * 3, P)
                 kw = {k: v for k, v in (("payload", P), (f"dir{j}", side)) if k in c.inputs}
                 r = c.run(target, a.sense, q0, **kw)
                 assert r.status == Status.CONVERGED

@@ -28,6 +28,8 @@ import re
 
 import numpy as np
 
+from flexarm.vocabulary import QUANTITIES
+
 OPERON_PLACES = 2             # places regressed per case (the ones a free correction helps most)
 OPERON_GENERATIONS = 200
 OPERON_POPULATION = 500
@@ -54,8 +56,9 @@ def place_columns(search):
     from flexarm.diagnose import dictionary as DI
     model, fitter, cur = search.model, search.fitter, search.final
     tau = model.state(cur.physics).tau
+    order = list(QUANTITIES)
     places = sorted({(b.quantity, b.index, b.scale) for _, bs in DI.build(model, tau) for b in bs},
-                    key=lambda p: (_order(p[0]), p[1]))
+                    key=lambda p: (order.index(p[0]), p[1]))
     R = _per_pose(cur.blocks, cur.sigma, fitter.layout)
     out = []
     for quantity, index, scale in places:
@@ -63,10 +66,6 @@ def place_columns(search):
         fitter.scales[unit] = scale
         out.append((quantity, index, scale, _per_pose(fitter.raw_column(unit), cur.sigma, fitter.layout)))
     return out, R, DI.basis_values(model, tau)
-
-
-def _order(quantity):
-    return ("joint_angle", "link_length", "gauge").index(quantity)
 
 
 def _per_pose(blocks, sigma, layout):
@@ -157,7 +156,6 @@ def _evaluate(text, names, X):
 
 
 def _entry(quantity, index, scale, text) -> dict:
-    from flexarm.vocabulary import QUANTITIES
     keys = QUANTITIES[quantity].where
     place = {k: i + 1 for k, i in zip(keys, index)}
     return {"effect": "operon_term", **place, "quantity": quantity,

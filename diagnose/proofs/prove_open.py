@@ -219,6 +219,13 @@ def stlsq(theta, r):
     return coef
 
 
+def named_fit(res) -> list[dict]:
+    """The named-effect fit the anchors' residuals are linearised at, as arm-file entries (the
+    same model as the residuals, beside which an anchor's terms are written)."""
+    fit = res.search.final
+    return [{"effect": c.effect, **c.place(), "value": float(v)} for c, v in zip(fit.cands, fit.values)]
+
+
 def sindy_anchor(arm, res, case, path) -> dict | None:
     """STLSQ's terms with the named effects of the diagnosis, written into a copy of the arm file;
     localised as the diagnosis is, checked on B like `--improved`."""
@@ -229,10 +236,7 @@ def sindy_anchor(arm, res, case, path) -> dict | None:
     coef = stlsq(theta, r)
     chosen = [(b, c) for b, c in zip(bases, coef) if c != 0.0]
     items = [{**b.place, "quantity": b.quantity, "depends_on": list(b.variables)} for b, _ in chosen]
-    # The same model as the residuals: the named-effect fit the dictionary is linearised at.
-    fit = res.search.final
-    entries = [{"effect": c.effect, **c.place(), "value": float(v)} for c, v in zip(fit.cands, fit.values)]
-    entries += [b.term_for(float(c)) for b, c in chosen]
+    entries = named_fit(res) + [b.term_for(float(c)) for b, c in chosen]
     copy = G.with_terms(arm, entries, str(path))
     return {"terms": [{**b.place, "form": b.form, "coef": float(c)} for b, c in chosen],
             "localised": localised_by(items, case) if not case.null else None,
@@ -250,11 +254,9 @@ def operon_anchor(arm, res, case, path) -> dict | None:
     terms, scored, names = A.anchor(res.search)
     items = [{k: t[k] for k in ("joint", "link", "gauge", "quantity") if k in t}
              | {"depends_on": A.variables_of(t, names)} for t in terms]
-    fit = res.search.final
-    entries = [{"effect": c.effect, **c.place(), "value": float(v)} for c, v in zip(fit.cands, fit.values)]
     from flexarm.errors import InputError
     try:
-        ratio = pose_rms_on_b(G.with_terms(arm, entries + terms, str(path)), case) / G.NOISE_POSE
+        ratio = pose_rms_on_b(G.with_terms(arm, named_fit(res) + terms, str(path)), case) / G.NOISE_POSE
     except InputError:          # the expression has no value somewhere on B: it predicts nothing
         ratio = math.inf
     return {"terms": terms, "places": scored,
