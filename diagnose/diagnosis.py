@@ -23,7 +23,7 @@ from flexarm.diagnose import open_search as OS
 from flexarm.diagnose import search as SR
 from flexarm.diagnose import selector as SL
 from flexarm.diagnose import selection as S
-from flexarm.diagnose.effects import depends_on, unit
+from flexarm.diagnose.effects import depends_on, unit, with_values
 from flexarm.diagnose.model import RecordingModel
 from flexarm.diagnose.result import CONFIDENT, Diagnosis, Entered, NamedFinding, strength
 from flexarm.diagnose.summary import summary_text
@@ -32,19 +32,28 @@ from flexarm.vocabulary import BLOCKS
 
 def diagnose(arm, rec) -> Diagnosis:
     """The pipeline: the recording's model, the named search (again without rows with gross
-    errors), what it leaves, the search beyond the vocabulary, the result."""
+    errors), what it leaves, the search beyond the vocabulary (its rows re-examined with its
+    terms), the result."""
     model = RecordingModel(arm, rec)
-    notes = list(rec.notes) + _model_notes(arm, rec, model)
+    base = list(rec.notes) + _model_notes(arm, rec, model)
+    notes = list(base)
     search, flagged = _search_without_gross_errors(arm, rec, model, notes)
-    if arm.terms:
-        notes.append("the arm file's term(s) are part of the nominal model: "
-                     + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
+    _terms_note(arm, notes)
     left = OS.leftover(search.model, search.final, search)
     osr = _beyond_vocabulary(search, left, notes)
+    if osr is not None and osr.steps:
+        search, flagged, left, osr, notes = _gross_errors_with_terms(
+            arm, rec, model, base, (search, flagged, left, osr, notes))
     res = result_of(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
     if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
         res = _stability(search, res)
     return res
+
+
+def _terms_note(arm, notes) -> None:
+    if arm.terms:
+        notes.append("the arm file's term(s) are part of the nominal model: "
+                     + "; ".join(f"{t.effect} ({t.quantity}, {t.expression})" for t in arm.terms))
 
 
 def _model_notes(arm, rec, model) -> list[str]:
@@ -78,9 +87,59 @@ def _search_without_gross_errors(arm, rec, model, notes):
         model = RecordingModel(arm, rec.subset(keep), plant=model.plant)
         search = SR.run(model)
     if flagged.any():
-        notes.append(f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
-                     + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
+        notes.append(_flagged_note(rec, flagged))
     return search, flagged
+
+
+def _flagged_note(rec, flagged) -> str:
+    return (f"{int(flagged.sum())} row(s) with gross errors left out of the fit (lines "
+            + ", ".join(str(int(x)) for x in rec.lines[flagged]) + ")")
+
+
+def _gross_errors_with_terms(arm, rec, model, base, run):
+    """The rows re-examined under the model with the terms (issue 22 item 4): the named model
+    flags a row its missing term throws far (the term's largest values are where it is best
+    seen), and a term can hide a gross error. Every row of the recording is measured against the
+    open search's final model by the named search's rule (tol.OUTLIER_Z robust sigmas, at most
+    tol.OUTLIER_MAX_SHARE of the rows, else heavy-tailed noise and none is left out); when the set
+    of flagged rows changes, both searches run again without the new set (twice at most). A rerun
+    that finds no term keeps the first result: without a term the named model's flags stand."""
+    search, flagged, left, osr, notes = run
+    for _ in range(2):
+        fin = osr.final
+        z = EV.blocks_row_z(model.residuals(with_values(model.base, fin.cands, fin.values)), len(fin.cands))
+        bad = z > tol.OUTLIER_Z
+        if np.array_equal(bad, flagged):
+            break
+        if bad.sum() > tol.OUTLIER_MAX_SHARE * rec.n:
+            notes.append(f"with the term(s), {int(bad.sum())} of {rec.n} rows lie beyond {tol.OUTLIER_Z:g} robust "
+                         f"sigmas, more than {tol.OUTLIER_MAX_SHARE:.0%} of the rows: taken as heavy-tailed noise, "
+                         "the rows flagged before stay out")
+            break
+        again = list(base) + [_reexamined_note(rec, flagged, bad)] + ([_flagged_note(rec, bad)] if bad.any() else [])
+        sub = RecordingModel(arm, rec.subset(np.flatnonzero(~bad)), plant=model.plant)
+        s2 = SR.run(sub)
+        _terms_note(arm, again)
+        l2 = OS.leftover(s2.model, s2.final, s2)
+        o2 = _beyond_vocabulary(s2, l2, again)
+        if o2 is None or not o2.steps:
+            notes.append(_reexamined_note(rec, flagged, bad) + "; but run again so, the search beyond the "
+                         "vocabulary finds no term: the named model's flags stand")
+            break
+        search, flagged, left, osr, notes = s2, bad, l2, o2, again
+    return search, flagged, left, osr, notes
+
+
+def _reexamined_note(rec, before, after) -> str:
+    back, out = np.flatnonzero(before & ~after), np.flatnonzero(after & ~before)
+    parts = []
+    if back.size:
+        parts.append("line(s) " + ", ".join(str(int(x)) for x in rec.lines[back])
+                     + f" are within {tol.OUTLIER_Z:g} robust sigmas and return to the fit")
+    if out.size:
+        parts.append("line(s) " + ", ".join(str(int(x)) for x in rec.lines[out])
+                     + f" lie beyond {tol.OUTLIER_Z:g} robust sigmas and are left out")
+    return "every row re-examined with the term(s) in the model: " + "; ".join(parts)
 
 
 def _beyond_vocabulary(search, left, notes):

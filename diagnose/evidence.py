@@ -33,9 +33,14 @@ def per_row(fitter: Fitter, vec):
 
 def row_z(fit: Fit) -> np.ndarray:
     """Largest |residual| / robust sigma of each pose over its entries."""
+    return blocks_row_z(fit.blocks, len(fit.cands))
+
+
+def blocks_row_z(blocks: dict, dof: int) -> np.ndarray:
+    """`row_z` of residual blocks of a model with `dof` fitted parameters."""
     z = None
-    for b, r in fit.blocks.items():
-        s = S.robust_sigma(r.ravel(), dof=len(fit.cands))
+    for b, r in blocks.items():
+        s = S.robust_sigma(r.ravel(), dof=dof)
         # a row without this block's entries (an empty phi field: NaN) has z 0 here
         a = np.abs(r) / s
         zb = np.max(np.where(np.isnan(a), -np.inf, a), axis=1, initial=0.0) if r.size else None

@@ -23,7 +23,9 @@ or friction hysteresis) are `ROUND_TWO` families: their cases come after the nul
 of the families before them are the same as without them. After them come issue 22's kinds of
 recording (`VARIANTS`), each drawing a physics family per case: two terms at once at two joints,
 a sparse recording A (20-35 poses), pose-only recordings (no gauges), and encoder noise (the
-recorded angles jitter by 0.003 deg besides the quantisation; a declared noise line says `q=`).
+recorded angles jitter by 0.003 deg besides the quantisation; a declared noise line says `q=`);
+then (`LATE_VARIANTS`) recordings whose A has gross errors in three rows, of a size a term can
+hide from the named model.
 
 Sizes: a joint or link family's largest tool-point displacement over the recording's poses is
 3-10x the pose noise (log-uniform, like the concealed-effect proof); a gauge family's largest
@@ -109,7 +111,20 @@ VARIANTS = {
     "encoder_noise": ("transmission_error", "joint_coupling", "encoder_scale", "thermal_expansion",
                       "absolute_angle", "hysteresis"),
 }
-PLANNED = (*ALL_FAMILIES, *VARIANTS)
+# Recordings with gross errors (issue 22 item 4), a kind of its own after VARIANTS' cases (theirs
+# keep their indices and draws).
+LATE_VARIANTS = {
+    "gross_errors": ("transmission_error", "joint_coupling", "nonlinear_stiffness", "encoder_scale",
+                     "thermal_expansion", "absolute_angle", "hysteresis"),
+}
+KINDS = {**VARIANTS, **LATE_VARIANTS}
+# Gross errors (issue 22 item 4): GROSS_ROWS rows of recording A carry one each, GROSS_SIZE times
+# the noise of the channel hit: a misread x or y, an encoder glitch, a spike on one gauge. Sizes
+# a term of the recording's size can hide from the named model (its residual's robust sigma is
+# the term's) and that are gross beside the noise once the term is modelled.
+GROSS_ROWS = 3
+GROSS_SIZE = (12.0, 40.0)
+PLANNED = (*ALL_FAMILIES, *KINDS)
 
 
 @dataclass(frozen=True)
@@ -138,6 +153,7 @@ class Recorded:
     csv: str
     n_poses: int
     pose_rms_true: float      # RMS of the x, y noise actually added (what a perfect model leaves)
+    gross_lines: tuple = ()   # the file lines given a gross error (the gross_errors kind)
 
 
 @dataclass
@@ -155,7 +171,7 @@ class OpenCase:
     a: Recorded = None
     b: Recorded = None        # the held-out recording of the same arm and physics
     notes: list = field(default_factory=list)
-    physics: str | None = None  # the physics family (a VARIANTS kind draws one; else = family)
+    physics: str | None = None  # the physics family (a KINDS kind draws one; else = family)
     others: tuple = ()        # a second term at once (two_terms): ((place, variable, term), ...)
 
     @property
@@ -271,8 +287,8 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     arm = arm_set[name]
     n = len(arm.links)
     nominal = Plant(arm)
-    kind = family if family in VARIANTS else None
-    physics = str(rng.choice(VARIANTS[kind])) if kind else family
+    kind = family if family in KINDS else None
+    physics = str(rng.choice(KINDS[kind])) if kind else family
     spec = (concealed.spec() if concealed is not None else ALL_FAMILIES[physics]) if family else None
     needs_strain, needs_temp = (spec[2], spec[3]) if family else (False, False)
     strains = needs_strain or rng.random() < 0.75
@@ -294,7 +310,7 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
         place = _place(rng, spec, n, nominal.has_gauges)
         truths = [_sized(rng, arm, nominal, st0, qa, pa, va, physics, spec, place, index, size_scale, concealed)]
         if kind == "two_terms":
-            second = str(rng.choice([f for f in VARIANTS[kind] if f != physics]))
+            second = str(rng.choice([f for f in KINDS[kind] if f != physics]))
             free = [j for j in range(1, n + 1) if j != place["joint"]]
             place2 = {"joint": int(rng.choice(free))}
             truths.append(_sized(rng, arm, nominal, st0, qa, pa, va, second, ALL_FAMILIES[second], place2,
@@ -303,7 +319,8 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
         case.others = tuple((p, v, t) for p, v, t, _ in rest)
         truth_plant = Plant(with_terms(arm, case.terms))
     noisy = ENCODER_NOISE_DEG if kind == "encoder_noise" else 0.0
-    case.a = _record(rng, truth_plant, qa, pa, va, strains, declared, columns, "A", noisy)
+    gross = GROSS_ROWS if kind == "gross_errors" else 0
+    case.a = _record(rng, truth_plant, qa, pa, va, strains, declared, columns, "A", noisy, gross)
     case.b = _record(rng, truth_plant, qb, pb, vb, strains, declared, columns, "B", noisy)
     return case
 
@@ -336,7 +353,8 @@ def _unit(family):
             "drift": 1e-3, "gauge_thermal_drift": 0.5, "gauge_zero_offset": 10.0}.get(family, 0.05)
 
 
-def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which, encoder_noise=0.0) -> Recorded:
+def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which, encoder_noise=0.0,
+            gross=0) -> Recorded:
     st = _solve(plant, q_deg, pay, var)
     ok = np.asarray(st.converged, dtype=bool)
     N = int(ok.sum())
@@ -346,6 +364,7 @@ def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which, enco
     x, y = st.pose[ok, 0] + nx, st.pose[ok, 1] + ny
     phi = np.degrees(st.pose[ok, 2]) + rng.normal(0, NOISE_PHI_DEG, N)
     eps = st.strains[ok] * 1e6 + rng.normal(0, NOISE_STRAIN_UE, st.strains[ok].shape)
+    rows = _gross_errors(rng, gross, x, y, q_rec, eps, strains) if gross else []
     # Recording order as the file gives it: the rows the plant could not solve are gone.
     sample = var["sample"][ok]
     extra = {k: var[k][ok] for k in columns}
@@ -368,4 +387,22 @@ def _record(rng, plant, q_deg, pay, var, strains, declared, columns, which, enco
         vals += [f"{pay[ok][r]:g}", f"{x[r]:.4f}", f"{y[r]:.4f}", f"{phi[r]:.4f}"]
         vals += [f"{extra[k][r]:g}" for k in columns]
         out.write(",".join(vals) + "\n")
-    return Recorded(out.getvalue(), N, float(np.sqrt(np.mean(np.concatenate([nx, ny]) ** 2))))
+    first = 3 + int(bool(declared))       # the file line of the first row, after the comments and header
+    return Recorded(out.getvalue(), N, float(np.sqrt(np.mean(np.concatenate([nx, ny]) ** 2))),
+                    tuple(sorted(first + int(r) for r in rows)))
+
+
+def _gross_errors(rng, count, x, y, q_rec, eps, strains) -> list[int]:
+    """A gross error in each of `count` rows, in place (GROSS_SIZE times its channel's noise);
+    the rows."""
+    rows = [int(r) for r in rng.choice(len(x), size=count, replace=False)]
+    for r in rows:
+        size = rng.uniform(*GROSS_SIZE) * rng.choice([-1.0, 1.0])
+        kind = int(rng.integers(3 if strains else 2))
+        if kind == 0:
+            (x if rng.random() < 0.5 else y)[r] += size * NOISE_POSE          # a misread position
+        elif kind == 1:
+            q_rec[r, rng.integers(q_rec.shape[1])] += round(size * ENCODER_DEG, 2)   # an encoder glitch
+        else:
+            eps[r, rng.integers(eps.shape[1]), rng.integers(2)] += size * NOISE_STRAIN_UE   # a gauge spike
+    return rows

@@ -68,6 +68,9 @@ def plan(per_family: int, n_null: int, families=None):
     # the kinds of recording (two terms, sparse, pose-only, encoder noise) after those, likewise
     base += per_family * len(later)
     out += [(base + k * len(kinds) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(kinds)]
+    base += per_family * len(kinds)
+    late = tuple(G.LATE_VARIANTS)
+    out += [(base + k * len(late) + i, f, k % 2 == 0) for k in range(per_family) for i, f in enumerate(late)]
     if families:
         unknown = sorted(set(families) - set(G.PLANNED))
         if unknown:
@@ -114,7 +117,8 @@ def run_case(seed: int, index: int, family, declared: bool, size_scale: float = 
            "strains": case.strains, "columns": list(case.columns), "poses": [case.a.n_poses, case.b.n_poses],
            "explained": bool(res.explained), "findings": findings,
            "kind": "open world" if family else "open null", "extras": beyond(spec, case),
-           "detected": (not res.explained) or bool(res.findings)}
+           "detected": (not res.explained) or bool(res.findings),
+           "gross_lines": list(case.a.gross_lines), "flagged_lines": list(res.flagged_lines)}
     with tempfile.TemporaryDirectory(prefix="flexarm-open-") as tmp:
         ratio, explained_b = held_out_with_improved(arm, res, case, Path(tmp) / "improved.yaml")
         out["held_out_ratio"], out["held_out_explained"] = ratio, bool(explained_b)
@@ -298,6 +302,10 @@ def summarise(results) -> dict:
         tot[f"sindy_false_alarms_{label}"] = sum(bool(r["sindy"] and r["sindy"]["terms"]) for r in rs)
         tot[f"operon_false_alarms_{label}"] = sum(bool(r.get("operon") and r["operon"]["terms"]) for r in rs)
     tot["null_held_out_within"] = _within([r["held_out_ratio"] for r in nulls])
+    gross = [r for r in concealed if r.get("gross_lines")]
+    tot["gross_rows"] = (sum(len(set(r["gross_lines"]) & set(r["flagged_lines"])) for r in gross),
+                         sum(len(r["gross_lines"]) for r in gross),
+                         sum(len(set(r["flagged_lines"]) - set(r["gross_lines"])) for r in gross), len(gross))
     tot["seconds_per_case"] = float(np.mean([r["seconds"] for r in results])) if results else None
     rate = (lambda k: tot[k][0] / tot[k][1] if tot.get(k) and tot[k][1] else None)
     tot["rates"] = {"detected": rate("detected"), "localised": rate("localised"), "held_out": rate("held_out"),
@@ -375,6 +383,10 @@ def table(summary) -> str:
                      + ("" if R["operon_localised"] is None else
                         f", Operon into {tot[f'operon_false_alarms_{label}']}/{tot[f'nulls_{label}']}"))
     lines.append(f"nulls: improved arm file's held-out pose RMS within {HELD_OUT_RATIO:g}x: {frac(tot['null_held_out_within'])}")
+    found, planted, other, n_gross = tot.get("gross_rows", (0, 0, 0, 0))
+    if n_gross:
+        lines.append(f"gross errors ({n_gross} recordings, {G.GROSS_ROWS} rows each, {G.GROSS_SIZE[0]:g}-"
+                     f"{G.GROSS_SIZE[1]:g}x the noise): {found}/{planted} flagged, {other} other row(s) flagged")
     if R["sindy_localised"] is None:
         lines.append("SINDy anchor: not run (flexarm.diagnose.open_search.linear_dictionary is not there)")
     else:

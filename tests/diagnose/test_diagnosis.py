@@ -15,6 +15,7 @@ from flexarm.diagnose import selection as S
 from flexarm.diagnose.diagnosis import diagnose
 from flexarm.diagnose.improved import write_improved
 from flexarm.diagnose.recording import load_recording, parse_recording
+from flexarm.diagnose.result import TermFinding
 from tests.support import REPO, cli
 
 ROOT = REPO
@@ -352,3 +353,33 @@ def test_a_new_effect_is_one_registry_entry_plus_its_physics(monkeypatch, tmp_pa
     res = diagnose(nominal, rec)
     assert res.findings and res.findings[0].effect == "link_softness" and res.findings[0].place.link == 2
     assert res.findings[0].value == pytest.approx(0.15, rel=0.1)
+
+
+def test_rows_the_named_model_flags_return_with_the_term():
+    """Issue 22 item 4: a strong cubic joint stiffness throws the poses of the largest torque far
+    from the named model (a linear spring): it flags them, and with the term in the model they
+    are inliers again (the generator put no gross error in this recording)."""
+    from flexarm.diagnose.proofs import generate_open as GO
+    arms = GO.arms()
+    case = GO.make_case(1, 1993, "nonlinear_stiffness", arm_set=arms, size_scale=6.0)
+    arm = arms[case.arm_name]
+    res = diagnose(arm, parse_recording(case.a.csv, arm, path="stiff.csv"))
+    assert res.flagged_lines == ()
+    assert any("return to the fit" in n for n in res.notes), res.notes
+    terms = [f for f in res.findings if isinstance(f, TermFinding)]
+    assert [(f.place.joint, f.depends_on) for f in terms] == [(2, ("tau2",))]
+
+
+def test_a_gross_error_the_term_hid_is_left_out():
+    """Issue 22 item 4: beside an unmodelled coupling the named model's robust sigma is the
+    coupling's, and one of the three planted gross errors stays within 6 of them; measured
+    against the model with the term it is gross, and every planted row (and no other) is left out."""
+    from flexarm.diagnose.proofs import generate_open as GO
+    arms = GO.arms()
+    case = GO.make_case(257, 1993, "gross_errors", declared=False, arm_set=arms)
+    arm = arms[case.arm_name]
+    res = diagnose(arm, parse_recording(case.a.csv, arm, path="gross.csv"))
+    assert set(res.flagged_lines) == set(case.a.gross_lines)
+    assert any("lie beyond" in n for n in res.notes), res.notes
+    assert any(isinstance(f, TermFinding) and f.place.joint == case.place["joint"] and case.variable in f.depends_on
+               for f in res.findings)

@@ -188,7 +188,7 @@ def test_sindy_anchor_on_a_stub_dictionary(arm_set, monkeypatch):
 
 def test_small_open_prove_gives_the_table():
     cases = P.plan(1, 2)
-    assert [c[1] for c in cases] == [*G.FAMILIES, None, None, *G.ROUND_TWO, *G.VARIANTS]
+    assert [c[1] for c in cases] == [*G.FAMILIES, None, None, *G.ROUND_TWO, *G.KINDS]
     assert [c[2] for c in cases[len(G.FAMILIES):][:2]] == [True, False]
     # issue 22's families come after the nulls: the cases before them are those of before
     assert [c[0] for c in cases[:len(G.FAMILIES) + 2]] == list(range(len(G.FAMILIES) + 2))
@@ -253,3 +253,19 @@ def test_the_kinds_of_recording_are_what_they_say(arm_set, monkeypatch):
 def _variables_in(term):
     import re
     return set(re.findall(r"[a-z]+[0-9]*", term["expression"]))
+
+
+def test_the_gross_errors_kind_marks_the_rows_it_corrupts(arm_set, monkeypatch):
+    """generate_open's gross_errors kind: its A differs from the same case without the errors
+    (drawn after A's noise, so every other draw of A is the same) exactly on the lines it names,
+    by GROSS_SIZE times the noise or more there."""
+    for k in range(3):
+        hurt = G.make_case(940 + k, SEED, "gross_errors", arm_set=arm_set)
+        with monkeypatch.context() as m:
+            m.setattr(G, "GROSS_ROWS", 0)
+            clean = G.make_case(940 + k, SEED, "gross_errors", arm_set=arm_set)
+        assert len(hurt.a.gross_lines) == G.GROSS_ROWS and clean.a.gross_lines == ()
+        a, b = hurt.a.csv.splitlines(), clean.a.csv.splitlines()
+        assert len(a) == len(b)
+        differ = [i + 1 for i, (x, y) in enumerate(zip(a, b)) if x != y]
+        assert differ == list(hurt.a.gross_lines)
