@@ -42,7 +42,7 @@ def diagnose(arm, rec) -> Diagnosis:
     left = OS.leftover(search.model, search.final, search)
     osr = _beyond_vocabulary(search, left, notes)
     res = result_of(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
-    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.steps):
+    if search.model.rec.n <= tol.STABILITY_MAX_ROWS and res.findings and not (osr and osr.added):
         res = _stability(search, res)
     return res
 
@@ -103,7 +103,7 @@ def _beyond_vocabulary(search, left, notes):
     return osr
 
 
-def _stability(search: SL.Search, res: Diagnosis) -> Diagnosis:
+def _stability(search: SL.Selection, res: Diagnosis) -> Diagnosis:
     """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
     model = search.model
     N = model.rec.n
@@ -142,13 +142,13 @@ def _noise(fit) -> dict:
     return out
 
 
-def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> Diagnosis:
+def result_of(search: SL.Selection, notes, flagged_lines, osr=None, left=None) -> Diagnosis:
     """The result of a finished named search and, when it ran, the search beyond the vocabulary."""
     findings, evid = _named_findings(search)
     fin = search.final
     remaining = EV.remaining_structure(search)
     held_blocks = search.cv_final["blocks"]
-    if osr is not None and osr.steps:
+    if osr is not None and osr.added:
         findings, evid = _with_terms(search, osr, findings, evid, notes)
         fin = osr.final
         left = OR.still_left(search, osr)
@@ -166,13 +166,13 @@ def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> D
                              "the declaration looks too large")
     model, named = search.model, search.final
     res = Diagnosis(
-        findings=tuple(findings), explained=not remaining, rms_before=_rms(search.nominal.blocks),
+        findings=tuple(findings), explained=not remaining, rms_before=_rms(search.start.blocks),
         rms_after=_rms(fin.blocks), held_out=_rms(held_blocks), noise=_noise(fin), summary="",
         located=tuple(EV.locate(search)), flagged_lines=tuple(flagged_lines), notes=tuple(notes),
         evidence=tuple(evid), remaining=tuple(remaining),
-        screening=tuple((score, c.label) for score, c, _ in search.fitter.screen(search.nominal, search.fitter.cands)[:6]),
+        screening=tuple((score, c.label) for score, c, _ in search.fitter.screen(search.start, search.fitter.cands)[:6]),
         identifiability=dict(named.ident), not_identifiable=tuple(c.label for c in search.unidentifiable),
-        rejected=tuple((c.label, why) for c, why in search.rejected), recording=model.rec.path,
+        rejected=tuple((m.label, why) for m, why in search.rejected), recording=model.rec.path,
         poses=model.rec.n, arm=str(model.arm.path or model.arm.name), units=dict(model.arm.units),
         rigid_links=tuple(model.rigid_links), strains=bool(model.rec.has_strain), parameters=len(named.cands),
         search=search)
@@ -180,7 +180,7 @@ def result_of(search: SL.Search, notes, flagged_lines, osr=None, left=None) -> D
     return replace(res, summary=summary_text(res, declared))
 
 
-def _named_findings(search: SL.Search):
+def _named_findings(search: SL.Selection):
     """A finding and its evidence per step of the named search, valued by the final joint fit
     (values of earlier findings move when later ones join)."""
     arm, fin = search.model.arm, search.final
@@ -196,9 +196,9 @@ def _named_findings(search: SL.Search):
         entered = Entered(coordinate=ev["coordinate"], where=ev["where"], variable=ev["variable"],
                           delta_ebic_final=float(-step.earned) if step.earned is not None else None,
                           delta_ebic_graded=float(graded), held_out=(step.cv_prev, step.cv_new),
-                          rivals=tuple((a.label, why) for a, why in step.aliases))
+                          rivals=tuple((a.move.label, a.why) for a in step.aliases))
         # A rival chosen later as an effect of its own is no longer an alternative.
-        rivals = [(a, why) for a, why in step.aliases if a not in fin.cands]
+        rivals = [a for a in step.aliases if a.move.cand not in fin.cands]
         findings.append(NamedFinding(
             effect=c.effect, place=c.where, value=float(at.values[k]), unit=unit(c.effect, arm.units),
             stderr=float(at.stderr[k]), depends_on=tuple(depends_on(c, search.model.n)),
@@ -206,7 +206,7 @@ def _named_findings(search: SL.Search):
             channel=ev["channel"], evidence=ev["text"], strength=grade,
             # Below "strong" the data only lean towards the effect: a repair to check, not to make.
             tentative=grade not in CONFIDENT,
-            aliases=tuple(a.label for a, _ in rivals), alias_reasons=tuple(why for _, why in rivals),
+            aliases=tuple(a.move.label for a in rivals), alias_reasons=tuple(a.why for a in rivals),
             entered=entered))
     return findings, evid
 
@@ -216,7 +216,7 @@ def _named_findings(search: SL.Search):
 WITH_TERMS = "positive"
 
 
-def _with_terms(search: SL.Search, osr, findings, evid, notes):
+def _with_terms(search: SL.Selection, osr, findings, evid, notes):
     """The named findings the search beyond the vocabulary kept (valued by its final fit), the
     named effects it added, and its terms."""
     arm = search.model.arm
@@ -244,6 +244,6 @@ def _with_terms(search: SL.Search, osr, findings, evid, notes):
 
 def _graded(step) -> float:
     """The smaller of what a finding gained when the search took it and what it earns against the
-    whole final model (flexarm.diagnose.prune), as an EBIC change."""
+    whole final model (flexarm.diagnose.selector: `earned`), as an EBIC change."""
     fwd = step.fit.crit - step.prev.crit
     return fwd if step.earned is None else max(fwd, -step.earned)

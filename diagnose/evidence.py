@@ -17,7 +17,7 @@ from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import Candidate, unit
 from flexarm.diagnose.model import RecordingModel
 from flexarm.diagnose.fitting import Fit, Fitter
-from flexarm.diagnose.selector import Search, Step, scaled
+from flexarm.diagnose.selector import Selection, Step, scaled
 from flexarm.vocabulary import BLOCKS
 
 
@@ -66,7 +66,7 @@ def apparent(fitter: Fitter, fit: Fit, c: Candidate, sigma):
     return b, a
 
 
-def evidence(search: Search, step: Step) -> dict:
+def evidence(search: Selection, step: Step) -> dict:
     fitter, c = search.fitter, step.cand
     variables = search.model.variables()
     vname = c.kind.explaining(c.place())
@@ -143,7 +143,7 @@ def _where(row_drop, variables) -> str:
     return "; ".join(parts) if parts else "spread over the whole recording"
 
 
-def remaining_structure(search: Search) -> list[tuple[float, str, str, float]]:
+def remaining_structure(search: Selection) -> list[tuple[float, str, str, float]]:
     """(|z|, coordinate, variable, r) for residual coordinates that still follow a variable."""
     fit = search.final
     variables = search.model.variables(fit.physics)
@@ -159,9 +159,9 @@ def remaining_structure(search: Search) -> list[tuple[float, str, str, float]]:
     return found
 
 
-def locate(search: Search) -> list[dict]:
+def locate(search: Selection) -> list[dict]:
     """Where the nominal model's residual is largest, and what it follows (before any fit)."""
-    fit = search.nominal
+    fit = search.start      # the named search starts from the nominal model
     variables = search.model.variables()
     names = coordinate_names(search.model)
     out = []

@@ -5,7 +5,7 @@ is first read from how the search took it. Two things can only be known at the e
 
 - what it earns next to everything finally chosen: the final model without the finding's move
   (a named effect, or a term group) refitted, its extended BIC against the final one. The grade
-  is the weaker of the two readings, for every finding: the named search's own (prune already
+  is the weaker of the two readings, for every finding: the named search's own (the selector already
   grades by the smaller of the forward gain and what a finding earns in the named model), the
   effects the search beyond the vocabulary added (a step of their own there) and the terms. A
   forward gain of -33.5 that earns nothing once the rest is in is weak, not very strong.
@@ -23,7 +23,7 @@ import numpy as np
 
 from flexarm.diagnose.result import CONFIDENT, GRADES, NamedFinding, TermFinding, strength
 from flexarm.diagnose.effects import Candidate
-from flexarm.diagnose.selector import criterion, moves
+from flexarm.diagnose.selector import moves
 
 # the grade a finding the recording does not resolve keeps at most
 UNRESOLVED_GRADE = "positive"
@@ -36,8 +36,8 @@ _BLOCK_NOISE = {"xy": ("x", "y"), "phi": ("phi",), "strain": ("eps",)}
 
 def regrade(findings, search, osr) -> tuple:
     """`findings` (NamedFinding, TermFinding) with strength and tentative read again as above."""
-    final, K, fitter = _final(search, osr)
-    earned = _earned(fitter, final, K) if osr is not None and osr.steps else {}
+    final, _, fitter = _final(search, osr)
+    earned = osr.earned if osr is not None and osr.added else {}
     step = {c: st for st in (osr.steps if osr is not None else ()) for c in st.cands}
     step_enc = encoder_step(search.model.rec)
     out = []
@@ -64,7 +64,7 @@ def regrade(findings, search, osr) -> tuple:
 
 
 def _final(search, osr):
-    if osr is not None and osr.steps:
+    if osr is not None and osr.added:
         return osr.final, osr.K, search.fitter
     return search.final, search.K, search.fitter
 
@@ -84,18 +84,6 @@ def _move_of(f, fit):
             if (c.term.quantity, c.term.group, c.term.place) == (f.quantity, f.term_group, f.place.as_dict()):
                 return cs
     return None
-
-
-def _earned(fitter, fit, K) -> dict:
-    """Per move of `fit`: the extended BIC of `fit` without it (refitted) minus that of `fit`."""
-    out = {}
-    base = criterion(fit, K)
-    for _, cs in moves(fit.cands):
-        rest = [c for c in fit.cands if c not in cs]
-        x0 = [v / fitter.scales[c] for c, v in zip(fit.cands, fit.values) if c not in cs]
-        f = fitter.fit(rest, K, x0=x0)
-        out[cs] = float(criterion(f, K) - base)
-    return out
 
 
 def resolved(f, cs, fitter, fit, rec, step_deg) -> bool:

@@ -73,7 +73,7 @@ def term_findings(search, osr, units: dict) -> tuple[list[TermFinding], list[dic
                      f"the term removes {gain:.0%} of the squared residual, in declared or estimated "
                      f"noise units, that the named effects left",
             term_group=b0.group, strength=grade, tentative=grade not in CONFIDENT,
-            competing=st.rivals if st is not None else ())
+            competing=tuple((a.move.label, a.delta) for a in st.aliases) if st is not None else ())
         findings.append((cs, f))
         evid.append(_evidence(search, osr, b0, var, values, st))
     # A constant term folded into a centred variable's expression is in that expression: its own

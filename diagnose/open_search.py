@@ -5,7 +5,8 @@ estimated from that same residual (flexarm.diagnose.structure): the residual's c
 the model's variables (as before), the neighbours' smoother test, and the declared noise.
 
 `run(search)` then extends the named search (flexarm.diagnose.search) with the term groups of
-flexarm.diagnose.dictionary, the named effects not yet chosen competing in the same pool, under
+flexarm.diagnose.dictionary by the same stepwise selector (flexarm.diagnose.selector, its policy
+`Open` here), the named effects not yet chosen competing in the same pool, under
 the same guards: linearised screening, full nonlinear fits of the best few with everything
 chosen so far, the extended BIC charged for the whole pool (named effects and groups), the
 identifiability of the scaled Jacobian, and the held-out folds. A backward pass then drops any
@@ -15,9 +16,8 @@ first: a joint offset stays a joint offset.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,8 +26,7 @@ from flexarm.pose_variables import pose_variables
 from flexarm.diagnose import dictionary as DI
 from flexarm.diagnose import evidence as EV
 from flexarm.diagnose import structure as ST
-from flexarm.diagnose.fitting import Fit
-from flexarm.diagnose.selector import criterion, held_out, move_price, moves, physical, scaled
+from flexarm.diagnose import selector as SL
 
 
 def test_variables(model, fit) -> dict:
@@ -64,128 +63,83 @@ def leftover(model, fit, search=None) -> dict:
     return {"left": bool(why), "why": why, "smoother": sm, "declared": dec, "correlation": corr, "weak": weak}
 
 
-@dataclass
-class OpenStep:
-    label: str
-    cands: tuple
-    fit: Fit
-    prev: Fit
-    cv_prev: float
-    cv_new: float
-    # the other moves fitted at this step that came within tol.OPEN_MIN_GAIN of the chosen one
-    # (what a term must earn: the data do not tell them apart): (label, extended BIC above it)
-    rivals: tuple = ()
+class Open(SL.Policy):
+    """The rules of the search beyond the vocabulary for the selector: term groups and the named
+    effects not yet chosen, one pool; a move must earn tol.OPEN_MIN_GAIN."""
+    keep = tol.OPEN_SCREEN_KEEP
+    max_moves = tol.MAX_TERMS
+    min_gain = tol.OPEN_MIN_GAIN
+    replaces_stand_ins = True
+
+    def __init__(self, fitter, pool: list, K: int):
+        self.fitter, self.pool, self.K = fitter, pool, K
+
+    def screen(self, sel, cur):
+        """(chi-square drop minus the parameters' log n) of every move not chosen, best first; its
+        start the linearised coefficients (scaled)."""
+        chosen = set(cur.cands)
+        fitter, sigma = self.fitter, cur.sigma
+        r = fitter.weighted(cur.blocks, sigma)
+        logn = math.log(max(r.size, 2))
+        Jc = fitter.chord(list(cur.cands), sigma) if cur.cands else None
+        out = []
+        for move in (m for m in self.pool if not set(m.cands) & chosen):
+            J = fitter.chord(list(move.cands), sigma)
+            Jp = J - Jc @ np.linalg.lstsq(Jc, J, rcond=None)[0] if Jc is not None else J
+            if not np.all(np.isfinite(Jp)) or np.linalg.norm(Jp) == 0:
+                continue
+            coef = np.linalg.lstsq(Jp, -r, rcond=None)[0]
+            drop = float(-(r @ (Jp @ coef)))
+            out.append(SL.Screened(drop - len(move.cands) * logn, move, tuple(coef)))
+        out.sort(key=lambda t: -t.score)
+        return out
+
+    def shortlist(self, ranked, cur):
+        """The best few, while a move's linearised gain can pay for its place in the pool."""
+        pen = SL.move_price(self.K, len(SL.moves(cur.cands)))
+        out = []
+        for s in ranked[:self.keep]:
+            if s.score - pen <= self.min_gain:
+                break
+            out.append(s)
+        return out
+
+    def aliases(self, best, s, ranked, trials):
+        # the other moves that came within what a move must earn of the chosen one
+        return SL.rivals(best, s, trials, self.min_gain)
+
+    def removal(self, sel):
+        """The first move (in the final model's order) without which the extended BIC is no worse
+        and the rest stays identifiable: no longer needed next to the others."""
+        cur = sel.final
+        if not len(cur.cands) > 1:
+            return None
+        for _, cs in SL.moves(cur.cands):
+            f = SL.refit(sel, cur, [c for c in cur.cands if c not in cs])
+            if f.ident["identifiable"] and f.crit <= cur.crit:
+                move = next((m for m in self.pool if m.cands == cs), None) or SL.Move(cs[0].label, cs)
+                return (move, f, SL.held_out(self.fitter, f),
+                        f"no longer needed next to the others (EBIC {f.crit - cur.crit:+.1f} without it)")
+        return None
 
 
-@dataclass
-class OpenSearch:
-    ran: bool
-    why: str
-    final: Fit
-    cv_final: dict
-    steps: list = field(default_factory=list)
-    dropped: list = field(default_factory=list)       # (label, why) removed by the backward pass
-    rejected: list = field(default_factory=list)
-    K: int = 0
-    groups: int = 0
+def skipped(search, why: str) -> SL.Selection:
+    return SL.Selection(search.fitter, 0, search.final, search.final, search.cv_final, why=why)
 
 
-def skipped(search, why: str) -> OpenSearch:
-    return OpenSearch(False, why, search.final, search.cv_final)
-
-
-def run(search) -> OpenSearch:
+def run(search) -> SL.Selection:
+    """The named search `search` extended by the dictionary's term groups (the named effects not
+    yet chosen competing in the same pool)."""
     model, fitter = search.model, search.fitter
-    cur = replace(search.final)   # a copy: its crit is re-based on the pool, the named search's stays
-    tau = model.state(cur.physics).tau
+    tau = model.state(search.final.physics).tau
     groups = DI.build(model, tau)
     DI.linear_columns(fitter, [b for _, bs in groups for b in bs], tau)
-    pool = [(label, tuple(b.candidate() for b in bs)) for label, bs in groups]
-    pool += [(c.label, (c,)) for c in fitter.cands if c not in cur.cands]
+    pool = [SL.Move(label, tuple(b.candidate() for b in bs)) for label, bs in groups]
+    pool += [SL.Move.of(c) for c in fitter.cands if c not in search.final.cands]
     K = len(fitter.cands) + len(groups)
-    cur = dataclasses.replace(cur)          # the named search's fit keeps its own criterion
-    cur.crit = criterion(cur, K)
-    cv_cur = search.cv_final
-    out = OpenSearch(True, "", cur, cv_cur, K=K, groups=len(groups))
-    for _ in range(tol.MAX_TERMS):
-        chosen = set(cur.cands)
-        ranked = _screen(fitter, cur, [(lb, cs) for lb, cs in pool if not set(cs) & chosen])
-        trials = []
-        pen = move_price(K, len(moves(cur.cands)))
-        for gain, label, cs, coef in ranked[:tol.OPEN_SCREEN_KEEP]:
-            if gain - pen <= tol.OPEN_MIN_GAIN:
-                break          # linearised, it cannot pay for its place in the pool: no full fit
-            f = fitter.fit([*cur.cands, *cs], K, x0=[*scaled(cur, fitter), *coef])
-            if not physical(f):
-                # A named effect that stood in for this term turns unphysical beside it (a joint
-                # spring gone negative): the term replaces it.
-                bad = [c for c, v in zip(f.cands, f.values) if c.term is None and c.kind.positive and v <= 0]
-                keep = [c for c in cur.cands if c not in bad]
-                x0 = [v / fitter.scales[c] for c, v in zip(cur.cands, cur.values) if c not in bad]
-                f = fitter.fit([*keep, *cs], K, x0=[*x0, *coef])
-            f.crit = criterion(f, K)
-            trials.append((f, label, cs))
-        ok = [t for t in trials if t[0].ident["identifiable"] and physical(t[0])]
-        for f, label, _ in trials:
-            if f.crit < cur.crit and not f.ident["identifiable"]:
-                out.rejected.append((label, f"not identifiable with the model so far (condition {f.ident['condition']:.3g})"))
-        if not ok:
-            break
-        best, label, cs = min(ok, key=lambda t: t[0].crit)
-        if not best.crit < cur.crit - tol.OPEN_MIN_GAIN:
-            if best.crit < cur.crit:
-                out.rejected.append((label, f"improves the extended BIC by only {cur.crit - best.crit:.1f} "
-                                            f"(a term must earn {tol.OPEN_MIN_GAIN:g}: very strong evidence)"))
-            break
-        cv_new = held_out(fitter, best)
-        if not cv_new["crit"] < cv_cur["crit"]:
-            out.rejected.append((label, "improves the fit but not on held-out poses"))
-            break
-        rivals = tuple((lb, float(f.crit - best.crit)) for f, lb, _ in sorted(ok, key=lambda t: t[0].crit)
-                       if lb != label and f.crit - best.crit < tol.OPEN_MIN_GAIN)
-        out.steps.append(OpenStep(label, cs, best, cur, cv_cur["crit"], cv_new["crit"], rivals))
-        cur, cv_cur = best, cv_new
-    if out.steps:
-        cur, cv_cur = _backward(fitter, cur, cv_cur, K, out)
-    out.final, out.cv_final = cur, cv_cur
-    return out
-
-
-def _screen(fitter, cur: Fit, pool):
-    """(chi-square drop minus the parameters' log n, label, candidates, scaled guess), best first."""
-    sigma = cur.sigma
-    r = fitter.weighted(cur.blocks, sigma)
-    logn = math.log(max(r.size, 2))
-    Jc = fitter.chord(list(cur.cands), sigma) if cur.cands else None
-    out = []
-    for label, cs in pool:
-        J = fitter.chord(list(cs), sigma)
-        Jp = J - Jc @ np.linalg.lstsq(Jc, J, rcond=None)[0] if Jc is not None else J
-        if not np.all(np.isfinite(Jp)) or np.linalg.norm(Jp) == 0:
-            continue
-        coef = np.linalg.lstsq(Jp, -r, rcond=None)[0]
-        drop = float(-(r @ (Jp @ coef)))
-        out.append((drop - len(cs) * logn, label, cs, list(coef)))
-    out.sort(key=lambda t: -t[0])
-    return out
-
-
-def _backward(fitter, cur: Fit, cv_cur: dict, K: int, out: OpenSearch):
-    """Drop every move that no longer earns its place next to the others (EBIC, then held-out)."""
-    changed = True
-    while changed and len(cur.cands) > 1:
-        changed = False
-        for key, cs in moves(cur.cands):
-            rest = [c for c in cur.cands if c not in cs]
-            x0 = [v / fitter.scales[c] for c, v in zip(cur.cands, cur.values) if c not in cs]
-            f = fitter.fit(rest, K, x0=x0)
-            f.crit = criterion(f, K)
-            if f.ident["identifiable"] and f.crit <= cur.crit:
-                out.dropped.append((cs, f"no longer needed next to the others (EBIC {f.crit - cur.crit:+.1f} without it)"))
-                cur, cv_cur = f, held_out(fitter, f)
-                changed = True
-                break
-    return cur, cv_cur
+    cur = replace(search.final)   # a copy: its crit is re-based on the pool, the named search's stays
+    cur.crit = SL.criterion(cur, K)
+    return SL.select(Open(fitter, pool, K), SL.Selection(fitter, K, cur, cur, search.cv_final))
 
 
 def linear_dictionary(search):

@@ -41,7 +41,7 @@ class Entered:
     coordinate: str               # where its evidence is largest
     where: str                    # the evidence's place in words
     variable: str                 # what the mismatch follows
-    delta_ebic_final: float | None   # what it earns against the whole final model (prune)
+    delta_ebic_final: float | None   # what it earns against the whole final model (selector)
     delta_ebic_graded: float      # the number its strength is read from
     held_out: tuple[float, float]    # held-out -2 log L before and after the step
     rivals: tuple[tuple[str, str], ...]   # every alias of the step (label, why), chosen ones included

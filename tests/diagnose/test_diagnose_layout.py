@@ -109,7 +109,7 @@ def test_the_boundary_check_sees_an_import_of_the_proofs(tmp_path):
 
 def test_the_named_search_does_not_import_the_open_world_search():
     """The search beyond the vocabulary extends the named one; never the other way round."""
-    for name in ("search", "prune", "selector", "fitting", "selection", "model", "effects"):
+    for name in ("search", "selector", "fitting", "selection", "model", "effects"):
         used = _diagnose_modules_used(DIAGNOSE / f"{name}.py")
         assert not used & {"open_search", "open_result", "dictionary"}, (name, used)
 

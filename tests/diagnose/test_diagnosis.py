@@ -114,7 +114,7 @@ def test_backlash_with_one_torque_sign_is_an_alias_of_an_offset(jc_case):
     _, _, res = jc_case
     fitter = res.search.fitter
     assert np.all(res.search.model.variables()["tau_1"] > 0)
-    sigma = res.search.nominal.sigma
+    sigma = res.search.start.sigma
     a = fitter.weighted(fitter.raw_column(Candidate("joint_offset", joint=1)), sigma)
     b = fitter.weighted(fitter.raw_column(Candidate("joint_backlash", joint=1)), sigma)
     assert abs(S.cosine(a, b)) > tol.ALIAS_COSINE

@@ -14,13 +14,13 @@ from flexarm.data import SPEC_EXAMPLES
 from flexarm.derive.armfile import load_arm
 from flexarm.diagnose.proofs import generate as G
 from flexarm.diagnose.proofs import prove as P
-from flexarm.diagnose import selector as SR
+from flexarm.diagnose import selector as SL
 from flexarm.diagnose.diagnosis import diagnose, result_of
 from flexarm.diagnose.result import CONFIDENT
 from flexarm.diagnose.effects import Candidate
 from flexarm.diagnose.improved import write_improved
-from flexarm.diagnose.prune import prune
 from flexarm.diagnose.recording import load_recording
+from flexarm.diagnose.search import Named
 from tests.support import cli
 
 JC = Candidate("joint_compliance", joint=1)     # what example_joint_compliance conceals
@@ -34,37 +34,46 @@ def jc():
 
 
 def _forced(res, order):
-    """A search whose forward steps were `order` (the effect the data need least forced in)."""
+    """A selection whose forward steps were `order` (the effect the data need least forced in)."""
     s = res.search
     fitter, K = s.fitter, s.K
     idle = fitter.screen(s.final, fitter.cands)[-1][1]       # the smallest chi-square drop at the fit
     cands = [JC if c == "jc" else idle for c in order]
-    steps, prev = [], s.nominal
-    cv_prev = SR.held_out(fitter, prev)["crit"]
+    steps, prev = [], s.start
+    cv_prev = SL.held_out(fitter, prev)["crit"]
     for k, c in enumerate(cands):
         fit = fitter.fit(cands[:k + 1], K)
-        cv_new = SR.held_out(fitter, fit)["crit"]
-        steps.append(SR.Step(fit, prev, c, [], cv_prev, cv_new))
+        cv_new = SL.held_out(fitter, fit)["crit"]
+        steps.append(SL.Step(SL.Move.of(c), fit, prev, cv_prev, cv_new))
         prev, cv_prev = fit, cv_new
-    forced = SR.Search(s.model, fitter, s.nominal, prev, steps, K, SR.held_out(fitter, prev), [], [])
+    forced = SL.Selection(fitter, K, s.start, prev, SL.held_out(fitter, prev), steps)
     return forced, idle
+
+
+def _pruned(forced):
+    """The named search's exchange and elimination (flexarm.diagnose.search.Named) of `forced`."""
+    return SL.backward(Named(forced.fitter), forced)
 
 
 @pytest.mark.parametrize("order", [("jc", "idle"), ("idle", "jc")])
 def test_backward_elimination_takes_out_what_the_data_do_not_need(jc, order):
     _, _, res = jc
     forced, idle = _forced(res, order)
-    pruned = prune(forced)
+    pruned = _pruned(forced)
     assert [st.cand for st in pruned.steps] == [JC]
     assert pruned.final.cands == (JC,)
     # Rebuilt from the nominal model: the kept finding's gain is its own, not the forced one's.
-    assert pruned.steps[0].prev is res.search.nominal
+    assert pruned.steps[0].prev is res.search.start
     assert pruned.final.crit == pytest.approx(res.search.fitter.fit([JC], res.search.K).crit, abs=1e-6)
     # Exchanged for a better one first or taken out directly: either way said, not dropped silently.
-    assert idle in [c for c, _ in pruned.rejected]
+    assert SL.Move.of(idle) in [m for m, _ in pruned.rejected]
     assert any("taken out" in why for _, why in pruned.rejected)
+    # ... and on the path: the idle effect taken out (or exchanged away), the criterion not raised
+    # unless the held-out poses improved
+    gone = [p for p in pruned.path if SL.Move.of(idle) in (p.move, *p.replaced) and p.action != "add"]
+    assert gone and all(p.crit_after <= p.crit_before or p.cv_after <= p.cv_before for p in pruned.path)
     # What the kept one earns against the final model is what it gained over the nominal one.
-    assert pruned.steps[0].earned == pytest.approx(res.search.nominal.crit - pruned.final.crit)
+    assert pruned.steps[0].earned == pytest.approx(res.search.start.crit - pruned.final.crit)
 
 
 def test_a_finding_below_strong_is_tentative_and_not_written_unless_asked(jc, tmp_path):
@@ -82,7 +91,7 @@ def test_a_finding_below_strong_is_tentative_and_not_written_unless_asked(jc, tm
 def test_tentative_findings_are_reported_apart(jc):
     from flexarm.diagnose.report import report_text
     _, _, res = jc
-    s = prune(_forced(res, ("jc", "idle"))[0])
+    s = _pruned(_forced(res, ("jc", "idle"))[0])
     # Grade the kept finding as if it had only just passed: the report and summary must say so.
     s.steps[0].earned = 3.0
     weak = result_of(s, [], [])
