@@ -41,7 +41,7 @@ def diagnose(arm, rec) -> Diagnosis:
     _terms_note(arm, notes)
     left = OS.leftover(search.model, search.final, search)
     osr = _beyond_vocabulary(search, left, notes)
-    if osr is not None and osr.steps:
+    if osr is not None and osr.added:
         search, flagged, left, osr, notes = _gross_errors_with_terms(
             arm, rec, model, base, (search, flagged, left, osr, notes))
     res = result_of(search, notes, [int(x) for x in rec.lines[flagged]], osr, left)
@@ -122,7 +122,7 @@ def _gross_errors_with_terms(arm, rec, model, base, run):
         _terms_note(arm, again)
         l2 = OS.leftover(s2.model, s2.final, s2)
         o2 = _beyond_vocabulary(s2, l2, again)
-        if o2 is None or not o2.steps:
+        if o2 is None or not o2.added:
             notes.append(_reexamined_note(rec, flagged, bad) + "; but run again so, the search beyond the "
                          "vocabulary finds no term: the named model's flags stand")
             break
