@@ -16,6 +16,7 @@ first: a joint offset stays a joint offset.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -139,7 +140,55 @@ def run(search) -> SL.Selection:
     K = len(fitter.cands) + len(groups)
     cur = replace(search.final)   # a copy: its crit is re-based on the pool, the named search's stays
     cur.crit = SL.criterion(cur, K)
-    return SL.select(Open(fitter, pool, K), SL.Selection(fitter, K, cur, cur, search.cv_final))
+    pol = Open(fitter, pool, K)
+    sel = SL.select(pol, SL.Selection(fitter, K, cur, cur, search.cv_final))
+    for _ in range(2 * pol.max_moves):       # each exchange lowers the criterion
+        if not (sel.added and exchange_any(pol, sel)):
+            break
+        SL.backward(pol, sel)
+    return sel
+
+
+def exchange_any(pol: Open, sel: SL.Selection) -> bool:
+    """Every move of the final model and every pair of them, named effects found first or terms,
+    replaced by each of the best moves screened at the model without them (issue 22 item 3: a
+    joint offset and a linear term standing in for a periodic coupling, which alone fits better;
+    no one-for-one exchange gets there); the best replacement that lowers the extended BIC is
+    taken when the held-out folds agree. The selector's own exchange looks at the search's steps
+    only, which here are the terms: the named effects of the start are moves of the final model
+    too."""
+    cur, best = sel.final, None
+    chosen = [cs for _, cs in SL.moves(cur.cands)]
+    for out in [(m,) for m in chosen] + list(itertools.combinations(chosen, 2)):
+        taken = {c for cs in out for c in cs}
+        rest = [c for c in cur.cands if c not in taken]
+        base = SL.refit(sel, cur, rest)
+        p = SL.scaled(base, sel.fitter)
+        for s in pol.screen(sel, base)[:pol.keep]:
+            if s.move.cands in out:
+                continue
+            f = SL.without_stand_ins(sel, [*rest, *s.move.cands], [*p, *s.start], s.move)
+            if SL.admissible(f) and f.crit < cur.crit and (best is None or f.crit < best[0].crit):
+                best = (f, s, out)
+    if best is None:
+        return False
+    f, s, out = best
+    cv = SL.held_out(sel.fitter, f)
+    olds = [next((m for m in pol.pool if m.cands == cs), None) or SL.Move(cs[0].label, cs) for cs in out]
+    names = " and ".join(m.label for m in olds)
+    if not cv["crit"] < sel.cv_final["crit"]:
+        sel.rejected.append((s.move, f"would replace {names} (EBIC {f.crit - cur.crit:+.1f}) but not on held-out poses"))
+        return False
+    for old in olds:
+        sel.rejected.append((old, f"exchanged for {s.move.label}: EBIC {f.crit - cur.crit:+.1f}, "
+                                  f"held-out -2logL {cv['crit'] - sel.cv_final['crit']:+.1f}"))
+    gone = [SL.Move(cs[0].label, cs) for cs in chosen if cs not in out and not all(c in f.cands for c in cs)]
+    sel.path.append(SL.PathStep("exchange", s.move, cur.crit, f.crit, sel.cv_final["crit"], cv["crit"],
+                                (*olds, *gone)))
+    step = SL.Step(s.move, f, cur, sel.cv_final["crit"], cv["crit"])
+    sel.steps = [x for x in sel.steps if all(c in f.cands for c in x.cands)] + [step]
+    sel.final, sel.cv_final = f, cv
+    return True
 
 
 def linear_dictionary(search):
