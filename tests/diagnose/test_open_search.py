@@ -177,3 +177,39 @@ def test_a_term_says_which_moves_it_competed_with():
     assert chosen in groups
     for move, d in term.competing:
         assert abs(score(move) - score(chosen) - d) < 1.0
+
+
+def test_a_named_stand_in_and_a_term_give_way_to_the_term_alone():
+    """Issue 22 item 3: a periodic coupling of joint 1 to q2 over q2's 135 deg range is first
+    stood in for by a joint-1 offset (the named search) and then a term linear in q2 (the
+    forward pass); no one-for-one exchange helps, but the harmonic of q2 alone has the lower
+    extended BIC, and the exchange of the pair takes it. Checked against the generator's truth
+    and against the criterion of the stand-in model itself."""
+    from flexarm.diagnose import dictionary as DI
+    from flexarm.diagnose import open_search as OS
+    from flexarm.diagnose import search as SR
+    from flexarm.diagnose import selector as SL
+    from flexarm.diagnose.model import RecordingModel
+    from flexarm.diagnose.proofs import generate_open as GO
+    arms = GO.arms()
+    case = GO.make_case(9, 1993, "joint_coupling", arm_set=arms)
+    assert "sin(q2*pi/180" in case.term["expression"] and case.place == {"joint": 1}
+    arm = arms[case.arm_name]
+    rec = parse_recording(case.a.csv, arm, path="coupling.csv")
+    res = diagnose(arm, rec)
+    terms = [f for f in res.findings if isinstance(f, TermFinding)]
+    assert [(t.place.joint, t.depends_on) for t in terms] == [(1, ("q2",))]
+    assert "sin(1*pi/180*q2 " in terms[0].expression
+    amplitude = lambda e: abs(float(e.split("*sin(")[0]))      # noqa: E731
+    assert amplitude(terms[0].expression) == pytest.approx(amplitude(case.term["expression"]), rel=0.25)
+    assert not any(isinstance(f, NamedFinding) for f in res.findings)
+    # the exchange lowered the criterion below that of the stand-ins' model
+    model = RecordingModel(arm, rec)
+    named = SR.run(model)
+    osr = OS.run(named)
+    assert [p.action for p in osr.path].count("exchange") >= 1
+    offset = [c for c in named.final.cands if c.effect == "joint_offset"]
+    groups = dict(DI.build(model, model.state(named.final.physics).tau))
+    linear = [b.candidate() for b in groups["joint_angle (joint 1): q2"]]
+    stand_in = named.fitter.fit([*offset, *linear], osr.K)
+    assert osr.final.crit < SL.criterion(stand_in, osr.K)
