@@ -185,7 +185,9 @@ def exchange_any(pol: Open, sel: SL.Selection) -> bool:
     gone = [SL.Move(cs[0].label, cs) for cs in chosen if cs not in out and not all(c in f.cands for c in cs)]
     sel.path.append(SL.PathStep("exchange", s.move, cur.crit, f.crit, sel.cv_final["crit"], cv["crit"],
                                 (*olds, *gone)))
-    step = SL.Step(s.move, f, cur, sel.cv_final["crit"], cv["crit"])
+    # graded like a forward step: against the model without it, not by the exchange's margin
+    prev = SL.refit(sel, f, [c for c in f.cands if c not in s.move.cands])
+    step = SL.Step(s.move, f, prev, SL.held_out(sel.fitter, prev)["crit"], cv["crit"])
     sel.steps = [x for x in sel.steps if all(c in f.cands for c in x.cands)] + [step]
     sel.final, sel.cv_final = f, cv
     return True
