@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -27,6 +28,7 @@ from flexarm.diagnose.effects import depends_on, unit
 from flexarm.diagnose.model import RecordingModel
 from flexarm.diagnose.result import CONFIDENT, Diagnosis, Entered, NamedFinding, strength
 from flexarm.diagnose.summary import summary_text
+from flexarm.sim import lockstep
 from flexarm.vocabulary import BLOCKS
 
 
@@ -107,10 +109,12 @@ def _stability(search: SL.Search, res: Diagnosis) -> Diagnosis:
     """Few poses: how often each finding survives leaving one pose out (a jackknife of the search)."""
     model = search.model
     N = model.rec.n
+    # The N searches are independent: they take turns, their plant solves solved together
+    # (flexarm.sim.lockstep; each gets the numbers it would get alone).
+    subs = [model.subset(np.delete(np.arange(N), i)) for i in range(N)]
     seen = {}
-    for i in range(N):
-        sub = RecordingModel(model.arm, model.rec.subset(np.delete(np.arange(N), i)), plant=model.plant)
-        for c in SR.run(sub).final.cands:
+    for final in lockstep.run([partial(_final_effects, sub) for sub in subs]):
+        for c in final:
             seen[c] = seen.get(c, 0) + 1
     findings = [replace(f, leave_one_out=f"{seen.get(c, 0)}/{N}") for f, c in zip(res.findings, search.final.cands)]
     others = sorted(((k, c) for c, k in seen.items() if c not in search.final.cands), key=lambda t: -t[0])
@@ -119,6 +123,10 @@ def _stability(search: SL.Search, res: Diagnosis) -> Diagnosis:
     if others:
         summary += " (also picked: " + ", ".join(f"{c.label} {k}/{N}" for k, c in others[:3]) + ")"
     return replace(res, findings=tuple(findings) + res.findings[len(findings):], summary=summary + ".")
+
+
+def _final_effects(model: RecordingModel):
+    return SR.run(model).final.cands
 
 
 def _rms(blocks) -> dict:

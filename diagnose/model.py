@@ -26,6 +26,8 @@ from flexarm.vocabulary import shown
 
 # A stiffness standing in for "unknown, taken as rigid" on links identified by Z only.
 _RIGID_EI = 1e30
+# The states of the last few Physics objects solved at the recorded angles (and the nominal one).
+STATES_KEPT = 4
 ENCODER_STEP = 1e-6             # rad: central differences of the pose in the encoder angles (error ~h^2)
 
 
@@ -65,6 +67,7 @@ class RecordingModel:
         # it gives (dir1..dirn, from the whole recording: a held-out fold keeps its rows') and
         # the extra columns.
         self.term_values = {"sample": rec.sample, **rec.history, **rec.extra}
+        self._states = {}
         if not checked:
             check_term_columns(arm.terms, set(rec.extra), f"recording {rec.path}", arm.path or arm.name)
             self._check_in_range()
@@ -111,8 +114,23 @@ class RecordingModel:
         return out
 
     def state(self, physics: Physics, q=None):
-        """The plant's equilibrium at the recorded encoder angles (or at `q`, (N, n) rad)."""
-        return self.plant.with_physics(physics).solve(self.rec.q if q is None else q, self.payload, self.term_values)
+        """The plant's equilibrium at the recorded encoder angles (or at `q`, (N, n) rad).
+
+        At the recorded angles, the state of the same Physics object is solved once: a search
+        asks for the nominal one and for a fit's several times (its arrays are read-only)."""
+        if q is not None:
+            return self.plant.with_physics(physics).solve(q, self.payload, self.term_values)
+        hit = self._states.get(id(physics))
+        if hit is not None and hit[0] is physics:
+            return hit[1]
+        st = self.plant.with_physics(physics).solve(self.rec.q, self.payload, self.term_values)
+        for v in vars(st).values():
+            if isinstance(v, np.ndarray):
+                v.flags.writeable = False
+        if len(self._states) >= STATES_KEPT:
+            del self._states[next(k for k in self._states if self._states[k][0] is not self.base)]
+        self._states[id(physics)] = (physics, st)      # the Physics kept: its id is not reused
+        return st
 
     def predict(self, physics: Physics, q=None):
         """(pose (N, 3), strain readings (N, n, 2), state); `q` in place of the recorded angles."""

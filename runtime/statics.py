@@ -130,8 +130,9 @@ def _elastica_pass(grid: LinkGrid, x, y, Ft, Fa, M0, c, a):
 
 
 
-def _cross(a, g):
-    return a[..., 0] * g[1] - a[..., 1] * g[0]
+def _cross(a, g0, g1):
+    """a x g for the gravity direction g = (g0, g1)."""
+    return a[..., 0] * g1 - a[..., 1] * g0
 
 
 def _suffix_sum(a, axis):
@@ -152,7 +153,73 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
         raise ValueError(f"q must have {n} entries on its last axis, got shape {q.shape}")
     payload = np.asarray(payload, dtype=float)
     shape = np.broadcast_shapes(q.shape[:-1], payload.shape)
-    q = np.broadcast_to(q, shape + (n,))
+    scale = float(np.sum(model.lengths))      # lengths are compared as shares of the reach: any unit
+    return _fixed_point(model, np.broadcast_to(q, shape + (n,)), payload, shape, scale, None, max_iter, tolerance)[0]
+
+
+def together(model: StaticModel) -> bool:
+    """Whether `equilibria` takes this model (linear statics, no terms)."""
+    return model.grids is None and model.joint_term is None and model.length_term is None
+
+
+def yields(model: StaticModel) -> bool:
+    """Whether a joint of the model yields under torque (compliance or backlash)."""
+    return bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
+
+
+# The fields of a StaticModel that `equilibria` stacks per pose.
+_PER_POSE = ("lengths", "weight", "moment", "tip_weight", "shear", "joint_offset", "joint_compliance",
+             "joint_backlash")
+
+
+def equilibria(models, qs, payloads, *, max_iter: int = tol.PLANT_MAX_ITERATIONS,
+               tolerance: float = tol.PLANT_TOLERANCE) -> list[Equilibrium]:
+    """The equilibria of independent problems, model k at the poses qs[k] (N_k, n) with
+    payloads[k] (scalar or (N_k,)), in one pass of the fixed point: each problem's rows stop at
+    the pass at which its own `equilibrium` would stop, and every operation acts on each pose
+    alone, so each result is bitwise that of its own `equilibrium` call; numpy's per-call cost,
+    the time of a few poses, is paid once for all. The models are of one arm (the same links
+    and gravity), `together`, and either all yield (joint compliance or backlash) or none."""
+    first = models[0]
+    n = first.n
+    qs = [np.asarray(q, dtype=float) for q in qs]
+    counts = [len(q) for q in qs]
+    for m, q in zip(models, qs):
+        if q.ndim != 2 or q.shape[1] != n or m.n != n or not together(m) or yields(m) != yields(first):
+            raise ValueError("equilibria takes linear models of one arm, without terms, at (N, n) poses, "
+                             "all yielding or none")
+    fields = {}
+    for name in _PER_POSE:
+        values = [getattr(m, name) for m in models]
+        if all(v is values[0] for v in values):
+            fields[name] = values[0]
+        else:
+            fields[name] = np.concatenate([np.broadcast_to(v, (c,) + np.shape(v)) for v, c in zip(values, counts)])
+    stacked = replace(first, **fields)
+    # The compliance is not stacked: a matrix product with one matrix per pose does not add in
+    # the order of one matrix for all poses (measured), so each distinct one multiplies its rows.
+    products = None
+    if any(m.compliance is not first.compliance or m.cw is not first.cw for m in models):
+        by = {}
+        for m, e, c in zip(models, np.cumsum(counts), counts):
+            if (id(m.compliance), id(m.cw)) not in by:
+                by[id(m.compliance), id(m.cw)] = (np.concatenate([m.compliance, m.cw[:, None, :]], axis=1), [])
+            by[id(m.compliance), id(m.cw)][1].append(np.arange(e - c, e))
+        products = [(K, np.concatenate(rows)) for K, rows in by.values()]
+    q = np.concatenate(qs)
+    payload = np.concatenate([np.broadcast_to(np.asarray(p, dtype=float), (c,)) for p, c in zip(payloads, counts)])
+    scales = [float(np.sum(m.lengths)) for m in models]
+    scale = scales[0] if all(s == scales[0] for s in scales) else np.repeat(scales, counts)
+    ends = np.cumsum(counts)
+    groups = [slice(int(e - c), int(e)) for e, c in zip(ends, counts)]
+    return _fixed_point(stacked, q, payload, q.shape[:-1], scale, groups, max_iter, tolerance, products)
+
+
+def _fixed_point(model, q, payload, shape, scale, groups, max_iter, tolerance, products=None) -> list[Equilibrium]:
+    """The fixed point of `equilibrium` (its loop and final geometry); `model`'s fields may carry
+    the poses' leading shape. With `groups` (slices of the poses), each group is one problem:
+    its rows' state is taken at the pass at which all of them converged, as if solved alone."""
+    n = q.shape[-1]
     g = np.asarray(model.gravity, dtype=float)
     # rows D, dth, B per link: one matrix product per iteration
     K = np.concatenate([model.compliance, model.cw[:, None, :]], axis=1)
@@ -162,9 +229,8 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     Wt = model.weight
     Wsum = _suffix_sum(Wt + tw, -1)               # everything from link i's root outwards
     Wb = Wsum - Wt                                # everything beyond link i's tip
-    yielding = bool(np.any(model.joint_compliance) or np.any(model.joint_backlash))
+    yielding = yields(model)
     jterm, lterm = model.joint_term, model.length_term
-    scale = float(np.sum(model.lengths))      # lengths are compared as shares of the reach: any unit
     tau = np.zeros(shape + (n,))
     L = model.lengths if lterm is None else model.lengths + lterm(tau)
 
@@ -189,54 +255,105 @@ def equilibrium(model: StaticModel, q, payload, *, max_iter: int = tol.PLANT_MAX
     converged = np.zeros(shape, dtype=bool)
     it = 0
     # The loop runs thousands of times in a diagnosis on arrays of a few poses: numpy's per-call
-    # cost is its time, so sin and cos are taken once for t and n (conventions.link_tangent,
-    # link_normal) and the methods are called directly; the arithmetic is the same.
+    # cost is its time. So everything the passes share is computed once before it (the angles'
+    # cumulative sum while no joint yields, the chords while linear, the shear's factor), t, n
+    # and the loads are written into buffers instead of stacked, and a comparison with a
+    # quantity that cannot change is left out (a maximum with |0 - 0| = 0 of numbers >= 0 or
+    # NaN): the arithmetic of every entry is the same, in the same order, as written out in the
+    # comments (conventions.root_angles, link_tangent, link_normal, transverse_share).
+    q_moves = yielding or jterm is not None
+    linear = grids is None
+    cum_q = None if q_moves else q_true.cumsum(axis=-1)
+    q_change = None if q_moves else np.abs(q_offset - q_offset).max(axis=-1)
+    shifted = np.zeros(shape + (n,))              # (0, dth_1, .., dth_n-1): root_angles' shift
+    t = np.empty(shape + (n, 2))                  # (cos, sin)
+    nrm = np.empty(shape + (n, 2))                # (sin, -cos)
+    Wt_col, tw_col, Wb_col, Wsum_col = Wt[..., None], tw[..., None], Wb[..., None], Wsum[..., None]
+    chord_col = (L - short)[..., None] if linear and lterm is None else None
+    shear_W = model.shear * L * Wb if lterm is None else None
+    half_play = 0.5 * model.joint_backlash
+    A_col = A[..., None]
+    stops = {}                                    # group -> its state at the pass it stopped
     for it in range(1, max_iter + 1):
-        phi = cv.root_angles(q_true, dth)
+        shifted[..., 1:] = dth[..., :-1]
+        phi = (q_true.cumsum(axis=-1) if q_moves else cum_q) - shifted.cumsum(axis=-1)
         sin, cos = np.sin(phi), np.cos(phi)
-        t = np.stack([cos, sin], axis=-1)
-        nrm = np.stack([sin, -cos], axis=-1)
-        c = nrm @ g                               # conventions.transverse_share, n computed once
-        step = (L - short)[..., None] * t + D[..., None] * nrm
+        t[..., 0] = cos
+        t[..., 1] = sin
+        nrm[..., 0] = sin
+        np.negative(cos, out=nrm[..., 1])
+        c = nrm @ g
+        step = ((L - short)[..., None] if chord_col is None else chord_col) * t + D[..., None] * nrm
         tips = step.cumsum(axis=-2)
         roots = tips - step
-        own = Wt[:, None] * roots + A[..., None] * t + B[..., None] * nrm
-        from_root = _suffix_sum(own + tw[..., None] * tips, -2)
+        if not linear:
+            A_col = A[..., None]
+        own = Wt_col * roots + A_col * t + B[..., None] * nrm
+        from_root = _suffix_sum(own + tw_col * tips, -2)
         beyond = from_root - own
-        Ft = Wb * c
-        M0 = -_cross(beyond - Wb[..., None] * tips, (g0, g1))
-        tau = -_cross(from_root - Wsum[..., None] * roots, (g0, g1))
-        loads = np.stack([Ft, M0, c], axis=-1)
-        if grids is None:
+        loads = np.empty(shape + (n, 3))          # (Ft, M0, c); returned: one per pass
+        np.multiply(Wb, c, out=loads[..., 0])
+        np.negative(_cross(beyond - Wb_col * tips, g0, g1), out=loads[..., 1])
+        loads[..., 2] = c
+        tau = -_cross(from_root - Wsum_col * roots, g0, g1)
+        if products is not None:
+            lin = np.empty(shape + (n, 3))
+            for Kp, rows in products:
+                lin[rows] = (Kp @ loads[rows][..., None])[..., 0]
+            D_new, dth_new, B, short_new = lin[..., 0], lin[..., 1], lin[..., 2], short
+        elif linear:
             lin = (K @ loads[..., None])[..., 0]
             D_new, dth_new, B, short_new = lin[..., 0], lin[..., 1], lin[..., 2], short
         else:
             a = t @ g                                 # axial share of gravity, tension > 0
-            D_new, dth_new, short_new, A, B = _links_second_order(grids, shapes, strains, Ft, Wb * a, M0, c, a)
-        D_new = D_new + model.shear * L * Wb * c + shear_A * c
+            D_new, dth_new, short_new, A, B = _links_second_order(grids, shapes, strains, loads[..., 0], Wb * a,
+                                                                  loads[..., 1], c, a)
+        D_new = D_new + (model.shear * L * Wb if shear_W is None else shear_W) * c + shear_A * c
         q_new = q_offset
         if yielding:
-            q_new = q_new - model.joint_compliance * tau - 0.5 * model.joint_backlash * np.sign(tau)
+            q_new = q_new - model.joint_compliance * tau - half_play * np.sign(tau)
         if jterm is not None:
             q_new = q_new + jterm(tau)
-        change = np.maximum(np.maximum(np.abs(D_new - D), np.abs(short_new - short)).max(axis=-1) / scale,
-                            np.maximum(np.abs(dth_new - dth).max(axis=-1),
-                                       np.abs(q_new - q_true).max(axis=-1)))
+        dD = np.abs(D_new - D)
+        if not linear:
+            dD = np.maximum(dD, np.abs(short_new - short))
+        dq = np.abs(q_new - q_true).max(axis=-1) if q_moves else q_change
+        change = np.maximum(dD.max(axis=-1) / scale, np.maximum(np.abs(dth_new - dth).max(axis=-1), dq))
         if lterm is not None:
             L_new = model.lengths + lterm(tau)
             change = np.maximum(change, np.abs(L_new - L).max(axis=-1) / scale)
             L = L_new
         D, dth, q_true, short = D_new, dth_new, q_new, short_new
         converged = change <= tolerance
-        if (converged | ~np.isfinite(change)).all():
+        done = converged | ~np.isfinite(change)
+        if groups is None:
+            if done.all():
+                break
+            continue
+        # every array of a pass is new (none is written into later): the stopped state is kept as is
+        for k, rows in enumerate(groups):
+            if k not in stops and done[rows].all():
+                stops[k] = (it, D, dth, q_true, loads, tau, converged)
+        if len(stops) == len(groups):
             break
-    # The final geometry with the converged deflections (the loads above lag one step).
-    chord = L - short
+    if groups is None:
+        return [_final(q_true, D, dth, loads, tau, L - short, it, converged, shape, strains)]
+    state = (it, D, dth, q_true, loads, tau, converged)
+    parts = [[x[rows] for x in stops.get(k, state)[1:]] for k, rows in enumerate(groups)]
+    D, dth, q_true, loads, tau, converged = (np.concatenate(f) for f in zip(*parts))
+    whole = _final(q_true, D, dth, loads, tau, L - short, it, converged, shape, None)
+    return [Equilibrium(whole.q_true[rows], whole.D[rows], whole.dth[rows], whole.loads[rows], whole.tau[rows],
+                        whole.points[rows], whole.pose[rows], stops.get(k, state)[0], whole.converged[rows],
+                        lengths=whole.lengths[rows]) for k, rows in enumerate(groups)]
+
+
+def _final(q_true, D, dth, loads, tau, chord, it, converged, shape, strains) -> Equilibrium:
+    """The final geometry with the converged deflections (the loads lag one pass)."""
     points = cv.joint_points(q_true, D, dth, chord)
     x, y, phi_e = cv.forward(q_true, D, dth, chord)
     pose = np.stack([x, y, phi_e], axis=-1)
     return Equilibrium(q_true, D, dth, loads, tau, points, pose, it, converged,
-                       lengths=np.broadcast_to(chord, shape + (n,)), strains=strains)
+                       lengths=np.broadcast_to(chord, shape + (q_true.shape[-1],)), strains=strains)
 
 
 def _links_second_order(grids, shapes, strains, Ft, Fa, M0, c, a):

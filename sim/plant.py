@@ -68,7 +68,8 @@ from flexarm.conventions import MICRO, PLANT_STATICS, history_directions
 from flexarm.pose_variables import pose_variables, torques
 from flexarm.derive.armfile import Term
 from flexarm.vocabulary import PLACES, REGISTRY, history_joint
-from flexarm.runtime.statics import LinkGrid, StaticModel, equilibrium
+from flexarm.runtime.statics import LinkGrid, StaticModel
+from flexarm.sim import lockstep
 
 
 class PlantError(InputError):
@@ -247,6 +248,7 @@ class Plant:
                                      for b in beams], dtype=float)
         self.has_gauges = np.array([b.sensitivity is not None for b in beams])
         self.model = self._apply(physics)
+        self._second_order_solves = {}        # shared by the with_ copies (_second_order_share)
 
     def _apply(self, p: Physics) -> StaticModel:
         fields = {f.name: getattr(self._base, f.name) for f in dataclasses.fields(self._base)}
@@ -292,7 +294,7 @@ class Plant:
             values = _term_values(np.asarray(q_encoder, dtype=float), payload, variables,
                                   _uses_history(self.physics.terms))
             model, gauge_terms = _with_terms(model, self.physics.terms, values, self.n)
-        eq = equilibrium(model, q_encoder, payload)
+        eq = lockstep.solve(model, q_encoder, payload)      # equilibrium, or with others' (sim.lockstep)
         true = eq.strains if eq.strains is not None else np.einsum("nkj,...nj->...nk", self.sensitivity, eq.loads)
         read = true
         for name in REGISTRY:
@@ -388,6 +390,9 @@ READINGS = {
 }
 
 
+SECOND_ORDER_KEPT = 64
+
+
 def _second_order_share(plant, st: State, share: float, q, payload, variables) -> State:
     """A linear plant plus `share` of what second-order statics change (the diagnosis' effect
     `second_order`: 1 is the plant with `statics: second-order`)."""
@@ -395,8 +400,22 @@ def _second_order_share(plant, st: State, share: float, q, payload, variables) -
         return st
     vals = dict(plant.physics.values)
     vals["second_order"] = 0.0
-    other = plant.with_statics("second-order").with_physics(Physics(vals, plant.n, plant.physics.terms))
-    s2 = other.solve(q, payload, variables)
+    # A fit of the share alone asks for the same second-order solve at every step: solved once
+    # per plant (the with_ copies share the memo) for the same numbers, terms, poses and columns.
+    key = (tuple((k, np.asarray(v).tobytes()) for k, v in vals.items()),
+           tuple((t[0], t[1], t[2], id(t[3]), t[4]) for t in plant.physics.terms),
+           np.shape(q), np.asarray(q, dtype=float).tobytes(), np.shape(payload), np.asarray(payload, dtype=float).tobytes(),
+           id(variables))
+    hit = plant._second_order_solves.get(key)
+    if hit is not None and hit[0] is variables and all(a[3] is b[3] for a, b in zip(hit[1], plant.physics.terms)):
+        s2 = hit[2]
+    else:
+        other = plant.with_statics("second-order").with_physics(Physics(vals, plant.n, plant.physics.terms))
+        s2 = other.solve(q, payload, variables)
+        if len(plant._second_order_solves) >= SECOND_ORDER_KEPT:
+            del plant._second_order_solves[next(iter(plant._second_order_solves))]
+        # the objects keyed by id are kept with it, so that their ids are not reused
+        plant._second_order_solves[key] = (variables, plant.physics.terms, s2)
 
     def mix(a, b):
         return a + share * (b - a)
