@@ -9,6 +9,7 @@ the likelihood with the noise profiled out (flexarm.diagnose.selection).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
@@ -16,6 +17,7 @@ from flexarm import tolerances as tol
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import Candidate, typical_scale, with_values
 from flexarm.diagnose.model import RecordingModel
+from flexarm.sim import lockstep
 
 FD_STEP = tol.FIT_FD_STEP
 MAX_STEPS = tol.FIT_MAX_STEPS
@@ -74,7 +76,9 @@ class Fitter:
             # no torque acts) has no signature: it is reported, not fitted.
             self._base_blocks = self.blocks([], [])
             sigma = self.mle_sigma(self._base_blocks)
-            norms = {c: float(np.linalg.norm(self.weighted(self.raw_column(c), sigma))) for c in alive}
+            # the columns are independent solves: solved together (flexarm.sim.lockstep)
+            cols = lockstep.run([partial(self.raw_column, c) for c in alive])
+            norms = {c: float(np.linalg.norm(self.weighted(col, sigma))) for c, col in zip(alive, cols)}
             ref = float(np.median(list(norms.values())))
             alive = [c for c in alive if norms[c] > tol.DEAD_COLUMN_REL * ref]
         self.cands = alive
@@ -117,17 +121,17 @@ class Fitter:
         """Weighted d residual / d (scaled parameter) of each candidate in `extra`, at (cands, p)."""
         if base_vec is None:
             base_vec = self.weighted(self.blocks(cands, p), sigma)
-        cols = []
-        for c in extra:
-            if c in cands:
-                k = cands.index(c)
-                pp = np.array(p, dtype=float)
-                pp[k] += FD_STEP
-                v = self.weighted(self.blocks(cands, pp), sigma)
-            else:
-                v = self.weighted(self.blocks(list(cands) + [c], list(p) + [FD_STEP]), sigma)
-            cols.append((v - base_vec) / FD_STEP)
+        cols = [(self.weighted(b, sigma) - base_vec) / FD_STEP
+                for b in lockstep.run([partial(self._stepped, cands, p, c) for c in extra])]
         return np.stack(cols, axis=1) if cols else np.zeros((base_vec.size, 0))
+
+    def _stepped(self, cands, p, c):
+        """The residual blocks with c's scaled parameter one FD_STEP up (c added at 0 if new)."""
+        if c in cands:
+            pp = np.array(p, dtype=float)
+            pp[cands.index(c)] += FD_STEP
+            return self.blocks(cands, pp)
+        return self.blocks(list(cands) + [c], list(p) + [FD_STEP])
 
     def chord(self, cands, sigma):
         if not cands:

@@ -35,10 +35,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 
 from flexarm import tolerances as tol
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.fitting import Fit, Fitter
+from flexarm.sim import lockstep
 
 
 # ---------------------------------------------------------------- moves and the criterion
@@ -234,7 +236,8 @@ def forward(pol: Policy, sel: Selection) -> None:
     for _ in range(pol.max_moves):
         cur = sel.final
         ranked = pol.screen(sel, cur)
-        trials = [(trial(sel, cur, s, pol.replaces_stand_ins), s) for s in pol.shortlist(ranked, cur)]
+        short = pol.shortlist(ranked, cur)
+        trials = list(zip(lockstep.run([partial(trial, sel, cur, s, pol.replaces_stand_ins) for s in short]), short))
         for f, s in trials:
             why = pol.refusal(f, s, cur) if f.crit < cur.crit else None
             if why:
@@ -325,8 +328,9 @@ def exchange(pol: Policy, sel: Selection) -> bool:
         base = refit(sel, sel.final, rest)
         ranked = pol.screen(sel, base)
         p = scaled(base, sel.fitter)
-        trials = [(without_stand_ins(sel, [*rest[:at], *s.move.cands, *rest[at:]], [*p[:at], *s.start, *p[at:]],
-                                     s.move), s) for s in ranked[:pol.keep]]
+        short = ranked[:pol.keep]
+        trials = list(zip(lockstep.run([partial(without_stand_ins, sel, [*rest[:at], *s.move.cands, *rest[at:]],
+                                                [*p[:at], *s.start, *p[at:]], s.move) for s in short]), short))
         for f, s in trials:
             if (s.move != st.move and admissible(f) and f.crit < sel.final.crit
                     and (best is None or f.crit < best[0].crit)):

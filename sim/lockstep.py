@@ -37,8 +37,8 @@ def run(tasks):
     """The results of the callables `tasks`, in order, each computed in a thread of its own with
     its equilibria solved together with the others'. When tasks fail, the first one's exception
     (in the order of `tasks`) is raised, as running them one after the other would."""
-    if len(tasks) < 2:
-        return [f() for f in tasks]
+    if len(tasks) < 2 or getattr(_local, "turns", None) is not None:
+        return [f() for f in tasks]       # inside a task: its turns are already shared with the others
     turns = _Turns(len(tasks))
     results, errors = [None] * len(tasks), {}
 

@@ -413,7 +413,7 @@ def _second_order_share(plant, st: State, share: float, q, payload, variables) -
         other = plant.with_statics("second-order").with_physics(Physics(vals, plant.n, plant.physics.terms))
         s2 = other.solve(q, payload, variables)
         if len(plant._second_order_solves) >= SECOND_ORDER_KEPT:
-            del plant._second_order_solves[next(iter(plant._second_order_solves))]
+            plant._second_order_solves.clear()      # one step, safe while searches take turns (sim.lockstep)
         # the objects keyed by id are kept with it, so that their ids are not reused
         plant._second_order_solves[key] = (variables, plant.physics.terms, s2)
 
