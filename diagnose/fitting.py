@@ -217,9 +217,10 @@ class Fitter:
             blocks = {b: v.copy() for b, v in fit.blocks.items()}
         else:
             blocks = {b: np.full_like(v, np.nan) for b, v in fit.blocks.items()}
-            for test, ftrain, mtest in self.folds():
-                ftr = ftrain.fit(fit.cands, 1, x0=x0, final_jacobian=False)
-                r = mtest.residuals(ftr.physics)
+            folds = self.folds()
+            # the folds are independent fits: solved together (flexarm.sim.lockstep)
+            for (test, _, _), r in zip(folds, lockstep.run([partial(_predicted, ftrain, mtest, fit.cands, x0)
+                                                            for _, ftrain, mtest in folds])):
                 for b in blocks:
                     blocks[b][test] = r[b]
         flat = {b: v.ravel() for b, v in blocks.items()}
@@ -243,3 +244,8 @@ class Fitter:
             out.append((score, c, j))
         out.sort(key=lambda t: -t[0])
         return out
+
+
+def _predicted(ftrain: Fitter, mtest: RecordingModel, cands, x0) -> dict:
+    """The held-out poses' residuals under the fit of `cands` to the other poses (one fold)."""
+    return mtest.residuals(ftrain.fit(cands, 1, x0=x0, final_jacobian=False).physics)
