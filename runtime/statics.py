@@ -259,8 +259,9 @@ def _fixed_point(model, q, payload, shape, scale, groups, max_iter, tolerance, p
     # cumulative sum while no joint yields, the chords while linear, the shear's factor), t, n
     # and the loads are written into buffers instead of stacked, and a comparison with a
     # quantity that cannot change is left out (a maximum with |0 - 0| = 0 of numbers >= 0 or
-    # NaN): the arithmetic of every entry is the same, in the same order, as written out in the
-    # comments (conventions.root_angles, link_tangent, link_normal, transverse_share).
+    # NaN). The arithmetic of every entry is the same, in the same order, as that of the
+    # conventions' functions named on the lines (outputs bitwise unchanged on 80 varied models:
+    # docs/notes/2026-12-18/issue21f.md).
     q_moves = yielding or jterm is not None
     linear = grids is None
     cum_q = None if q_moves else q_true.cumsum(axis=-1)
@@ -276,13 +277,13 @@ def _fixed_point(model, q, payload, shape, scale, groups, max_iter, tolerance, p
     stops = {}                                    # group -> its state at the pass it stopped
     for it in range(1, max_iter + 1):
         shifted[..., 1:] = dth[..., :-1]
-        phi = (q_true.cumsum(axis=-1) if q_moves else cum_q) - shifted.cumsum(axis=-1)
+        phi = (q_true.cumsum(axis=-1) if q_moves else cum_q) - shifted.cumsum(axis=-1)   # cv.root_angles
         sin, cos = np.sin(phi), np.cos(phi)
-        t[..., 0] = cos
+        t[..., 0] = cos                           # cv.link_tangent
         t[..., 1] = sin
-        nrm[..., 0] = sin
+        nrm[..., 0] = sin                         # cv.link_normal
         np.negative(cos, out=nrm[..., 1])
-        c = nrm @ g
+        c = nrm @ g                               # cv.transverse_share, n computed once
         step = ((L - short)[..., None] if chord_col is None else chord_col) * t + D[..., None] * nrm
         tips = step.cumsum(axis=-2)
         roots = tips - step
