@@ -197,11 +197,12 @@ class Fitter:
         """Per fold: (held-out rows, a fitter of the other poses, the model of the held-out ones)."""
         if self._folds is None:
             N = self.model.rec.n
-            self._folds = []
+            folds = []
             for test in S.folds(N):
                 train = np.setdiff1d(np.arange(N), test)
                 ftrain = Fitter(self.model.subset(train), [], scales=self.scales, parent=(self, train))
-                self._folds.append((test, ftrain, self.model.subset(test)))
+                folds.append((test, ftrain, self.model.subset(test)))
+            self._folds = folds     # whole, in one step: fits taking turns (sim.lockstep) may ask at once
         return self._folds
 
     def held_out(self, fit: Fit) -> dict:

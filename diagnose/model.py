@@ -128,7 +128,10 @@ class RecordingModel:
             if isinstance(v, np.ndarray):
                 v.flags.writeable = False
         if len(self._states) >= STATES_KEPT:
-            del self._states[next(k for k in self._states if self._states[k][0] is not self.base)]
+            # one step each (the list, the pop): the fits of a search that take turns
+            # (flexarm.sim.lockstep) share this model
+            old = [k for k, v in list(self._states.items()) if v[0] is not self.base]
+            self._states.pop(old[0] if old else None, None)
         self._states[id(physics)] = (physics, st)      # the Physics kept: its id is not reused
         return st
 

@@ -15,6 +15,14 @@ LONGEST_FIRST = ("test_wheel.py", "test_hostile24.py", "test_drift.py", "test_be
                  "test_generated_c.py")
 
 
+def pytest_configure(config):
+    # pytest-xdist >= 3.6 reorders loadfile's files by their number of tests, largest first (its
+    # --loadscope-reorder, on by default), which undoes the order below: test_wheel.py (16 tests,
+    # the longest) then started 60 % into the run (docs/notes/2026-12-18/issue21f.md).
+    if getattr(config.option, "loadscopereorder", None):
+        config.option.loadscopereorder = False
+
+
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))      # stable: the rest keep their order
