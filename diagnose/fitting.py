@@ -9,6 +9,7 @@ the likelihood with the noise profiled out (flexarm.diagnose.selection).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
@@ -16,6 +17,7 @@ from flexarm import tolerances as tol
 from flexarm.diagnose import selection as S
 from flexarm.diagnose.effects import Candidate, typical_scale, with_values
 from flexarm.diagnose.model import RecordingModel
+from flexarm.sim import lockstep
 
 FD_STEP = tol.FIT_FD_STEP
 MAX_STEPS = tol.FIT_MAX_STEPS
@@ -74,7 +76,9 @@ class Fitter:
             # no torque acts) has no signature: it is reported, not fitted.
             self._base_blocks = self.blocks([], [])
             sigma = self.mle_sigma(self._base_blocks)
-            norms = {c: float(np.linalg.norm(self.weighted(self.raw_column(c), sigma))) for c in alive}
+            # the columns are independent solves: solved together (flexarm.sim.lockstep)
+            cols = lockstep.run([partial(self.raw_column, c) for c in alive])
+            norms = {c: float(np.linalg.norm(self.weighted(col, sigma))) for c, col in zip(alive, cols)}
             ref = float(np.median(list(norms.values())))
             alive = [c for c in alive if norms[c] > tol.DEAD_COLUMN_REL * ref]
         self.cands = alive
@@ -117,17 +121,17 @@ class Fitter:
         """Weighted d residual / d (scaled parameter) of each candidate in `extra`, at (cands, p)."""
         if base_vec is None:
             base_vec = self.weighted(self.blocks(cands, p), sigma)
-        cols = []
-        for c in extra:
-            if c in cands:
-                k = cands.index(c)
-                pp = np.array(p, dtype=float)
-                pp[k] += FD_STEP
-                v = self.weighted(self.blocks(cands, pp), sigma)
-            else:
-                v = self.weighted(self.blocks(list(cands) + [c], list(p) + [FD_STEP]), sigma)
-            cols.append((v - base_vec) / FD_STEP)
+        cols = [(self.weighted(b, sigma) - base_vec) / FD_STEP
+                for b in lockstep.run([partial(self._stepped, cands, p, c) for c in extra])]
         return np.stack(cols, axis=1) if cols else np.zeros((base_vec.size, 0))
+
+    def _stepped(self, cands, p, c):
+        """The residual blocks with c's scaled parameter one FD_STEP up (c added at 0 if new)."""
+        if c in cands:
+            pp = np.array(p, dtype=float)
+            pp[cands.index(c)] += FD_STEP
+            return self.blocks(cands, pp)
+        return self.blocks(list(cands) + [c], list(p) + [FD_STEP])
 
     def chord(self, cands, sigma):
         if not cands:
@@ -193,11 +197,12 @@ class Fitter:
         """Per fold: (held-out rows, a fitter of the other poses, the model of the held-out ones)."""
         if self._folds is None:
             N = self.model.rec.n
-            self._folds = []
+            folds = []
             for test in S.folds(N):
                 train = np.setdiff1d(np.arange(N), test)
                 ftrain = Fitter(self.model.subset(train), [], scales=self.scales, parent=(self, train))
-                self._folds.append((test, ftrain, self.model.subset(test)))
+                folds.append((test, ftrain, self.model.subset(test)))
+            self._folds = folds     # whole, in one step: fits taking turns (sim.lockstep) may ask at once
         return self._folds
 
     def held_out(self, fit: Fit) -> dict:
@@ -213,9 +218,10 @@ class Fitter:
             blocks = {b: v.copy() for b, v in fit.blocks.items()}
         else:
             blocks = {b: np.full_like(v, np.nan) for b, v in fit.blocks.items()}
-            for test, ftrain, mtest in self.folds():
-                ftr = ftrain.fit(fit.cands, 1, x0=x0, final_jacobian=False)
-                r = mtest.residuals(ftr.physics)
+            folds = self.folds()
+            # the folds are independent fits: solved together (flexarm.sim.lockstep)
+            for (test, _, _), r in zip(folds, lockstep.run([partial(_predicted, ftrain, mtest, fit.cands, x0)
+                                                            for _, ftrain, mtest in folds])):
                 for b in blocks:
                     blocks[b][test] = r[b]
         flat = {b: v.ravel() for b, v in blocks.items()}
@@ -239,3 +245,8 @@ class Fitter:
             out.append((score, c, j))
         out.sort(key=lambda t: -t[0])
         return out
+
+
+def _predicted(ftrain: Fitter, mtest: RecordingModel, cands, x0) -> dict:
+    """The held-out poses' residuals under the fit of `cands` to the other poses (one fold)."""
+    return mtest.residuals(ftrain.fit(cands, 1, x0=x0, final_jacobian=False).physics)
