@@ -164,15 +164,14 @@ def exchange_any(pol: Open, sel: SL.Selection) -> bool:
         rest = [c for c in cur.cands if c not in taken]
         base = SL.refit(sel, cur, rest)
         p = SL.scaled(base, sel.fitter)
-        for s in pol.screen(sel, base)[:pol.keep]:
-            if s.move.cands in out:
-                continue
-            f = SL.without_stand_ins(sel, [*rest, *s.move.cands], [*p, *s.start], s.move)
+        trials = [(SL.without_stand_ins(sel, [*rest, *s.move.cands], [*p, *s.start], s.move), s)
+                  for s in pol.screen(sel, base)[:pol.keep] if s.move.cands not in out]
+        for f, s in trials:
             if SL.admissible(f) and f.crit < cur.crit and (best is None or f.crit < best[0].crit):
-                best = (f, s, out)
+                best = (f, s, out, trials)
     if best is None:
         return False
-    f, s, out = best
+    f, s, out, trials = best
     cv = SL.held_out(sel.fitter, f)
     olds = [next((m for m in pol.pool if m.cands == cs), None) or SL.Move(cs[0].label, cs) for cs in out]
     names = " and ".join(m.label for m in olds)
@@ -187,7 +186,8 @@ def exchange_any(pol: Open, sel: SL.Selection) -> bool:
                                 (*olds, *gone)))
     # graded like a forward step: against the model without it, not by the exchange's margin
     prev = SL.refit(sel, f, [c for c in f.cands if c not in s.move.cands])
-    step = SL.Step(s.move, f, prev, SL.held_out(sel.fitter, prev)["crit"], cv["crit"])
+    step = SL.Step(s.move, f, prev, SL.held_out(sel.fitter, prev)["crit"], cv["crit"],
+                   pol.aliases(f, s, None, trials))
     sel.steps = [x for x in sel.steps if all(c in f.cands for c in x.cands)] + [step]
     sel.final, sel.cv_final = f, cv
     return True

@@ -232,17 +232,22 @@ def test_12_ctrl_c_exits_130_with_one_line(tmp_path):
     assert cli(["derive", ALU, "--out", g], tmp_path).returncode == 0
     before = tree(tmp_path)
     import os
-    proc = subprocess.Popen([*FLEXARM, "derive", str(ALU), "--out", str(g)], cwd=tmp_path,
-                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                            env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
-    seen = []
-    for line in proc.stderr:              # interrupt once the backends render
-        seen.append(line)
-        if "backend" in line:
-            proc.send_signal(signal.SIGINT)
+    # On a loaded machine the last backends can finish before the signal arrives (a race of the
+    # test, not of the command): such a run, complete and successful, is tried again.
+    for _ in range(5):
+        proc = subprocess.Popen([*FLEXARM, "derive", str(ALU), "--out", str(g)], cwd=tmp_path,
+                                stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
+        seen = []
+        for line in proc.stderr:              # interrupt once the backends render
+            seen.append(line)
+            if "backend" in line:
+                proc.send_signal(signal.SIGINT)
+                break
+        rest = proc.communicate(timeout=900)[1]
+        stderr = "".join(seen) + rest
+        if proc.returncode != 0:
             break
-    rest = proc.communicate(timeout=900)[1]
-    stderr = "".join(seen) + rest
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert messages(stderr) == ["flexarm derive: interrupted"]

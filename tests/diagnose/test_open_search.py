@@ -157,7 +157,8 @@ def test_a_term_says_which_moves_it_competed_with():
     from flexarm.diagnose.report import report_text
     from flexarm.diagnose.selector import criterion
     arms = PO.arm_set()
-    case = G.make_case(9, 1993, "joint_coupling", declared=False, arm_set=arms)   # prove's case 9
+    # prove's case 3: a scale error of joint 1, a harmonic of q1 close behind
+    case = G.make_case(3, 1993, "encoder_scale", declared=True, arm_set=arms)
     arm = arms[case.arm_name]
     res = diagnose(arm, parse_recording(case.a.csv, arm, path="a.csv"))
     term = next(f for f in res.findings if isinstance(f, TermFinding))
