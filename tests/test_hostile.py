@@ -229,13 +229,14 @@ def test_12_replace_folder_interrupted_keeps_the_old_folder(tmp_path, monkeypatc
 
 def test_12_ctrl_c_exits_130_with_one_line(tmp_path):
     g = tmp_path / "g"
-    assert cli(["derive", ALU, "--out", g], tmp_path).returncode == 0
+    assert cli(["derive", FENG3, "--out", g], tmp_path).returncode == 0
     before = tree(tmp_path)
     import os
-    # On a loaded machine the last backends can finish before the signal arrives (a race of the
-    # test, not of the command): such a run, complete and successful, is tried again.
+    # feng3, not the one-link bar: its backends take a second, time for the signal to land while
+    # they render even when the other test worker loads the machine. A run that still finished
+    # first (a race of the test, not of the command) is tried again.
     for _ in range(5):
-        proc = subprocess.Popen([*FLEXARM, "derive", str(ALU), "--out", str(g)], cwd=tmp_path,
+        proc = subprocess.Popen([*FLEXARM, "derive", str(FENG3), "--out", str(g)], cwd=tmp_path,
                                 stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                 env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
         seen = []
