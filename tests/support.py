@@ -67,6 +67,33 @@ def wrap(a):
     return np.arctan2(np.sin(a), np.cos(a))
 
 
+def _numpy_rounds_as_libm() -> bool:
+    # The generated C calls the C library's sin, cos and atan2, the generated Python numpy's.
+    # NumPy dispatches some float64 functions to its own SIMD code where the CPU has it: on an
+    # AVX-512 machine (2026-12-24) its arctan2 was one ulp from glibc's in 7 % of inputs, while
+    # sin and cos agreed; IK's atan2 and Newton steps carry such a difference to the last bits.
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(0, 3, 2048), rng.normal(0, 3, 2048)
+    probes = ((np.sin(a), map(math.sin, a)), (np.cos(a), map(math.cos, a)),
+              (np.arctan2(a, b), map(math.atan2, a, b)))
+    return all(np.array_equal(got, np.fromiter(ref, float)) for got, ref in probes)
+
+
+# C and Python agree bit for bit where numpy rounds as the C library does; elsewhere within
+# C_AGREE (relative to max(1, |value|)), the nominal arms' bound (tests/test_generated_c.py)
+NUMPY_ROUNDS_AS_LIBM = _numpy_rounds_as_libm()
+C_AGREE = 1e-12
+
+
+def c_agrees(c, py) -> bool:
+    """Whether a double C result is the Python one: the same bits where numpy rounds as the C
+    library does (NUMPY_ROUNDS_AS_LIBM), else within C_AGREE."""
+    c, py = np.asarray(c, float), np.asarray(py, float)
+    if NUMPY_ROUNDS_AS_LIBM:
+        return bool(np.array_equal(c, py))
+    return bool(c.shape == py.shape and np.all(np.abs(c - py) <= C_AGREE * np.maximum(1, np.abs(py))))
+
+
 def rigid_ik(pose, lengths, elbow_up_sign):
     """Textbook rigid IK (law of cosines), independent of the derivation: sign +1 gives q2 >= 0."""
     pose = np.asarray(pose, dtype=float)

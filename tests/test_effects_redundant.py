@@ -22,7 +22,7 @@ from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
 from flexarm.status import Status as S
-from tests.support import REPO, HistoryArm, carried_plant
+from tests.support import REPO, HistoryArm, c_agrees, carried_plant
 
 NAME = "chain4_effects"
 GEN = REPO / "generated" / NAME
@@ -179,7 +179,7 @@ def _ptr(a):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double if a.dtype == np.float64 else ctypes.c_float))
 
 
-def test_c_double_is_bit_for_bit_and_float_close(kin, clib):
+def test_c_double_matches_python_and_float_close(kin, clib):
     q, D, T, P, temp, d4, x, _, rng = _targets(kin, 300, 8)
     seed = q + rng.normal(0, 0.05, q.shape)
     qi, status = kin.module.ik_batch(*x.T, D, T, seed=seed, branch=0, **_kw(P, temp, d4))
@@ -196,7 +196,7 @@ def test_c_double_is_bit_for_bit_and_float_close(kin, clib):
         st = clib.chain4_effects_ik(*[_ptr(a) for a in args], 0, _ptr(qc))
         assert st == status[k]
         if st == 0:
-            assert np.array_equal(qc, qi[k])
+            assert c_agrees(qc, qi[k])
             qf = np.ascontiguousarray(seed[k], np.float32)
             fargs = [np.ascontiguousarray(a, np.float32) for a in (x[k], D[k], T[k], inp)]
             stf = clib.chain4_effects_ik_f(*[_ptr(a) for a in fargs], 0, _ptr(qf))
@@ -234,7 +234,7 @@ def test_controller_with_effects_reaches_the_target_on_the_plant(plant):
             results.append(res)
         if c_ctrl is not None:
             assert results[0].iterations == results[1].iterations
-            assert np.array_equal(results[0].q, results[1].q)
+            assert c_agrees(results[1].q, results[0].q)
         a = HistoryArm(plant, q0, [side] * N, P, {"temperature": temp})
         off = nominal.run(target, a.sense, q0)
         assert math.hypot(*(plant.solve(off.q, P, a.variables()).pose - target)[:2]) > 1e-2

@@ -25,7 +25,7 @@ from flexarm.errors import ArmFileError
 from flexarm.runtime import kinematics as rk
 from flexarm.runtime import params as rp
 from flexarm.runtime.controller import Controller, Status, deflections
-from tests.support import HistoryArm, cli
+from tests.support import HistoryArm, c_agrees, cli
 
 GCC = shutil.which("gcc")
 SPAN = 55.0
@@ -223,7 +223,7 @@ def test_casadi_and_c_agree(derived, tmp_path):
         assert np.array_equal(out, pose[k])
         bufs = [np.ascontiguousarray(a, float) for a in (pose[k], D[k], T[k], inp)]
         st = lib.hist3_ik(*(b.ctypes.data_as(ptr) for b in bufs), 1, out.ctypes.data_as(ptr))
-        assert st == status[k] and (st != 0 or np.array_equal(out, qi[k]))
+        assert st == status[k] and (st != 0 or c_agrees(out, qi[k]))
 
 
 def test_header_lists_the_history_inputs(derived):
