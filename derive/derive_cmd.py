@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -18,6 +19,10 @@ def add_arguments(ap: argparse.ArgumentParser):
 
 def run(args) -> int:
     shipped.read(args.arm)                 # a missing file is said before SymPy is imported
+    # cse rebuilds the same subexpressions over and over, and SymPy's default cache (1000
+    # entries) has evicted them by then: with 100000, chain4_effects derives in 14.7 s instead
+    # of 16.3 s, the same bytes (2026-12-24). SymPy reads it when imported: a command line.
+    os.environ.setdefault("SYMPY_CACHE_SIZE", "100000")
     from flexarm.derive.codegen import derive, drift, stale_reasons, write
     out_dir, files = derive(args.arm, None if args.out is None else Path(args.out), writing=not args.check)
     shown = _shown(out_dir)
