@@ -119,12 +119,14 @@ def _one_side(rng, plant, joint, count, payloads):
 
 
 def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided: bool = False,
-              arm_set=None, size_scale: float = 1.0, sparse: bool = False) -> Case:
+              arm_set=None, size_scale: float = 1.0, sparse: bool = False, poses_scale: int = 1) -> Case:
     """Recording `index` of a run with `seed`, with the named effects concealed (none: null).
 
     `one_sided`: a backlash among the effects gets poses whose torque keeps one sign.
     `size_scale` shrinks (or grows) every effect's size range, to find the detection limit.
-    `sparse`: SPARSE_POSES poses at SPARSE_NOISE times the noise (the same draws otherwise)."""
+    `sparse`: SPARSE_POSES poses at SPARSE_NOISE times the noise (the same draws otherwise).
+    `poses_scale`: that many times the drawn number of poses (a calibration-length recording;
+    the draws after the count then differ: another case of the same kind)."""
     effects = (effects,) if isinstance(effects, str) else tuple(e for e in (effects or ()) if e)
     rng = np.random.default_rng([seed, index])
     arm_set = arm_set or arms()
@@ -134,7 +136,7 @@ def make_case(index: int, seed: int, effects=(), *, corrupt: int = 0, one_sided:
     # A gauge gain is invisible without recorded strains; otherwise a quarter are pose-only.
     strains = "gauge_gain" in effects or rng.random() < 0.75
     lo, hi = SPARSE_POSES if sparse else POSES
-    count = int(rng.integers(lo, hi + 1))
+    count = int(rng.integers(lo, hi + 1)) * int(poses_scale)
     noise = SPARSE_NOISE if sparse else 1.0
     nominal = Plant(arm)
     payloads = rng.choice(PAYLOADS, size=int(rng.integers(3, len(PAYLOADS) + 1)), replace=False)

@@ -274,11 +274,13 @@ def _visible(spec, nominal_state, state):
 
 
 def make_case(index: int, seed: int, family: str | None = None, *, declared: bool | None = None,
-              arm_set=None, size_scale: float = 1.0, concealed: Concealed | None = None) -> OpenCase:
+              arm_set=None, size_scale: float = 1.0, concealed: Concealed | None = None,
+              poses_scale: int = 1) -> OpenCase:
     """Case `index` of a run with `seed`: `family` concealed (None: a null) in recording A, the
     same physics in the held-out recording B. `declared`: whether both carry a `# noise:` line
     (None: decided by the case's own random numbers). `size_scale` multiplies the visible size.
-    `concealed`: physics of no family here (`family` is then its name)."""
+    `concealed`: physics of no family here (`family` is then its name). `poses_scale`: that many
+    times the drawn numbers of poses of A and B (the later draws differ: another case)."""
     if concealed is not None:
         family = concealed.name
     rng = np.random.default_rng([seed, index, 11])
@@ -300,6 +302,7 @@ def make_case(index: int, seed: int, family: str | None = None, *, declared: boo
     count_a, count_b = (int(rng.integers(40, 121)) for _ in range(2))
     if kind == "sparse":
         count_a = int(rng.integers(*SPARSE_POSES))
+    count_a, count_b = count_a * int(poses_scale), count_b * int(poses_scale)
     qa, pa, va = _conditions(rng, n, count_a, payloads, temperature, humidity)
     qb, pb, vb = _conditions(rng, n, count_b, payloads, temperature, humidity)
     columns = tuple(k for k in ("temperature", "humidity") if k in va)

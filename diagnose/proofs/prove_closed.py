@@ -31,8 +31,11 @@ reach) of the pose the plant reaches, RMS over the targets, in the arm's length 
 
 Run-time sensing is exact (no encoder quantisation or gauge noise): the loop's tolerance is what
 the controllers are measured against, and noise would hide it. Fixed seeds: the same table every
-run; the recordings are those `flexarm prove` and `flexarm prove --open-world` diagnose for the
-same seed and index.
+run. The recordings are calibration recordings: the cases of `flexarm prove` and `flexarm prove
+--open-world` for the same seed and index, drawn with CLOSED_POSES_SCALE times as many poses (the
+later draws, sizes and places, then differ). With the other proofs' lengths (`--poses-scale 1`)
+the misses are the recordings', not the search's: a size known to 7 % leaves more than a tenth of
+the error in a case in six, and the refit of the truth's own structure misses as often (ADR 0018).
 """
 from __future__ import annotations
 
@@ -51,6 +54,7 @@ from flexarm.diagnose.proofs import generate_open as GO
 from flexarm.sim.derived import folder_of
 
 CLOSED_TARGETS = 24              # targets per case (the issue asks for 20 or more)
+CLOSED_POSES_SCALE = 4           # recordings this many times as long as the other proofs' draws (ADR 0018)
 ACCEPT_MEDIAN_SHARE = 0.95       # median share of the nominal error removed, concealed cases
 ACCEPT_SHARE = 0.90              # ... and at least this share removed ...
 ACCEPT_SHARE_CASES = 0.90        # ... in at least this share of the concealed cases
@@ -70,7 +74,7 @@ def plan(per_family: int, n_pairs: int, n_null: int):
     """(index, kind, what) of every case: `per_family` cases of every named effect and of every
     open-world family, `n_pairs` with two named effects, `n_null` nulls (half from each generator).
     Indices are those of `flexarm prove`'s and `--open-world`'s plans (at their default counts)
-    for the same kind: a case diagnoses a recording those proofs diagnose too."""
+    for the same kind: with `poses_scale` 1 a case diagnoses a recording those proofs diagnose too."""
     E, F = G.EFFECTS, tuple(GO.FAMILIES)
     from flexarm.diagnose.proofs import prove as P
     from flexarm.diagnose.proofs import prove_open as PO
@@ -92,13 +96,14 @@ def plan(per_family: int, n_pairs: int, n_null: int):
 
 # ----------------------------------------------------------------------------- one case
 
-def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) -> dict:
+def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0, poses_scale: int | None = None) -> dict:
     from flexarm.diagnose.diagnosis import diagnose
     from flexarm.diagnose.improved import write_improved
     from flexarm.diagnose.recording import parse_recording
     from flexarm.derive.armfile import load_arm
     t0 = time.perf_counter()
-    rec = case_recording(seed, index, kind, what, size_scale)
+    poses_scale = CLOSED_POSES_SCALE if poses_scale is None else int(poses_scale)
+    rec = case_recording(seed, index, kind, what, size_scale, poses_scale)
     arm = rec["arm"]
     parsed = parse_recording(rec["csv"], arm, path=f"closed-{index}.csv")
     res = diagnose(arm, parsed)
@@ -129,6 +134,7 @@ def run_case(seed: int, index: int, kind: str, what, size_scale: float = 1.0) ->
     out = {"index": index, "kind": kind, "family": _family(kind, what), "arm": rec["arm_name"],
            "target_poses": targets.tolist(), "payloads": payloads.tolist(), "inputs": inputs,
            "truths": rec["truth_entries"], "columns": list(rec["columns"]), "poses": rec["poses"],
+           "poses_scale": poses_scale,
            "findings": [_finding(f.as_json()) for f in res.findings], "explained": bool(res.explained),
            "runtime_unusable": unusable, "improved_left_out": left_out,
            "targets": len(targets), **{name: loop for name, loop in loops.items()},
@@ -154,11 +160,12 @@ def _family(kind, what) -> str:
     return kind
 
 
-def case_recording(seed, index, kind, what, size_scale) -> dict:
+def case_recording(seed, index, kind, what, size_scale, poses_scale=1) -> dict:
     """The recording of the case and what the plant hides, as arm-file `effects:` entries."""
     arms = arm_set()
     if kind in ("named", "pair", "null"):
-        case = G.make_case(index, seed, what or (), arm_set=arms["named"], size_scale=size_scale)
+        case = G.make_case(index, seed, what or (), arm_set=arms["named"], size_scale=size_scale,
+                           poses_scale=poses_scale)
         arm = arms["named"][case.arm_name]
         entries = [{"effect": e.effect, **{k: getattr(e, k) for k in ("joint", "link", "gauge") if getattr(e, k)},
                     "value": float(e.value)} for e in case.truths]
@@ -166,7 +173,8 @@ def case_recording(seed, index, kind, what, size_scale) -> dict:
         return {"arm": arm, "arm_name": case.arm_name, "csv": case.csv, "poses": case.n_poses,
                 "columns": (), "truth_entries": entries, "variables": variables,
                 "recorded_payloads": sorted(set(_column(case.csv, "payload")))}
-    case = GO.make_case(index, seed, what, arm_set=arms["open"], size_scale=size_scale)
+    case = GO.make_case(index, seed, what, arm_set=arms["open"], size_scale=size_scale,
+                        poses_scale=poses_scale)
     arm = arms["open"][case.arm_name]
     cols = {c: _column(case.a.csv, c) for c in case.columns}
     return {"arm": arm, "arm_name": case.arm_name, "csv": case.a.csv, "poses": case.a.n_poses,
@@ -434,6 +442,8 @@ def summarise(results) -> dict:
            "nulls": len(nulls), "quiet": len(quiet), "quiet_no_worse": sum(_no_worse(r) for r in quiet),
            "true_reaches": sum(_reaches(r["true"]) for r in usable), "usable": len(usable),
            "targets": sorted({r["targets"] for r in results}),
+           "poses_scale": sorted({r.get("poses_scale", 1) for r in results}),
+           "median_poses": _median([r["poses"] for r in results if isinstance(r.get("poses"), int)]),
            "tolerances": sorted({r["tolerance"] for r in results}),
            "seconds_per_case": _median([r["seconds"] for r in results]),
            "seconds_derive": _median([r["seconds_derive"] for r in results])}
@@ -448,6 +458,7 @@ def table(summary) -> str:
     per, tot = summary["per_family"], summary["total"]
     e = (lambda v: "-" if v is None else f"{v:.2e}")
     pc = (lambda v: "-" if v is None else f"{v:.1%}")
+    poses = "-" if tot["median_poses"] is None else f"{tot['median_poses']:.0f}"
     head = (f"{'family':<21}{'cases':>6}{'nominal':>10}{'improved':>10}{'true':>10}{'refit':>10}{'| counted':>9}"
             f"{'med share':>10}{'>=90%':>6}{'refit':>6}{'| nothing':>10}{'run-time':>9}{'null ok':>8}{'true ok':>8}")
     lines = ["closed loop: pose error (eq. 5.1, RMS over the targets, median over the cases) of the pose the "
@@ -467,6 +478,8 @@ def table(summary) -> str:
         f"from its --improved file / from the arm file with the concealed physics; {', '.join(map(str, tot['targets']))} "
         f"targets per case over the workspace, with the recordings' payloads and columns; refit: from the "
         f"concealed physics' own structure fitted on the recording (what the recording resolves, with the structure known)",
+        f"recordings: {', '.join(map(str, tot['poses_scale']))} x the poses the other proofs draw (median "
+        f"{poses} poses: calibration recordings; --poses-scale 1: the other proofs' lengths)",
         f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE_REL:g} of the "
         f"reach: {', '.join(f'{t:.3g}' for t in tot['tolerances'])}), over the "
         f"counted cases; nothing: nominal already within {CLOSED_NOTHING_LEFT:g} tolerances; run-time: the truth depends "

@@ -4,6 +4,7 @@ with `--closed-loop`, what the diagnosis' improved arm file does to the compensa
 (flexarm.diagnose.proofs.prove_closed)."""
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -42,6 +43,9 @@ def add_arguments(p):
     p.add_argument("--families", metavar="NAMES",
                    help="with --open-world: only these families (comma-separated) and the nulls, the "
                         "same cases as in the whole run")
+    p.add_argument("--poses-scale", type=option_int, default=None, metavar="K",
+                   help="with --closed-loop: recordings K times as long as the other proofs' draw (default 4, "
+                        "calibration recordings; 1: the other proofs' recording lengths)")
     p.add_argument("--closed-loop", action="store_true",
                    help="each case through diagnose, --improved, derive and the compensation loop on the true "
                         "plant: the pose error of the nominal, improved and true controllers "
@@ -67,12 +71,18 @@ def run(args) -> int:
     families = [f.strip() for f in args.families.split(",") if f.strip()] if args.families else None
     if families is not None and not args.open_world:
         raise InputError("--families: only with --open-world")
+    if args.poses_scale is not None and not args.closed_loop:
+        raise InputError("--poses-scale: only with --closed-loop")
+    if args.poses_scale is not None and args.poses_scale < 1:
+        raise InputError("--poses-scale: must be at least 1")
     t0 = time.perf_counter()
     from flexarm.diagnose.proofs.prove import jsonable, listing, plan, run_all, summarise, table
     if args.closed_loop:
         from flexarm.diagnose.proofs import prove_closed as O
         cases = O.plan(args.per_family, args.pairs, args.nulls)
-        results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale, O.run_case)
+        poses = O.CLOSED_POSES_SCALE if args.poses_scale is None else args.poses_scale
+        results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale,
+                          functools.partial(O.run_case, poses_scale=poses))
         summary = O.summarise(results)
         print(O.table(summary))
         if args.verbose:

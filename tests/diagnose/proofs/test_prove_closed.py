@@ -170,10 +170,33 @@ def test_small_closed_prove_from_the_command_line(tmp_path):
     (case,) = data["cases"]
     assert case["kind"] == "null" and set(data["summary"]["per_family"]) == {"null"}
     assert {"nominal", "improved", "true"} <= set(case) and len(case["nominal"]["errors"]) == C.CLOSED_TARGETS
+    # calibration recordings: the factor and the length are in the table and the case
+    assert case["poses_scale"] == C.CLOSED_POSES_SCALE == 4
+    assert any(line.startswith(f"recordings: 4 x the poses the other proofs draw (median {case['poses']} poses")
+               for line in lines), lines
+
+
+@pytest.mark.parametrize("generator, index, what", [("named", 0, ("joint_offset",)), ("named", 216, ()),
+                                                     ("open", 3, "encoder_scale"), ("open", 120, None)])
+def test_calibration_recordings_are_the_same_case_with_four_times_the_poses(generator, index, what):
+    """The closed loop's recordings (ADR 0018): the same arm, strains and columns as the other
+    proofs' case, four times the drawn number of poses (less those the plant does not solve)."""
+    if generator == "named":
+        one, four = (G.make_case(index, SEED, what, poses_scale=k) for k in (1, 4))
+        (n1, n4), same = (one.n_poses, four.n_poses), (one.arm_name, one.strains) == (four.arm_name, four.strains)
+        lo, hi = G.POSES
+    else:
+        one, four = (GO.make_case(index, SEED, what, poses_scale=k) for k in (1, 4))
+        (n1, n4) = (one.a.n_poses, four.a.n_poses)
+        same = (one.arm_name, one.strains, one.columns) == (four.arm_name, four.strains, four.columns)
+        lo, hi = 40, 120
+    assert same and lo <= n1 <= hi and 4 * lo * 0.95 <= n4 <= 4 * hi
+    assert abs(n4 - 4 * n1) <= 0.05 * 4 * n1, (n1, n4)
 
 
 def test_closed_prove_bad_arguments_exit_2():
-    for args in (["--closed-loop", "--open-world"], ["--closed-loop", "--per-family", "-1"]):
+    for args in (["--closed-loop", "--open-world"], ["--closed-loop", "--per-family", "-1"],
+                 ["--closed-loop", "--poses-scale", "0"], ["--poses-scale", "2"]):
         out = cli(["prove", *args])
         assert out.returncode == 2 and out.stdout == "" and "Traceback" not in out.stderr, out.stderr
 
