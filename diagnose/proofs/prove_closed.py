@@ -478,8 +478,10 @@ def table(summary) -> str:
         f"from its --improved file / from the arm file with the concealed physics; {', '.join(map(str, tot['targets']))} "
         f"targets per case over the workspace, with the recordings' payloads and columns; refit: from the "
         f"concealed physics' own structure fitted on the recording (what the recording resolves, with the structure known)",
-        f"recordings: {', '.join(map(str, tot['poses_scale']))} x the poses the other proofs draw (median "
-        f"{poses} poses: calibration recordings; --poses-scale 1: the other proofs' lengths)",
+        (f"recordings: the other proofs' (median {poses} poses; --poses-scale K: K x as many)"
+         if tot["poses_scale"] == [1] else
+         f"recordings: {', '.join(map(str, tot['poses_scale']))} x the poses the other proofs draw (median "
+         f"{poses} poses: calibration recordings; --poses-scale 1: the other proofs' lengths)"),
         f"med share: 1 - improved/nominal of the error beyond the loop's tolerance ({tol.POSE_TOLERANCE_REL:g} of the "
         f"reach: {', '.join(f'{t:.3g}' for t in tot['tolerances'])}), over the "
         f"counted cases; nothing: nominal already within {CLOSED_NOTHING_LEFT:g} tolerances; run-time: the truth depends "
