@@ -34,8 +34,9 @@ the controllers are measured against, and noise would hide it. Fixed seeds: the 
 run. The recordings are calibration recordings: the cases of `flexarm prove` and `flexarm prove
 --open-world` for the same seed and index, drawn with CLOSED_POSES_SCALE times as many poses (the
 later draws, sizes and places, then differ). With the other proofs' lengths (`--poses-scale 1`)
-the misses are the recordings', not the search's: a size known to 7 % leaves more than a tenth of
-the error in a case in six, and the refit of the truth's own structure misses as often (ADR 0018).
+31-32 of 36 cases reach 90 % (seeds 1993, 7, 2027): sizes known to 7 % (seed 1993: the refit of
+the truth's own structure misses as often) and named effects standing in for a term that a short
+recording cannot tell apart (seeds 7 and 2027: the refit reaches 36 and 35 of 36) (ADR 0018).
 """
 from __future__ import annotations
 
