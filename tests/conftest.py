@@ -12,7 +12,7 @@ from __future__ import annotations
 
 LONGEST_FIRST = ("test_wheel.py", "test_hostile24.py", "test_drift.py", "test_beam.py", "test_hostile.py",
                  "test_open_variables.py", "test_embedded.py", "test_prove_open.py", "test_armfile.py",
-                 "test_generated_c.py")
+                 "test_c_bit_for_bit.py", "test_generated_c.py")
 
 
 def pytest_configure(config):
