@@ -8,6 +8,7 @@ generated Python and C make the same operations in the same order stays bit for 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -22,6 +23,7 @@ BIT_FOR_BIT = ["tests/test_effects_codegen.py::test_c_double_matches_python_and_
 
 
 @pytest.mark.skipif(NUMPY_ROUNDS_AS_LIBM, reason="numpy rounds as the C library here: the suite's own run is bit for bit")
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed (the comparisons need it)")
 def test_ik_with_effects_bit_for_bit_with_numpys_simd_left_aside():
     env = dict(os.environ, NPY_DISABLE_CPU_FEATURES="X86_V4")
     probe = subprocess.run([sys.executable, "-c", "from tests.support import NUMPY_ROUNDS_AS_LIBM as r; print(r)"],

@@ -80,9 +80,8 @@ def run(args) -> int:
     if args.closed_loop:
         from flexarm.diagnose.proofs import prove_closed as O
         cases = O.plan(args.per_family, args.pairs, args.nulls)
-        poses = O.CLOSED_POSES_SCALE if args.poses_scale is None else args.poses_scale
         results = run_all(args.seed, cases, args.jobs, not args.quiet, args.scale,
-                          functools.partial(O.run_case, poses_scale=poses))
+                          functools.partial(O.run_case, poses_scale=args.poses_scale))   # None: the default
         summary = O.summarise(results)
         print(O.table(summary))
         if args.verbose:
