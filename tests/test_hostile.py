@@ -232,17 +232,20 @@ def test_12_ctrl_c_exits_130_with_one_line(tmp_path):
     assert cli(["derive", FENG3, "--out", g], tmp_path).returncode == 0
     before = tree(tmp_path)
     import os
-    # feng3, not the one-link bar: its backends take a second, time for the signal to land while
-    # they render even when the other test worker loads the machine. A run that still finished
-    # first (a race of the test, not of the command) is tried again.
+    # feng3, not the one-link bar: its elimination, common subexpressions and backends take half a
+    # second, time for the signal to land. It is sent at the first progress line, not when the
+    # backends render: on a fast machine they take 0.1 s, and a loaded test worker read the line
+    # too late five times in a row (2026-12-24). Writing whole or not at all under Ctrl-C is
+    # test_11's. A run that still finished first (a race of the test, not of the command) is
+    # tried again.
     for _ in range(5):
         proc = subprocess.Popen([*FLEXARM, "derive", str(FENG3), "--out", str(g)], cwd=tmp_path,
                                 stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                 env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
         seen = []
-        for line in proc.stderr:              # interrupt once the backends render
+        for line in proc.stderr:              # interrupt once the derivation runs
             seen.append(line)
-            if "backend" in line:
+            if line.startswith("[derive"):
                 proc.send_signal(signal.SIGINT)
                 break
         rest = proc.communicate(timeout=900)[1]
