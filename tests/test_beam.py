@@ -283,10 +283,12 @@ links:
 
 
 def test_fallback_when_sympy_finds_no_closed_form():
-    link = hard_arm().links[0]
-    b = beam.link_beam(link, timeout=20.0)
-    assert b.method == "numeric" and any("quadrature" in n for n in b.notes)
-    comp, sens, Z = quadrature_reference(12.0, lambda x: 1e6 * (2 + math.sin(x) * math.exp(math.sin(x))),
+    # SymPy leaves l**k/(2 + l*exp(-l)) unevaluated within a second; HARD's integrals it gives
+    # up on after 14-19 s (HARD is for the timeouts, where SymPy must still be at work)
+    link = hard_arm("1e6*(2 + l*exp(-l))").links[0]
+    b = beam.link_beam(link, timeout=60.0)
+    assert b.method == "numeric" and any("left an integral unevaluated" in n for n in b.notes), b.notes
+    comp, sens, Z = quadrature_reference(12.0, lambda x: 1e6 * (2 + x * math.exp(-x)),
                                          lambda x: 0.05 + 0.002 * x, ((2.0, 0.3), (9.0, 0.3)), [])
     np.testing.assert_allclose(b.compliance, comp, rtol=Z_REL)
     np.testing.assert_allclose(b.Z, Z, rtol=Z_REL, atol=Z_REL * np.abs(Z).max())

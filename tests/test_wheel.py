@@ -66,8 +66,10 @@ def _snapshot(folder: Path) -> dict:
 
 
 def _env(tmp: Path) -> dict:
+    # PYTHONDONTWRITEBYTECODE too: the install is not byte-compiled, and without caches every
+    # command would compile SymPy and the rest again
     env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "PYTHONSTARTUP")}
+           if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "PYTHONSTARTUP", "PYTHONDONTWRITEBYTECODE")}
     env["MPLBACKEND"] = "Agg"
     env["MPLCONFIGDIR"] = str(tmp / "mpl")
     return env
@@ -91,13 +93,20 @@ def installed(tmp_path_factory):
         (src / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, src / f)
     dist = tmp / "dist"
-    _run([sys.executable, "-m", "build", "--outdir", dist, src], tmp, env)     # sdist, then wheel from it
+    # sdist, then the wheel from it, by pyproject's backend. Without build isolation: a temporary
+    # venv with setuptools, twice, was 9 s of the suite, and the build-system requirements are
+    # still checked (build refuses when the running venv lacks them; the test extra has them);
+    # `make setup` builds through an isolated environment (pip install -e).
+    _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", dist, src], tmp, env)
     sdist, = dist.glob("flexarm-*.tar.gz")
     wheel, = dist.glob("flexarm-*.whl")
     venv = tmp / "venv"
-    _run([sys.executable, "-m", "venv", venv], tmp, env)
+    _run([sys.executable, "-m", "venv", "--without-pip", venv], tmp, env)      # pip from outside
     py = venv / "bin" / "python"
-    _run([py, "-m", "pip", "install", "--quiet", "-c", ROOT / "constraints.txt", wheel], tmp, env)
+    # --no-compile: pip byte-compiles every module of every dependency (15 of its 21 CPU-s here);
+    # the interpreter compiles what the commands import, into __pycache__ (see _written).
+    _run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-compile",
+          "-c", ROOT / "constraints.txt", wheel], tmp, env)
     site = Path(_run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                      tmp, env).stdout.strip())
     work = tmp / "work"                  # where the user works: outside the clone and the venv
@@ -275,12 +284,39 @@ def test_bad_input_is_one_line_and_exit_2(installed):
     assert "no_such_arm" in res.stderr and "feng3" in res.stderr      # names the shipped ones
 
 
+def _written(before: dict, after: dict) -> tuple[list, list]:
+    """What appeared and what changed in a snapshot, but the interpreter's own bytecode caches
+    of installed sources (the install is not byte-compiled): a new `d/__pycache__/` in an
+    installed `d/`, which changes `d`'s time, holding `m.<tag>.pyc` of an installed `d/m.py`.
+    Any other file or folder counts, and so does a folder changed by anything else."""
+    def cache(k):
+        d, _, name = k.rpartition("/")
+        if name == "__pycache__":
+            return d == "" or d in before
+        parent, _, leaf = d.rpartition("/")
+        return (leaf == "__pycache__" and name.endswith(".pyc")
+                and "/".join(filter(None, (parent, name.split(".")[0] + ".py"))) in before)
+    new = set(after) - set(before)
+    caches = {k for k in new if cache(k)}
+    added = sorted(new - caches)
+    changed = sorted(k for k in before if after.get(k) != before[k]
+                     and not (f"{k}/__pycache__" in caches and not added))
+    return added, changed
+
+
+def test_the_snapshot_tells_a_write_from_a_bytecode_cache():
+    before = {"p/m.py": (1, 1), "p": (2, 2)}
+    after = {**before, "p": (2, 3), "p/__pycache__": (3, 3), "p/__pycache__/m.cpython-311.pyc": (4, 4)}
+    assert _written(before, after) == ([], [])
+    for extra in ("p/x.yaml", "p/__pycache__/other.cpython-311.pyc", "p/generated", "p/__pycache__/m.txt"):
+        assert _written(before, {**after, extra: (5, 5)}) == ([extra], ["p"])
+    assert _written(before, {**after, "p/m.py": (9, 9)}) == ([], ["p/m.py"])
+    assert _written(before, {**before, "p": (2, 3)}) == ([], ["p"])          # a file written and removed
+
+
 def test_nothing_was_written_inside_site_packages(installed):
     """Last in this file (pytest keeps file order): after every command above."""
-    after = _snapshot(installed.site)
-    added = sorted(set(after) - set(installed.before))
-    changed = sorted(k for k in installed.before if after.get(k) != installed.before[k])
-    assert added == [] and changed == []
+    assert _written(installed.before, _snapshot(installed.site)) == ([], [])
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not installed")
