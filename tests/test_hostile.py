@@ -232,20 +232,23 @@ def test_12_ctrl_c_exits_130_with_one_line(tmp_path):
     assert cli(["derive", FENG3, "--out", g], tmp_path).returncode == 0
     before = tree(tmp_path)
     import os
-    # feng3, not the one-link bar: its elimination, common subexpressions and backends take half a
-    # second, time for the signal to land. It is sent at the first progress line, not when the
-    # backends render: on a fast machine they take 0.1 s, and a loaded test worker read the line
-    # too late five times in a row (2026-12-24). Writing whole or not at all under Ctrl-C is
-    # test_11's. A run that still finished first (a race of the test, not of the command) is
-    # tried again.
+    # feng3, not the one-link bar: its backends take a second, time for the signal to land while
+    # they render even when the other test worker loads the machine. A run that still finished
+    # first (a race of the test, not of the command) is tried again.
+    # SIGINT at its default in the command, as a terminal starts it: a test run started in the
+    # background by a non-interactive shell (`(make test &)`) ignores SIGINT, every process below
+    # it inherits that, and flexarm rightly keeps an ignored signal ignored (2026-12-24: why this
+    # test failed five tries in a row).
+    terminal = [FLEXARM[0], "-c", "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                "runpy.run_module('flexarm.cli', run_name='__main__', alter_sys=True)"]
     for _ in range(5):
-        proc = subprocess.Popen([*FLEXARM, "derive", str(FENG3), "--out", str(g)], cwd=tmp_path,
+        proc = subprocess.Popen([*terminal, "derive", str(FENG3), "--out", str(g)], cwd=tmp_path,
                                 stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                 env={**os.environ, "FLEXARM_PROGRESS": "1"})   # its lines on the pipe
         seen = []
-        for line in proc.stderr:              # interrupt once the derivation runs
+        for line in proc.stderr:              # interrupt once the backends render
             seen.append(line)
-            if line.startswith("[derive"):
+            if "backend" in line:
                 proc.send_signal(signal.SIGINT)
                 break
         rest = proc.communicate(timeout=900)[1]

@@ -321,11 +321,12 @@ def test_14_a_stepped_EI_of_260_segments(tmp_path):
     segs = "".join(f"      - {{until: {e!r}, value: {v!r}}}\n" for e, v in zip(ends, ei))
     arm = write(tmp_path, "a.yaml", f"name: step\nlinks:\n  - length: {L}\n    EI:\n{segs}"
                 + "    gauges:\n      - {at: 5.01, offset: 0.25}\n      - {at: 15.01, offset: 0.25}\n")
-    for cmd in (["zconstants", arm, "--json", "--timeout", "0.05"], ["derive", arm, "--out", "g"]):
-        out = cli(cmd, tmp_path)
+    outs = [cli(cmd, tmp_path) for cmd in (["zconstants", arm, "--json", "--timeout", "0.05"],
+                                          ["derive", arm, "--out", "g"])]
+    for out in outs:
         clean(out)
         assert out.returncode == 0, out.stderr[-2000:]
-    link = json.loads(cli(["zconstants", arm, "--json", "--timeout", "0.05"], tmp_path).stdout)["links"][0]
+    link = json.loads(outs[0].stdout)["links"][0]
     # Castigliano on a piecewise-constant EI, l from the free end: D/Ft = sum (b^3 - a^3)/(3 EI),
     # dth/M0 = sum (b - a)/EI
     starts = [0.0] + ends[:-1]
