@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import pty
+import re
 import struct
 import subprocess
 import sys
@@ -65,6 +66,8 @@ def test_quadrature_fallback_shows_progress_on_a_terminal_only(tmp_path):
 
 def test_prove_shows_progress_on_a_terminal_only():
     shown = _on_terminal(PROVE, REPO)
-    assert "prove:" in shown and "3/3" in shown
+    # the bar over the 3 cases; which counts it draws depends on the machine's speed (tqdm
+    # redraws at most every 0.1 s and clears the bar at the end: a fast run showed only 2/3)
+    assert "prove:" in shown and re.search(r"\b[0-3]/3\b", shown), shown
     piped = _piped(PROVE, REPO)
     assert "prove:" not in piped and "\r" not in piped
