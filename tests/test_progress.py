@@ -66,8 +66,8 @@ def test_quadrature_fallback_shows_progress_on_a_terminal_only(tmp_path):
 
 def test_prove_shows_progress_on_a_terminal_only():
     shown = _on_terminal(PROVE, REPO)
-    # the bar over the 3 cases; which counts it draws depends on the machine's speed (tqdm
+    # the bar over the 3 cases, drawn after a case is done; which counts it draws depends on the machine's speed (tqdm
     # redraws at most every 0.1 s and clears the bar at the end: a fast run showed only 2/3)
-    assert "prove:" in shown and re.search(r"\b[0-3]/3\b", shown), shown
+    assert "prove:" in shown and re.search(r"\b[1-3]/3\b", shown), shown
     piped = _piped(PROVE, REPO)
     assert "prove:" not in piped and "\r" not in piped

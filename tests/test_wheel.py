@@ -103,7 +103,7 @@ def installed(tmp_path_factory):
     venv = tmp / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv], tmp, env)      # pip from outside
     py = venv / "bin" / "python"
-    # --no-compile: pip byte-compiles every module of every dependency (15 of its 21 CPU-s here);
+    # --no-compile: pip byte-compiles every module of every dependency (14 of its 19 CPU-s here);
     # the interpreter compiles what the commands import, into __pycache__ (see _written).
     _run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-compile",
           "-c", ROOT / "constraints.txt", wheel], tmp, env)
